@@ -19,7 +19,9 @@ def shared_data() -> Path:
 
 
 @pytest.fixture(autouse=True)
-def isolated_profile_store(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> Path:
+def isolated_profile_store(
+    tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
+) -> Path:
     """Every test gets its own empty user profile store (never the developer's real one)."""
     store = tmp_path_factory.mktemp("profile-store")
     monkeypatch.setenv("LFD_PROFILE_DIR", str(store))

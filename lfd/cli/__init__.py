@@ -23,14 +23,34 @@ __all__ = ["COMMANDS", "main"]
 
 #: name -> (module, attribute, short help). Modules load only when the command runs.
 COMMANDS: dict[str, tuple[str, str, str]] = {
-    "profiles": ("lfd.cli.profiles", "profiles", "List, show, import, export and validate display profiles."),
-    "interlace": ("lfd.cli.interlace", "interlace", "Interlace a quilt or a folder of views for a panel."),
+    "profiles": (
+        "lfd.cli.profiles",
+        "profiles",
+        "List, show, import, export and validate display profiles.",
+    ),
+    "interlace": (
+        "lfd.cli.interlace",
+        "interlace",
+        "Interlace a quilt or a folder of views for a panel.",
+    ),
     "bench": ("lfd.cli.bench", "bench", "Benchmarks that measure speed and accuracy."),
-    "demo": ("lfd.cli.demo", "demo", "Write a test quilt and interlace it (the README's main job)."),
-    "detect": ("lfd.cli.device", "detect", "Find attached lenticular panels and the monitors they drive."),
+    "demo": (
+        "lfd.cli.demo",
+        "demo",
+        "Write a test quilt and interlace it (the README's main job).",
+    ),
+    "detect": (
+        "lfd.cli.device",
+        "detect",
+        "Find attached lenticular panels and the monitors they drive.",
+    ),
     "info": ("lfd.cli.device", "info", "Read one panel by URL and print its profile."),
     "emulate": ("lfd.cli.emulate", "emulate", "Run an emulated panel (no hardware needed)."),
-    "udev-rules": ("lfd.cli.device", "udev_rules", "Print the udev rules that grant access to panels."),
+    "udev-rules": (
+        "lfd.cli.device",
+        "udev_rules",
+        "Print the udev rules that grant access to panels.",
+    ),
     "show": ("lfd.cli.show", "show", "Show an image full-screen, 1:1, on the panel's monitor."),
 }
 

@@ -116,7 +116,7 @@ class RenderParameters:
 def render_parameters(profile: DisplayProfile) -> RenderParameters:
     """Derive the interlacer's :class:`RenderParameters` from a profile."""
     panel, lens = profile.panel, profile.lens
-    red_index, blue_index = channel_source_indices(lens.flip_subp)
+    red_index, blue_index = channel_source_indices(panel.subpixel_order == "BGR")
     cells = tuple(
         (c.r_offset_x, c.r_offset_y, c.g_offset_x, c.g_offset_y, c.b_offset_x, c.b_offset_y)
         for c in panel.subpixel_cells
