@@ -11,6 +11,7 @@ invalid profile, device error: one line on stderr, no traceback), 130 interrupte
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 from collections.abc import Sequence
 
