@@ -3,7 +3,7 @@
 # (Xvfb, xrandr, Mesa's software OpenGL), screenshots, and edid-decode as an oracle.
 # Installs only what is missing; needs root (or sudo) and apt-get.
 set -euo pipefail
-PACKAGES=(xvfb x11-xserver-utils x11-apps xauth edid-decode libgl1 libglx-mesa0 libgl1-mesa-dri libegl1 libglfw3 libusb-1.0-0)
+PACKAGES=(xvfb x11-xserver-utils x11-apps xauth edid-decode libx11-6 libxrandr2 libxtst6 libgl1 libglx-mesa0 libgl1-mesa-dri libegl1 libusb-1.0-0)
 missing=()
 for package in "${PACKAGES[@]}"; do
     dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
