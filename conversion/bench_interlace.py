@@ -1,0 +1,399 @@
+"""Benchmark of the interlacer: speed of each method against its accuracy and a memory floor.
+
+Run it as ``lfd bench interlace [--json] [--repeat N] [--chart PATH]``; this module does
+the measuring and has no output of its own.
+
+Cases (:data:`CASES`)
+---------------------
+- ``4k-5x9``: a 4096×4096 5×9 quilt to a 3840×2160 panel, the 15.6" Gen1 nominal lens
+  (pitch 50.07143783569336, slope −7.7, center 0, DPI 283, invView 1;
+  LKG-Toolkit template, `looking-glass-notes.md` §5.4).
+- ``portrait-8x6``: a 3360×3360 8×6 quilt to 1536×2048, the Looking Glass Portrait
+  calibration LKG-PORT-05935 (pitch 52.56046553048362, slope −7.1423088016812,
+  center 0.47345216539737284, DPI 324, invView 1).
+
+What is measured
+----------------
+For each case, method (``reference``, ``numpy`` gather fallback, ``numba`` kernel) and
+filter (``nearest``, ``linear``): the median time per frame over ``repeat`` frames
+after one warm-up frame, with the one-time plan build (``precompute_ms``) and the first
+call (``first_call_ms``: numba compile or cache load) reported separately; the error
+against the reference (max and mean absolute difference in code values, and the share
+of subpixels that differ); and, in the same process, the **floor**: the median time to
+copy the quilt's bytes and the output's bytes into preallocated arrays
+(:func:`numpy.copyto`), the least any interlacer that reads the quilt and writes the
+image must spend. ``ratio = ms_per_frame / floor_ms``. Each result also records the
+1-minute load average when it was taken: other processes on the machine slow the
+parallel kernel first (it waits for its slowest thread).
+
+The reference is timed over ``min(repeat, reference_repeat)`` frames (it is ~100×
+slower and has no precompute).
+
+Public API
+----------
+- :class:`BenchCase`, :data:`CASES`
+- :class:`BenchResult` (``as_json() -> dict``)
+- :func:`run_interlace_bench` ``(cases=None, *, repeat=10, ...) -> list[BenchResult]``
+- :func:`write_chart` ``(results, path) -> Path`` (needs matplotlib)
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import statistics
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from conversion.interlace.fast import interlace_fast, numba_available, plan_for
+from conversion.interlace.reference import interlace_reference
+from conversion.quilt import QuiltLayout
+from lfd.errors import BackendUnavailableError
+from lfd.profiles.render import (
+    RenderParameters,
+    channel_source_indices,
+    effective_pitch,
+    subpixel_width,
+    tilt,
+)
+
+__all__ = [
+    "CASES",
+    "METHODS",
+    "BenchCase",
+    "BenchResult",
+    "lens_parameters",
+    "run_interlace_bench",
+    "write_chart",
+]
+
+#: Methods measured: the float64 reference, the numpy gather fallback, the numba kernel.
+METHODS: tuple[str, ...] = ("reference", "numpy", "numba")
+FILTERS: tuple[str, ...] = ("nearest", "linear")
+
+
+def lens_parameters(
+    *,
+    pitch: float,
+    slope: float,
+    center: float,
+    dpi: float,
+    width: int,
+    height: int,
+    inv_view: bool,
+    flip_image_x: bool = False,
+    flip_subp: bool = False,
+) -> RenderParameters:
+    """RenderParameters from raw Looking Glass calibration fields (no profile needed)."""
+    red_index, blue_index = channel_source_indices(flip_subp)
+    return RenderParameters(
+        width=width,
+        height=height,
+        pitch=effective_pitch(pitch, width, dpi, slope),
+        tilt=tilt(width, height, slope, flip_image_x),
+        subp=subpixel_width(width),
+        center=center,
+        inv_view=inv_view,
+        red_index=red_index,
+        blue_index=blue_index,
+    )
+
+
+@dataclass(frozen=True)
+class BenchCase:
+    """One benchmark case: a quilt layout and a panel."""
+
+    name: str
+    layout: QuiltLayout
+    params: RenderParameters
+
+
+CASES: dict[str, BenchCase] = {
+    "4k-5x9": BenchCase(
+        "4k-5x9",
+        QuiltLayout(5, 9, 4096, 4096),
+        lens_parameters(
+            pitch=50.07143783569336,
+            slope=-7.7,
+            center=0.0,
+            dpi=283.0,
+            width=3840,
+            height=2160,
+            inv_view=True,
+        ),
+    ),
+    "portrait-8x6": BenchCase(
+        "portrait-8x6",
+        QuiltLayout(8, 6, 3360, 3360, 0.75),
+        lens_parameters(
+            pitch=52.56046553048362,
+            slope=-7.1423088016812,
+            center=0.47345216539737284,
+            dpi=324.0,
+            width=1536,
+            height=2048,
+            inv_view=True,
+        ),
+    ),
+}
+
+
+@dataclass(frozen=True)
+class BenchResult:
+    """One measured (case, method, filter)."""
+
+    case: str
+    width: int
+    height: int
+    method: str
+    filter: str
+    ms_per_frame: float
+    floor_ms: float
+    ratio: float
+    precompute_ms: float
+    first_call_ms: float
+    repeat: int
+    max_abs_error: int
+    mean_abs_error: float
+    mismatch_fraction: float
+    quilt: str
+    threads: int
+    load_average: float
+
+    def as_json(self) -> dict[str, Any]:
+        """The result as a JSON-ready dict (keys as the attribute names)."""
+        return asdict(self)
+
+
+def _median_ms(function: Callable[[], object], repeat: int) -> float:
+    samples = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        function()
+        samples.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(samples)
+
+
+def _significant(value: float, digits: int = 5) -> float:
+    """``value`` rounded to ``digits`` significant digits (a fixed number of decimals would
+    flatten the sub-microsecond floors of tiny cases)."""
+    return float(f"{value:.{digits}g}")
+
+
+def _floor_ms(quilt: NDArray[Any], out: NDArray[Any], repeat: int) -> float:
+    """Median time to copy the quilt's and the output's bytes into preallocated arrays."""
+    quilt_copy, out_copy = np.empty_like(quilt), np.empty_like(out)
+
+    def copy() -> None:
+        np.copyto(quilt_copy, quilt)
+        np.copyto(out_copy, out)
+
+    copy()  # fault the destination pages in before timing
+    return _median_ms(copy, max(repeat, 5))
+
+
+def _threads() -> int:
+    if numba_available():
+        import numba
+
+        return int(numba.get_num_threads())
+    return 1
+
+
+def run_interlace_bench(
+    cases: Iterable[str | BenchCase] | None = None,
+    *,
+    repeat: int = 10,
+    methods: Sequence[str] = METHODS,
+    filters: Sequence[str] = FILTERS,
+    reference_repeat: int = 1,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> list[BenchResult]:
+    """Measure the interlacer.
+
+    Parameters
+    ----------
+    cases
+        Names from :data:`CASES` or :class:`BenchCase` objects (all of :data:`CASES`
+        when None).
+    repeat
+        Timed frames per fast method (the median is reported), after one warm-up frame.
+    methods
+        Subset of :data:`METHODS`. ``numba`` is skipped (not an error) when numba is
+        missing. The reference output is always computed (it is what errors are
+        measured against).
+    filters
+        Subset of ``("nearest", "linear")``.
+    reference_repeat
+        Timed frames for the reference (capped by ``repeat``).
+    seed
+        Seed of the random uint8 quilt content.
+    progress
+        Called with a short label before each measurement (for a progress display).
+
+    Returns
+    -------
+    list[BenchResult]
+        One per (case, method, filter), in that order.
+
+    Raises
+    ------
+    KeyError
+        An unknown case name.
+    """
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, not {repeat}")
+    rng = np.random.default_rng(seed)
+    results = []
+    for item in list(cases) if cases is not None else list(CASES):
+        case = item if isinstance(item, BenchCase) else CASES[item]
+        layout = case.layout
+        quilt = rng.integers(0, 256, (layout.height, layout.width, 3), dtype=np.uint8)
+        results += _measure_case(
+            case, quilt, repeat, methods, filters, reference_repeat, progress or (lambda _: None)
+        )
+        plan_for.cache_clear()  # free this case's tables before the next case
+    return results
+
+
+def _measure_case(
+    case: BenchCase,
+    quilt: NDArray[np.uint8],
+    repeat: int,
+    methods: Sequence[str],
+    filters: Sequence[str],
+    reference_repeat: int,
+    progress: Callable[[str], None],
+) -> list[BenchResult]:
+    params, layout = case.params, case.layout
+    out = np.empty((params.height, params.width, 3), dtype=np.uint8)
+    floor = _floor_ms(quilt, out, repeat)
+    results = []
+    for filter in filters:
+        progress(f"{case.name} reference {filter}")
+        reference_frame = functools.partial(
+            interlace_reference, quilt, params, layout, filter=filter, out=out
+        )
+        start = time.perf_counter()
+        reference_frame()
+        reference_first_ms = (time.perf_counter() - start) * 1e3
+        reference = out.copy()
+        for method in methods:
+            if method == "numba" and not numba_available():
+                continue
+            if method == "reference":
+                count = max(1, min(repeat, reference_repeat))
+                precompute_ms, first_call_ms = 0.0, reference_first_ms
+                ms = first_call_ms if count == 1 else _median_ms(reference_frame, count)
+                np.copyto(out, reference)
+            else:
+                progress(f"{case.name} {method} {filter}")
+                plan_for.cache_clear()
+                start = time.perf_counter()
+                plan_for(params, layout, filter, method)
+                precompute_ms = (time.perf_counter() - start) * 1e3
+                frame = functools.partial(
+                    interlace_fast, quilt, params, layout, filter=filter, out=out, backend=method
+                )
+                start = time.perf_counter()
+                frame()  # warm-up: numba compiles or loads its cache here
+                first_call_ms = (time.perf_counter() - start) * 1e3
+                count = repeat
+                ms = _median_ms(frame, repeat)
+            difference = np.abs(out.astype(np.int32) - reference.astype(np.int32))
+            results.append(
+                BenchResult(
+                    case=case.name,
+                    width=params.width,
+                    height=params.height,
+                    method=method,
+                    filter=filter,
+                    ms_per_frame=_significant(ms),
+                    floor_ms=_significant(floor),
+                    ratio=_significant(ms / floor),
+                    precompute_ms=round(precompute_ms, 1),
+                    first_call_ms=round(first_call_ms, 1),
+                    repeat=count,
+                    max_abs_error=int(difference.max()),
+                    mean_abs_error=float(difference.mean()),
+                    mismatch_fraction=float(np.count_nonzero(difference) / difference.size),
+                    quilt=f"{layout.width}x{layout.height} {layout.columns}x{layout.rows}",
+                    threads=_threads() if method == "numba" else 1,
+                    load_average=round(os.getloadavg()[0], 2),
+                )
+            )
+    return results
+
+
+def write_chart(results: Sequence[BenchResult], path: str | os.PathLike[str]) -> Path:
+    """Plot speed (ms per frame, log) against error vs the reference, one panel per case.
+
+    Parameters
+    ----------
+    results
+        From :func:`run_interlace_bench`.
+    path
+        PNG to write (atomically).
+
+    Returns
+    -------
+    Path
+        The written chart.
+
+    Raises
+    ------
+    BackendUnavailableError
+        matplotlib is not installed (``pip install matplotlib``; a dev/bench dependency).
+    """
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:
+        raise BackendUnavailableError(
+            "matplotlib", hint="pip install matplotlib", reason=str(error)
+        ) from error
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    from conversion.imageio import write_image
+
+    cases = list(dict.fromkeys(r.case for r in results))
+    figure, axes = plt.subplots(1, len(cases), figsize=(7.0 * len(cases), 5.2), squeeze=False)
+    markers = {"reference": "s", "numpy": "^", "numba": "o"}
+    colours = {"nearest": "tab:blue", "linear": "tab:orange"}
+    for axis, case in zip(axes[0], cases, strict=True):
+        rows = [r for r in results if r.case == case]
+        floor = rows[0].floor_ms
+        for r in rows:
+            axis.scatter(
+                r.ms_per_frame,
+                r.mismatch_fraction * 100.0,
+                marker=markers.get(r.method, "x"),
+                color=colours.get(r.filter, "grey"),
+                s=80,
+                label=f"{r.method} {r.filter}: {r.ms_per_frame:.1f} ms, max err {r.max_abs_error}",
+            )
+        axis.axvline(floor, color="black", linestyle=":", label=f"copy floor {floor:.1f} ms")
+        axis.axvline(2.5 * floor, color="grey", linestyle="--", label="2.5 × floor (target)")
+        axis.set_xscale("log")
+        axis.xaxis.set_major_formatter(ScalarFormatter())
+        axis.xaxis.set_minor_formatter(NullFormatter())
+        axis.set_xlabel("ms per frame (median, log scale)")
+        axis.set_ylabel("subpixels differing from the reference (%)")
+        axis.set_title(f"{case}: {rows[0].width}x{rows[0].height} from {rows[0].quilt}")
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend(fontsize=7, loc="center right")
+    figure.suptitle("Interlacer: speed against accuracy (lower left is better)")
+    figure.tight_layout()
+    figure.canvas.draw()
+    image = np.asarray(figure.canvas.buffer_rgba())[:, :, :3].copy()
+    plt.close(figure)
+    return write_image(path, image)

@@ -1,0 +1,349 @@
+"""The fast interlacer: a cached per-panel plan, then one gather pass per frame.
+
+Everything that depends only on ``(params, layout, filter)`` is computed once and kept
+in a small LRU cache (:func:`plan_for`), keyed by the frozen
+:class:`~lfd.profiles.render.RenderParameters` and :class:`~conversion.quilt.QuiltLayout`:
+
+- ``views``: the view feeding every output subpixel, ``(H, W, 3)`` uint8 (uint16 above
+  256 views), computed with the float64 reference formula
+  (:func:`conversion.interlace.reference.lens_phase`), so it *is* the reference's
+  choice, ties at view boundaries included;
+- ``row_offsets`` ``(H,)``, ``column_offsets`` ``(W,)`` and ``view_offsets`` ``(N,)``:
+  flat-index offsets into the C-contiguous quilt of the texel row inside a tile, the
+  texel column inside a tile and each tile's origin, so that the texel of output
+  subpixel ``(y, x, o)`` is
+  ``flat[row_offsets[y] + column_offsets[x] + view_offsets[views[y, x, o]] + o]``;
+- for ``linear``: a quantised weight per subpixel (below).
+
+Per frame, a numba kernel (``@njit(parallel=True, cache=True)``, rows split over
+threads) gathers into a preallocated output. Without numba, a numpy fallback uses a
+full flat-index table ``(H, W, 3)`` and :func:`numpy.take` (2–3× slower, and a table of
+8 bytes per subpixel).
+
+Exactness
+---------
+``nearest``: equal to :func:`~conversion.interlace.reference.interlace_reference`, bit
+for bit (same view table, same texel addresses; tested).
+
+``linear``: the reference computes ``floor((1 − w)·A + w·B + 0.5)`` in float64 with
+``w = f·N − k``. Here ``w`` is stored as a uint16 ``q = floor(w·S + 0.5)`` with
+``S = 65536``; a weight that rounds to ``S`` is stored as weight 0 on the next view
+(the same value). The kernel computes ``(A·S + (B − A)·q + S/2) >> 16`` in integers,
+i.e. ``floor(A + (q/S)(B − A) + 0.5)`` exactly. Since ``|w − q/S| ≤ 1/(2S)`` and
+``|B − A| ≤ S − 1``, the value before rounding moves by less than 0.5, so the result
+is **within 1 code value (1 LSB) of the reference** for uint8 and uint16 quilts. For
+uint8 the move is at most 255/131072 ≈ 0.002, so a difference needs a reference value
+within 0.002 of a rounding boundary: 0.03 % of subpixels on random content (measured
+in the benchmark). 8-bit weights (``S = 256``) ran no faster and differed on 8 %.
+
+Public API
+----------
+- :func:`interlace_fast` ``(quilt, params, layout, *, filter="nearest", out=None,
+  backend="auto")``
+- :func:`plan_for` ``(params, layout, filter, backend) -> InterlacePlan`` (cached)
+- :func:`numba_available` ``() -> bool``
+- :data:`BACKENDS` = ``("auto", "numba", "numpy")``
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from conversion.interlace._common import (
+    Filter,
+    check_filter,
+    check_inputs,
+    check_output,
+    output_sources,
+    texel_columns,
+    texel_rows_from_bottom,
+    tile_lefts,
+    tile_tops,
+)
+from conversion.interlace.reference import ROWS_PER_CHUNK, lens_phase, linear_views, nearest_views
+from conversion.quilt import QuiltLayout
+from lfd.errors import BackendUnavailableError, InputError
+from lfd.profiles.render import RenderParameters
+
+__all__ = ["BACKENDS", "InterlacePlan", "interlace_fast", "numba_available", "plan_for"]
+
+Backend = Literal["auto", "numba", "numpy"]
+
+#: ``auto`` = numba when importable, else numpy.
+BACKENDS: tuple[str, ...] = ("auto", "numba", "numpy")
+
+#: Plans kept (each is a few bytes per output subpixel: ~25 MB at 4K nearest/numba).
+PLAN_CACHE_SIZE = 4
+
+
+@dataclass(frozen=True, eq=False)
+class InterlacePlan:
+    """Precomputed tables for one ``(params, layout, filter, backend)``.
+
+    Attributes
+    ----------
+    backend
+        ``"numba"`` or ``"numpy"``.
+    filter
+        ``"nearest"`` or ``"linear"``.
+    views
+        numba: ``(H, W, 3)`` view index per output subpixel (for linear: the lower view).
+    weights
+        numba and numpy, linear only: ``(H, W, 3)`` quantised weight ``q`` of the upper view.
+    row_offsets, column_offsets, view_offsets, next_view_offsets
+        numba: flat-index offsets, ``(H,)``, ``(W,)``, ``(N,)``, ``(N,)`` (int64);
+        ``next_view_offsets[k] = view_offsets[min(k + 1, N − 1)]``.
+    index, next_index
+        numpy: full flat-index tables ``(H, W, 3)`` (intp) of the lower/upper texel.
+    """
+
+    backend: str
+    filter: str
+    views: NDArray[np.unsignedinteger[Any]] | None = None
+    weights: NDArray[np.unsignedinteger[Any]] | None = None
+    row_offsets: NDArray[np.int64] | None = None
+    column_offsets: NDArray[np.int64] | None = None
+    view_offsets: NDArray[np.int64] | None = None
+    next_view_offsets: NDArray[np.int64] | None = None
+    index: NDArray[np.intp] | None = None
+    next_index: NDArray[np.intp] | None = None
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the tables, bytes."""
+        arrays = (
+            self.views,
+            self.weights,
+            self.row_offsets,
+            self.column_offsets,
+            self.view_offsets,
+            self.next_view_offsets,
+            self.index,
+            self.next_index,
+        )
+        return sum(a.nbytes for a in arrays if a is not None)
+
+
+@functools.cache
+def _numba_kernels() -> ModuleType | None:
+    """The compiled-on-demand numba kernels module, or None when numba cannot be imported."""
+    try:
+        from conversion.interlace import _kernels
+    except ImportError:
+        return None
+    return _kernels
+
+
+def numba_available() -> bool:
+    """Whether the numba backend can be used (numba imports)."""
+    return _numba_kernels() is not None
+
+
+def _resolve_backend(backend: str) -> str:
+    if backend not in BACKENDS:
+        raise InputError(f"unknown interlace backend {backend!r} (valid: {', '.join(BACKENDS)})")
+    if backend == "numpy":
+        return "numpy"
+    if numba_available():
+        return "numba"
+    if backend == "numba":
+        raise BackendUnavailableError("numba", hint="pip install numba", reason="cannot import it")
+    return "numpy"
+
+
+#: Linear weights are stored as ``q = floor(w·2**WEIGHT_BITS + 0.5)`` in uint16.
+WEIGHT_BITS = 16
+
+
+def _quantise(
+    k: NDArray[np.intp], k_next: NDArray[np.intp], weight: NDArray[np.float64]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.int64]]:
+    """Weights -> integers ``q = floor(w·S + 0.5)`` in ``[0, S)``; ``q = S`` becomes 0 on ``k_next``."""
+    scale = 1 << WEIGHT_BITS
+    q = np.floor(weight * scale + 0.5).astype(np.int64)
+    full = q >= scale
+    # Weight S on view k is weight 0 on view k_next (the blend is then exactly B).
+    k = np.where(full, k_next, k)
+    return k, k_next, np.where(full, 0, q)
+
+
+def _view_dtype(view_count: int) -> type[np.unsignedinteger[Any]]:
+    return np.uint8 if view_count <= 256 else np.uint16
+
+
+@functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
+def plan_for(
+    params: RenderParameters,
+    layout: QuiltLayout,
+    filter: str,
+    backend: str,
+) -> InterlacePlan:
+    """Build (or fetch from the LRU cache) the tables for one panel, layout and filter.
+
+    Parameters
+    ----------
+    params, layout
+        Frozen (hashable) render parameters and quilt layout.
+    filter
+        ``"nearest"`` or ``"linear"``.
+    backend
+        ``"numba"`` or ``"numpy"`` (already resolved).
+
+    Returns
+    -------
+    InterlacePlan
+        Read-only tables (shared between callers: do not modify).
+    """
+    height, width, n_views = params.height, params.width, layout.view_count
+    sources = list(output_sources(params))
+    views = np.empty((height, width, 3), dtype=_view_dtype(n_views))
+    weights = np.empty((height, width, 3), dtype=np.uint16) if filter == "linear" else None
+    for start in range(0, height, ROWS_PER_CHUNK):
+        rows = slice(start, min(start + ROWS_PER_CHUNK, height))
+        # Route physical channels to output channels once, here: R <- ri, G <- 1, B <- bi.
+        phase = lens_phase(params, rows)[:, :, sources]
+        if filter == "nearest":
+            views[rows] = nearest_views(phase, n_views)
+        else:
+            k, _, q = _quantise(*linear_views(phase, n_views))
+            views[rows] = k
+            weights[rows] = q  # type: ignore[index]
+
+    stride = layout.width * 3  # flat elements per quilt row
+    texel_y = layout.tile_height - 1 - texel_rows_from_bottom(params, layout)
+    row_offsets = (texel_y * stride).astype(np.int64)
+    column_offsets = (texel_columns(params, layout) * 3).astype(np.int64)
+    view_offsets = (tile_tops(layout) * stride + tile_lefts(layout) * 3).astype(np.int64)
+    next_view_offsets = view_offsets[np.minimum(np.arange(n_views) + 1, n_views - 1)]
+    for array in (views, weights, row_offsets, column_offsets, view_offsets, next_view_offsets):
+        if array is not None:
+            array.setflags(write=False)
+
+    if backend == "numba":
+        return InterlacePlan(
+            backend="numba",
+            filter=filter,
+            views=views,
+            weights=weights,
+            row_offsets=row_offsets,
+            column_offsets=column_offsets,
+            view_offsets=view_offsets,
+            next_view_offsets=next_view_offsets,
+        )
+    channel = np.arange(3, dtype=np.int64)
+    base = row_offsets[:, None, None] + column_offsets[None, :, None] + channel
+    index = (base + view_offsets[views]).astype(np.intp)
+    next_index = (base + next_view_offsets[views]).astype(np.intp) if filter == "linear" else None
+    for array in (index, next_index):
+        if array is not None:
+            array.setflags(write=False)
+    return InterlacePlan(
+        backend="numpy", filter=filter, weights=weights, index=index, next_index=next_index
+    )
+
+
+def _run_numpy(plan: InterlacePlan, flat: NDArray[Any], out: NDArray[Any]) -> None:
+    out_flat = out.reshape(-1)
+    assert plan.index is not None
+    if plan.filter == "nearest":
+        # mode="clip": indices are valid by construction, and it avoids take's buffered path.
+        np.take(flat, plan.index.reshape(-1), out=out_flat, mode="clip")
+        return
+    assert plan.next_index is not None and plan.weights is not None
+    # int32 holds uint8 · 2**16 exactly; uint16 samples need int64.
+    work = np.int32 if flat.dtype == np.uint8 else np.int64
+    scale = 1 << WEIGHT_BITS
+    lower = np.take(flat, plan.index).astype(work)
+    upper = np.take(flat, plan.next_index).astype(work)
+    q = plan.weights.astype(work)
+    lower *= scale - q
+    upper *= q
+    lower += upper
+    lower += scale // 2
+    lower >>= WEIGHT_BITS
+    out[...] = lower
+
+
+def interlace_fast(
+    quilt: NDArray[np.uint8] | NDArray[np.uint16],
+    params: RenderParameters,
+    layout: QuiltLayout,
+    *,
+    filter: Filter = "nearest",
+    out: NDArray[np.uint8] | NDArray[np.uint16] | None = None,
+    backend: Backend = "auto",
+) -> NDArray[np.uint8] | NDArray[np.uint16]:
+    """Interlace a quilt for a panel using a cached plan (exact on nearest, ≤ 1 LSB on linear).
+
+    Parameters
+    ----------
+    quilt
+        ``(layout.height, layout.width, 3)`` RGB, uint8 or uint16, row 0 at the top;
+        view 0 in the bottom-left tile.
+    params
+        The panel's render parameters.
+    layout
+        The quilt's layout.
+    filter
+        ``"nearest"`` or ``"linear"``.
+    out
+        Optional preallocated ``(params.height, params.width, 3)`` C-contiguous output
+        of the quilt's dtype (reuse it across frames to avoid an allocation).
+    backend
+        ``"auto"`` (numba if importable, else numpy), ``"numba"`` or ``"numpy"``.
+
+    Returns
+    -------
+    NDArray
+        The native panel image ``(params.height, params.width, 3)``, quilt's dtype.
+
+    Raises
+    ------
+    InputError
+        Bad quilt array, layout, filter, backend name or ``out``.
+    ProfileError
+        Non-finite or out-of-range render parameters.
+    BackendUnavailableError
+        ``backend="numba"`` without numba.
+
+    Notes
+    -----
+    The first call for a panel/layout/filter builds the plan (about a second at 4K);
+    later calls reuse it. See the module docstring for the linear quantisation.
+    """
+    check_inputs(quilt, params, layout)
+    filter = check_filter(filter)
+    resolved = _resolve_backend(backend)
+    result = check_output(out, params, quilt.dtype)
+    plan = plan_for(params, layout, filter, resolved)
+    flat = np.ascontiguousarray(quilt).reshape(-1)
+    if resolved == "numpy":
+        _run_numpy(plan, flat, result)
+        return result
+    kernels = _numba_kernels()
+    assert kernels is not None
+    if filter == "nearest":
+        kernels.gather_nearest(
+            flat, plan.views, plan.row_offsets, plan.column_offsets, plan.view_offsets, result
+        )
+    else:
+        linear = (
+            kernels.gather_linear_8bit if quilt.dtype == np.uint8 else kernels.gather_linear_16bit
+        )
+        linear(
+            flat,
+            plan.views,
+            plan.weights,
+            plan.row_offsets,
+            plan.column_offsets,
+            plan.view_offsets,
+            plan.next_view_offsets,
+            result,
+        )
+    return result
