@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import click
 
 from lfd import __version__
-from lfd.errors import LfdError
+from lfd.errors import LfdError, LfdPermissionError
 
 __all__ = ["COMMANDS", "main"]
 
@@ -95,6 +95,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except LfdError as error:
         click.echo(f"lfd: error: {error}", err=True)
+        hint = getattr(error, "hint", "")
+        if isinstance(error, LfdPermissionError) and hint:
+            click.echo(f"lfd: fix: {hint}", err=True)
         return 2
     except click.exceptions.Exit as done:
         return int(done.exit_code or 0)

@@ -189,12 +189,7 @@ def info(
     from lfd.profiles import dumps_profile
 
     _attach_emulated(emulate)
-    try:
-        reading = read_panel(url, reply_timeout=reply_timeout)
-    except LfdPermissionError as error:
-        if getattr(error, "hint", ""):
-            click.echo(f"lfd: fix: {error.hint}", err=True)
-        raise
+    reading = read_panel(url, reply_timeout=reply_timeout)
     if as_json:
         click.echo(dumps_profile(reading.profile, fmt), nl=False)  # type: ignore[arg-type]
         return
