@@ -42,10 +42,24 @@ __all__ = ["show"]
     "profile_name",
     default=None,
     metavar="PROFILE",
-    help="IMAGE is a quilt: interlace it for this profile (file, serial or model id) first.",
+    help="IMAGE is a quilt: interlace it for this profile (file, serial, model id, or "
+    "'detected': the attached panel's) first. A quilt named *_qsCxR* with no --profile is "
+    "interlaced for the detected panel.",
+)
+@click.option(
+    "--emulate",
+    "emulate",
+    multiple=True,
+    metavar="SPEC",
+    help="Attach an emulated panel first (see lfd detect --help): kiosk rehearsal without a panel.",
 )
 def show(
-    image: Path, display: str, seconds: float | None, allow_mismatch: bool, profile_name: str | None
+    image: Path,
+    display: str,
+    seconds: float | None,
+    allow_mismatch: bool,
+    profile_name: str | None,
+    emulate: tuple[str, ...],
 ) -> int:
     """Show IMAGE full-screen on one monitor, 1:1: no scaling, filtering or colour management.
 
@@ -59,12 +73,30 @@ def show(
     from lfd.output.window import PanelWindow, StopReason, show_image
 
     require_graphical_session()
-    if profile_name is None:
+    from conversion.quilt import parse_quilt_name
+
+    is_quilt = profile_name is not None or parse_quilt_name(image) is not None
+    wants_panel = (
+        display == "auto" or profile_name == "detected" or (is_quilt and profile_name is None)
+    )
+    panel = (
+        _detected_panel(
+            emulate, required=profile_name == "detected" or (is_quilt and profile_name is None)
+        )
+        if wants_panel
+        else None
+    )
+    if not is_quilt:
         panel_image = load_panel_image(image)
+    elif profile_name is None or profile_name == "detected":
+        assert panel is not None
+        panel_image = prepare_panel_image(image, panel.reading.profile)
     else:
         panel_image = prepare_panel_image(image, profile_name)
     height, width = panel_image.shape[:2]
-    monitor = select_monitor(list_monitors(), display, image_size=(width, height))
+    monitors = list_monitors()
+    chosen = _panel_monitor_name(panel, monitors) if display == "auto" else None
+    monitor = select_monitor(monitors, chosen or display, image_size=(width, height))
 
     def announce(window: PanelWindow) -> None:
         info = window.gl_info
@@ -85,3 +117,44 @@ def show(
         path=str(image),
     )
     return 130 if reason is StopReason.SIGINT else 0
+
+
+def _detected_panel(emulate: tuple[str, ...], *, required: bool):  # -> DetectedPanel | None
+    """The one attached panel (read, with its monitor match), or None when there is none."""
+    from lfd.device import detect_panels
+    from lfd.emulation.spec import attach_emulated_panel, parse_emulate_option
+    from lfd.errors import DeviceNotFoundError
+
+    for index, text in enumerate(emulate, start=1):
+        attach_emulated_panel(parse_emulate_option(text), index)
+    panels = [p for p in detect_panels() if p.reading is not None]
+    if len(panels) > 1:
+        names = ", ".join(f"{p.reading.profile.identity.serial} ({p.url})" for p in panels)
+        raise DeviceNotFoundError(
+            f"several panels are attached ({names}): choose one with --profile SERIAL and --display NAME"
+        )
+    if not panels and required:
+        raise DeviceNotFoundError(
+            "no panel detected to interlace the quilt for: pass --profile (a file, serial or model id)"
+        )
+    return panels[0] if panels else None
+
+
+def _panel_monitor_name(panel, monitors) -> str | None:  # type: ignore[no-untyped-def]
+    """The window-placement monitor whose geometry (or name) equals the detected panel's monitor."""
+    match = getattr(panel, "monitor", None)
+    if match is None or match.monitor is None:
+        return None
+    geometry = match.monitor.geometry
+    for monitor in monitors:
+        if geometry is not None and (monitor.x, monitor.y, monitor.width, monitor.height) == (
+            geometry.x,
+            geometry.y,
+            geometry.width,
+            geometry.height,
+        ):
+            return monitor.name
+    for monitor in monitors:
+        if monitor.name == match.monitor.name:
+            return monitor.name
+    return None

@@ -16,11 +16,15 @@ References
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from lfd.errors import BackendUnavailableError, InputError
+
+if TYPE_CHECKING:
+    from lfd.profiles.model import DisplayProfile
 
 __all__ = ["load_panel_image", "prepare_panel_image"]
 
@@ -71,7 +75,9 @@ def load_panel_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
     return _as_8_bit_rgb(image, str(path))
 
 
-def prepare_panel_image(path: str | os.PathLike[str], profile_name: str) -> NDArray[np.uint8]:
+def prepare_panel_image(
+    path: str | os.PathLike[str], profile_name: str | DisplayProfile
+) -> NDArray[np.uint8]:
     """Interlace a quilt for the panel a profile describes.
 
     Parameters
@@ -80,7 +86,8 @@ def prepare_panel_image(path: str | os.PathLike[str], profile_name: str) -> NDAr
         The quilt image. Its layout comes from a ``_qs{cols}x{rows}a{aspect}`` tag in the
         file name, or else from the profile's recommended quilt (``viewing.quilt``).
     profile_name
-        Anything ``--profile`` accepts: a profile file, a stored serial, a model id.
+        Anything ``--profile`` accepts (a profile file, a stored serial, a model id), or a
+        profile (e.g. the detected panel's).
 
     Returns
     -------
@@ -107,7 +114,7 @@ def prepare_panel_image(path: str | os.PathLike[str], profile_name: str) -> NDAr
             reason=f"cannot import the quilt interlacer ({error})",
             hint="reinstall lfd",
         ) from error
-    profile = resolve_profile(profile_name)
+    profile = resolve_profile(profile_name) if isinstance(profile_name, str) else profile_name
     if parse_quilt_name(path) is None:
         preset = profile.viewing.quilt
         quilt, layout = read_quilt(

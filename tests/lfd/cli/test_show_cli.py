@@ -291,3 +291,41 @@ def test_missing_image_fails_in_one_line(two_monitors: XvfbServer, tmp_path: Pat
     status, stderr = run_show([str(tmp_path / "nope.png")], two_monitors.env)
     assert status == 2
     assert stderr.strip() == f"lfd: error: {tmp_path / 'nope.png'}: no such file"
+
+
+@pytest.mark.slow
+def test_a_quilt_is_interlaced_for_the_detected_panel_and_shown_on_its_monitor(
+    two_monitors: XvfbServer, tmp_path: Path
+) -> None:
+    # An emulated Portrait stands in for the attached unit: lfd show detects it, reads its
+    # calibration over the Gen1 HID protocol, interlaces the quilt for it, and picks the
+    # monitor of its native size.
+    from conversion.interlace import interlace
+    from conversion.quilt import QuiltLayout, format_quilt_name
+    from lfd.profiles import load_template, render_parameters
+
+    layout = QuiltLayout(8, 6, 1680, 1680, 0.75)  # a small quilt: any layout interlaces
+    quilt = noise_image(layout.width, layout.height, seed=48)
+    path = write_png(tmp_path, format_quilt_name("scene", layout), quilt)
+    expected = interlace(quilt, render_parameters(load_template("lkg-portrait")), layout)
+    show = ShowProcess(
+        [str(path), "--emulate", "gen1=lkg-portrait", "--seconds", "120"], two_monitors.env
+    )
+    try:
+        announced = show.wait_until_shown()
+        screen = grab_root(two_monitors)
+    finally:
+        show.process.send_signal(signal.SIGTERM)
+    status, stderr = show.finish()
+    assert "PORTRAIT 1536x2048+2048+0" in announced
+    assert np.array_equal(PORTRAIT.crop(screen), expected)
+    assert status == 0, stderr
+
+
+def test_a_quilt_without_profile_or_panel_is_a_clear_error(
+    two_monitors: XvfbServer, tmp_path: Path
+) -> None:
+    path = write_png(tmp_path, "scene_qs8x6a0.75.png", noise_image(840, 840, seed=1))
+    status, stderr = run_show([str(path), "--seconds", "1"], two_monitors.env)
+    assert status == 2
+    assert "no panel detected" in stderr and "Traceback" not in stderr
