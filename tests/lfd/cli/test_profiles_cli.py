@@ -18,7 +18,11 @@ PORTRAIT = "looking_glass_calibration/verbatim/ShinghoiXu__Processing2Hologram__
 
 def run_lfd(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "lfd", *args], capture_output=True, text=True, timeout=60, env=env or os.environ.copy()
+        [sys.executable, "-m", "lfd", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env or os.environ.copy(),
     )
 
 
@@ -29,7 +33,9 @@ def test_list_json_has_every_template(capsys: pytest.CaptureFixture[str]) -> Non
     assert {"lkg-portrait", "lkg-go", "lkg-16-gen3-landscape"} <= names
 
 
-def test_import_show_export_round_trip(shared_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_import_show_export_round_trip(
+    shared_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     source = shared_data / PORTRAIT
     assert main(["profiles", "import", str(source)]) == 0
     assert "LKG-PORT-05935" in capsys.readouterr().out
@@ -40,14 +46,30 @@ def test_import_show_export_round_trip(shared_data: Path, tmp_path: Path, capsys
     shown = capsys.readouterr().out
     assert "52.56046553048362" in shown and "pitch' 246.768" in shown
     out = tmp_path / "visual.json"
-    assert main(["profiles", "export", "LKG-PORT-05935", "--format", "looking-glass", "-o", str(out)]) == 0
+    assert (
+        main(["profiles", "export", "LKG-PORT-05935", "--format", "looking-glass", "-o", str(out)])
+        == 0
+    )
     assert json.loads(out.read_text()) == json.loads(source.read_text())
 
 
-def test_import_refuses_a_redacted_serial(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_import_refuses_a_redacted_serial(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "visual.json"
-    path.write_text(json.dumps({"serial": "LKG-PORT-", "pitch": 52, "slope": -7, "center": 0.5,
-                                "DPI": 324, "screenW": 1536, "screenH": 2048}))
+    path.write_text(
+        json.dumps(
+            {
+                "serial": "LKG-PORT-",
+                "pitch": 52,
+                "slope": -7,
+                "center": 0.5,
+                "DPI": 324,
+                "screenW": 1536,
+                "screenH": 2048,
+            }
+        )
+    )
     assert main(["profiles", "import", str(path)]) == 2
     assert "--serial" in capsys.readouterr().err
     assert main(["profiles", "import", str(path), "--serial", "LKG-P01234"]) == 0
@@ -58,11 +80,26 @@ def test_import_refuses_a_redacted_serial(tmp_path: Path, capsys: pytest.Capture
     [
         ("{ nope", "malformed JSON"),
         ('{"pitch": 50, "slope": -7}', "field 'center': required field is missing"),
-        ('{"pitch": 50, "slope": 0, "center": 0, "DPI": 283, "screenW": 3840, "screenH": 2160}', "field 'slope'"),
-        ('{"pitch": 50, "slope": -7, "center": 0, "DPI": -1, "screenW": 3840, "screenH": 2160}', "field 'DPI'"),
-        ('{"pitch": NaN, "slope": -7, "center": 0, "DPI": 1, "screenW": 3840, "screenH": 2160}', "field 'pitch'"),
-        ('{"pitch": 50, "slope": -7, "center": 0, "DPI": 283, "screenW": 99999999, "screenH": 2160}', "field 'screenW'"),
-        ('{"pitch": 50, "slope": -7, "center": 0, "DPI": 283, "screenW": 3840, "screenH": 2160, "CellPatternMode": 9}', "CellPatternMode"),
+        (
+            '{"pitch": 50, "slope": 0, "center": 0, "DPI": 283, "screenW": 3840, "screenH": 2160}',
+            "field 'slope'",
+        ),
+        (
+            '{"pitch": 50, "slope": -7, "center": 0, "DPI": -1, "screenW": 3840, "screenH": 2160}',
+            "field 'DPI'",
+        ),
+        (
+            '{"pitch": NaN, "slope": -7, "center": 0, "DPI": 1, "screenW": 3840, "screenH": 2160}',
+            "field 'pitch'",
+        ),
+        (
+            '{"pitch": 50, "slope": -7, "center": 0, "DPI": 283, "screenW": 99999999, "screenH": 2160}',
+            "field 'screenW'",
+        ),
+        (
+            '{"pitch": 50, "slope": -7, "center": 0, "DPI": 283, "screenW": 3840, "screenH": 2160, "CellPatternMode": 9}',
+            "CellPatternMode",
+        ),
         ("[]", "expected a JSON object"),
     ],
 )
@@ -84,12 +121,18 @@ def test_validate_good_file_exit_0(shared_data: Path) -> None:
 
 def test_missing_file_and_unknown_profile(tmp_path: Path) -> None:
     result = run_lfd("profiles", "validate", str(tmp_path / "absent.json"))
-    assert result.returncode == 2 and "cannot read" in result.stderr and "Traceback" not in result.stderr
+    assert (
+        result.returncode == 2
+        and "cannot read" in result.stderr
+        and "Traceback" not in result.stderr
+    )
     result = run_lfd("profiles", "show", "no-such-thing")
     assert result.returncode == 2 and "lkg-portrait" in result.stderr
 
 
-def test_path_json_honours_the_override(isolated_profile_store: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_path_json_honours_the_override(
+    isolated_profile_store: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["profiles", "path", "--json"]) == 0
     paths = json.loads(capsys.readouterr().out)
     assert Path(paths["store"]) == isolated_profile_store
@@ -108,10 +151,15 @@ def test_cli_starts_fast_and_stays_light() -> None:
     assert result.returncode == 0 and listed.returncode == 0
     assert elapsed_help < 1.0 and elapsed_list < 1.5, (elapsed_help, elapsed_list)
     probe = subprocess.run(
-        [sys.executable, "-c",
-         "import sys; from lfd.cli import main; main(['profiles', 'list', '--json']);"
-         "heavy = [m for m in ('torch', 'cv2', 'numba', 'transformers', 'colour', 'scipy') if m in sys.modules];"
-         "print('HEAVY', heavy)"],
-        capture_output=True, text=True, timeout=60,
+        [
+            sys.executable,
+            "-c",
+            "import sys; from lfd.cli import main; main(['profiles', 'list', '--json']);"
+            "heavy = [m for m in ('torch', 'cv2', 'numba', 'transformers', 'colour', 'scipy') if m in sys.modules];"
+            "print('HEAVY', heavy)",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert "HEAVY []" in probe.stdout, probe.stdout + probe.stderr

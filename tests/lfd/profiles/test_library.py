@@ -30,7 +30,11 @@ def test_templates_are_valid_nominal_and_consistent(model_id: str) -> None:
     model = next(m for m in MODELS if m.model_id == model_id)
     assert profile.identity.model == model_id and profile.identity.serial is None
     assert profile.provenance.source == "template" and profile.provenance.nominal
-    assert (profile.panel.width, profile.panel.height, profile.panel.dpi) == (model.width, model.height, model.dpi)
+    assert (profile.panel.width, profile.panel.height, profile.panel.dpi) == (
+        model.width,
+        model.height,
+        model.dpi,
+    )
     quilt = profile.viewing.quilt
     # The view aspect matches the panel's within rounding (tiles are rendered at panel aspect).
     assert quilt.aspect == pytest.approx(profile.panel.width / profile.panel.height, rel=2e-3)
@@ -41,7 +45,9 @@ def test_templates_are_valid_nominal_and_consistent(model_id: str) -> None:
 
 
 def test_template_values_against_the_collected_reference(shared_data: Path) -> None:
-    reference = json.loads((shared_data / "looking_glass_calibration/collected_calibrations.json").read_text())
+    reference = json.loads(
+        (shared_data / "looking_glass_calibration/collected_calibrations.json").read_text()
+    )
     templates = reference["lkg_toolkit_device_templates"]
     portrait, gen3 = templates["Portrait_gen2"], templates["16in_landscape_gen3"]
     assert load_template("lkg-portrait").lens.pitch == portrait["pitch"]
@@ -92,12 +98,16 @@ def test_resolution_order(tmp_path: Path) -> None:
     store = ProfileStore(tmp_path / "store")
     template = load_template("lkg-portrait")
     unit = template.model_copy(
-        update={"identity": template.identity.model_copy(update={"serial": "LKG-P00655"}),
-                "lens": template.lens.model_copy(update={"center": 0.123})}
+        update={
+            "identity": template.identity.model_copy(update={"serial": "LKG-P00655"}),
+            "lens": template.lens.model_copy(update={"center": 0.123}),
+        }
     )
     store.save(unit)
     file = tmp_path / "lkg-portrait"  # a file whose name is also a model id: the path wins
-    file.write_text(unit.model_copy(update={"lens": unit.lens.model_copy(update={"center": 0.9})}).to_json())
+    file.write_text(
+        unit.model_copy(update={"lens": unit.lens.model_copy(update={"center": 0.9})}).to_json()
+    )
     assert resolve_profile(str(file), store=store).lens.center == 0.9
     assert resolve_profile("LKG-P00655", store=store).lens.center == 0.123
     assert resolve_profile("lkg-portrait", store=store).lens.center == 0.5

@@ -28,7 +28,20 @@ def _unit(serial: str, center: float = 0.5):
 
 @pytest.mark.parametrize(
     "serial",
-    ["../../x", "a/b", "..", ".", "x\x00y", "LKG-P\n", "C:\\x", "CON", "nul", "é", "A" * 10_000, " x "],
+    [
+        "../../x",
+        "a/b",
+        "..",
+        ".",
+        "x\x00y",
+        "LKG-P\n",
+        "C:\\x",
+        "CON",
+        "nul",
+        "é",
+        "A" * 10_000,
+        " x ",
+    ],
 )
 def test_hostile_serials_stay_inside_the_store(tmp_path: Path, serial: str) -> None:
     store = ProfileStore(tmp_path / "store")
@@ -41,7 +54,10 @@ def test_hostile_serials_stay_inside_the_store(tmp_path: Path, serial: str) -> N
 
 
 @settings(max_examples=500, deadline=None)
-@given(st.text(min_size=1, max_size=300).filter(lambda s: s.strip()), st.text(min_size=1, max_size=300).filter(lambda s: s.strip()))
+@given(
+    st.text(min_size=1, max_size=300).filter(lambda s: s.strip()),
+    st.text(min_size=1, max_size=300).filter(lambda s: s.strip()),
+)
 def test_keys_are_safe_and_injective(first: str, second: str) -> None:
     key = serial_to_key(first)
     assert key and "/" not in key and "\\" not in key and "\x00" not in key and "." not in key
@@ -80,7 +96,9 @@ def test_hand_broken_file_is_reported_not_listed(tmp_path: Path) -> None:
     assert [path.name for path, _ in store.check()] == ["junk.json"]
 
 
-def test_crash_mid_write_leaves_the_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_crash_mid_write_leaves_the_old_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     store = ProfileStore(tmp_path)
     path = store.save(_unit("LKG-P00655", 0.1))
 
@@ -117,7 +135,9 @@ def test_concurrent_writers_and_readers(tmp_path: Path) -> None:
     manager = context.Manager()
     failures = manager.list()
     writers = [context.Process(target=_writer, args=(root, serial, w, rounds)) for w in range(4)]
-    readers = [context.Process(target=_reader, args=(root, serial, 200, failures)) for _ in range(2)]
+    readers = [
+        context.Process(target=_reader, args=(root, serial, 200, failures)) for _ in range(2)
+    ]
     for process in writers + readers:
         process.start()
     for process in writers + readers:
