@@ -45,6 +45,7 @@ def test_wheel_installs_into_a_clean_venv_and_lists_profiles(tmp_path: Path) -> 
     names = zipfile.ZipFile(wheels[0]).namelist()
     assert "lfd/_data/profiles/looking-glass/lkg-portrait.json" in names
     assert any(name.startswith("conversion/") for name in names)
+    assert "calibration/py.typed" in names and "firmware_protocols/py.typed" in names
     assert not any(name.startswith("tests/") for name in names)
 
     env_dir = tmp_path / "venv"

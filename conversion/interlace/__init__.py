@@ -43,14 +43,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from conversion.interlace._common import FILTERS, Filter, check_filter
+from conversion.interlace._common import FILTERS, Filter, check_filter, output_sources
 from conversion.interlace.fast import interlace_fast
-from conversion.interlace.reference import interlace_reference
+from conversion.interlace.reference import cell_indices, interlace_reference, uses_cells
 from conversion.quilt import QuiltLayout
 from lfd.errors import InputError
 from lfd.profiles.render import RenderParameters
 
-__all__ = ["FILTERS", "INTERLACE_METHODS", "interlace"]
+# output_sources, cell_indices and uses_cells are public so that calibration computes the
+# lens phase of every subpixel exactly as the interlacer assigns views.
+__all__ = [
+    "FILTERS",
+    "INTERLACE_METHODS",
+    "cell_indices",
+    "interlace",
+    "output_sources",
+    "uses_cells",
+]
 
 InterlaceFunction = Callable[..., NDArray[Any]]
 

@@ -53,6 +53,21 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "Print the udev rules that grant access to panels.",
     ),
     "show": ("lfd.cli.show", "show", "Show an image full-screen, 1:1, on the panel's monitor."),
+    "convert": (
+        "lfd.cli.convert",
+        "convert",
+        "Convert a 2D picture (and its depth) into a quilt and a panel image.",
+    ),
+    "views": (
+        "lfd.cli.views",
+        "views",
+        "Render views of an image and its depth at given camera positions.",
+    ),
+    "calibrate": (
+        "lfd.cli.calibrate",
+        "calibrate",
+        "Measure a panel's lens (and tone) with a camera.",
+    ),
 }
 
 

@@ -1,0 +1,20 @@
+"""Calibration at the panel: measure a lenticular panel's lens with a camera.
+
+One module per step (imports are explicit; nothing heavy loads on ``import calibration``):
+
+- :mod:`calibration.phase`: per-subpixel lens phase ``z`` and the lens as a plane
+  (:class:`~calibration.phase.LensPlane`), to and from the profile's pitch/slope/center.
+- :mod:`calibration.viewpoint`: the phase a viewer sees (0.5 at the nominal position).
+- :mod:`calibration.transfer`: tone curves (sRGB, gamma, linear).
+- :mod:`calibration.camera`: :class:`~calibration.camera.CameraConfig`,
+  :class:`~calibration.camera.PanelOptics` (JSON/``KEY=VALUE`` loadable), the homography.
+- :mod:`calibration.simulate`: the physical simulator (lens, crosstalk, camera, noise).
+- :mod:`calibration.patterns`: moiré fringe sets, flat fields, markers, ``manifest.json``.
+- :mod:`calibration.markers`: ChArUco board; locate the panel in a photo.
+- :mod:`calibration.moire`: phase-shift demodulation, fringe frequency and plane fits.
+- :mod:`calibration.solve`: pitch, slope and center with uncertainty, model selection.
+- :mod:`calibration.result`: :class:`~calibration.result.CalibrationResult`.
+
+The arrow points one way: ``calibration`` uses :mod:`conversion` and :mod:`lfd.profiles`,
+never the reverse. Background: ``calibration-notes.md`` §2 (moiré), §2.4 (distance).
+"""

@@ -1,0 +1,297 @@
+"""What a lens calibration found: the estimate, its uncertainty, residuals, and how.
+
+Shape per style anchor 11: a :class:`CalibrationResult` carries the chosen model, the
+residuals and their RMS, the iterations and whether the fit converged; public ``solve_*``
+functions raise :class:`~lfd.errors.CalibrationError` when it did not (unless
+``strict=False``). :meth:`CalibrationResult.to_profile` writes the estimate into a new
+profile with provenance; the raw lens values stay separate from the derived render
+uniforms (:mod:`lfd.profiles.render`).
+
+Public API
+----------
+- :class:`LensEstimate`, :class:`SetReport`, :class:`ModelFit`, :class:`CalibrationResult`
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from calibration.phase import LensPlane
+from calibration.viewpoint import Viewpoint
+from lfd.profiles.model import DisplayProfile, Lens, Provenance
+
+__all__ = ["CalibrationResult", "LensEstimate", "ModelFit", "SetReport"]
+
+
+@dataclass(frozen=True, slots=True)
+class LensEstimate:
+    """A lens in both forms: the profile's raw values and the phase plane.
+
+    Attributes
+    ----------
+    pitch
+        Lenticules per inch across the lens.
+    slope
+        Pixel rows per pixel column along a lenticule.
+    center
+        Phase offset, lens periods (the nominal viewer sees ``frac(z) = 0.5``).
+    plane
+        ``(P, Q, center)`` of :mod:`calibration.phase`.
+    """
+
+    pitch: float
+    slope: float
+    center: float
+    plane: LensPlane
+
+    @property
+    def angle_degrees(self) -> float:
+        """Lens angle from vertical, ``atan(1/slope)`` in degrees."""
+        return math.degrees(math.atan(1.0 / self.slope))
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-ready form."""
+        return {
+            "pitch": self.pitch,
+            "slope": self.slope,
+            "center": self.center,
+            "angle_degrees": self.angle_degrees,
+            "pitch_prime": self.plane.p,
+            "q": self.plane.q,
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class SetReport:
+    """How one fringe set measured.
+
+    Attributes
+    ----------
+    name
+        The set (``coarse``, ``fine``, ``fine2``).
+    frequency
+        Fringe frequency ``(f_x, f_y)``, cycles per panel pixel.
+    contrast
+        Median fringe modulation (1 = perfect lens and camera).
+    rms
+        RMS phase residual of its own plane fit, lens periods.
+    peak_ratio
+        Second spectral peak over the first (near 1: ambiguous).
+    points
+        Grid points used.
+    estimate
+        The lens this set alone gives (``None`` when unusable).
+    used
+        Whether the joint fit used it.
+    note
+        Why not, or remarks.
+    """
+
+    name: str
+    frequency: tuple[float, float]
+    contrast: float
+    rms: float
+    peak_ratio: float
+    points: int
+    estimate: LensPlane | None
+    used: bool
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        plane = self.estimate
+        return {
+            "name": self.name,
+            "frequency": list(self.frequency),
+            "contrast": self.contrast,
+            "rms": self.rms,
+            "peak_ratio": self.peak_ratio,
+            "points": self.points,
+            "estimate": None if plane is None else [plane.p, plane.q, plane.center],
+            "used": self.used,
+            "note": self.note,
+        }
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """One lens model fitted to all fringes.
+
+    Attributes
+    ----------
+    name
+        ``"global"`` (one plane: pitch, slope, center) or ``"quadratic"`` (plus a
+        lens-sheet deformation ``d20·X² + d11·X·Y + d02·Y²``, lens periods, ``X, Y = ±1``
+        at the panel's edges: a pitch varying across the panel).
+    parameters
+        Fitted values by name (``p``, ``q``, ``center``, ``d20``, ``d11``, ``d02``).
+    uncertainty
+        1σ of each parameter (statistical, correlation-corrected).
+    rms
+        Weighted RMS phase residual, lens periods.
+    iterations, converged
+        Gauss–Newton bookkeeping.
+    """
+
+    name: str
+    parameters: dict[str, float]
+    uncertainty: dict[str, float]
+    rms: float
+    iterations: int
+    converged: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "name": self.name,
+            "parameters": self.parameters,
+            "uncertainty": self.uncertainty,
+            "rms": self.rms,
+            "iterations": self.iterations,
+            "converged": self.converged,
+        }
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """The outcome of a lens calibration.
+
+    Attributes
+    ----------
+    model
+        Name of the chosen model (``"global"`` or ``"quadratic"``).
+    model_reason
+        Why it was chosen, one line.
+    estimate
+        The lens (for ``quadratic``: the tangent plane at the panel's centre).
+    uncertainty
+        1σ of ``pitch`` (lenticules/inch), ``slope``, ``center`` (lens periods),
+        ``angle_degrees``, ``p`` and ``q``.
+    residuals
+        Wrapped phase residual of every grid point of the used sets (lens periods).
+    rms
+        Their weighted RMS, lens periods.
+    iterations, converged
+        Of the chosen model's fit.
+    models
+        Every model fitted (for the report).
+    sets
+        Every fringe set's own measurement.
+    homography
+        Panel → camera, ``(3, 3)``.
+    marker_rms
+        ChArUco reprojection RMS, camera px.
+    scale
+        Camera pixels per panel pixel at the panel's centre.
+    viewpoint
+        The camera position the centre was solved for.
+    """
+
+    model: str
+    model_reason: str
+    estimate: LensEstimate
+    uncertainty: dict[str, float]
+    residuals: NDArray[np.float64]
+    rms: float
+    iterations: int
+    converged: bool
+    models: tuple[ModelFit, ...]
+    sets: tuple[SetReport, ...]
+    homography: NDArray[np.float64]
+    marker_rms: float
+    scale: float
+    viewpoint: Viewpoint = field(default_factory=Viewpoint)
+
+    @property
+    def deformation(self) -> tuple[float, float, float] | None:
+        """``(d20, d11, d02)`` of the quadratic model when chosen, else None."""
+        if self.model != "quadratic":
+            return None
+        fit = next(m for m in self.models if m.name == "quadratic")
+        return (fit.parameters["d20"], fit.parameters["d11"], fit.parameters["d02"])
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready report (no per-point residuals)."""
+        return {
+            "model": self.model,
+            "model_reason": self.model_reason,
+            "estimate": self.estimate.to_dict(),
+            "uncertainty": self.uncertainty,
+            "rms": self.rms,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "models": [m.to_dict() for m in self.models],
+            "sets": [s.to_dict() for s in self.sets],
+            "homography": self.homography.tolist(),
+            "marker_rms": self.marker_rms,
+            "scale": self.scale,
+            "viewpoint": {
+                "offset_mm": list(self.viewpoint.offset_mm),
+                "distance_mm": self.viewpoint.distance_mm,
+            },
+        }
+
+    def to_profile(
+        self,
+        assumed: DisplayProfile,
+        *,
+        origin: str | None = None,
+        serial: str | None = None,
+        created: datetime | None = None,
+    ) -> DisplayProfile:
+        """A new profile: ``assumed`` with the measured lens and camera-calibration provenance.
+
+        Parameters
+        ----------
+        assumed
+            The profile the patterns were built from (panel, viewing, identity).
+        origin
+            Where the captures came from (a folder), for the provenance.
+        serial
+            The unit's serial, replacing the assumed profile's (a template has none).
+        created
+            Timestamp (default: now, UTC).
+        """
+        lens: Lens = assumed.lens.model_copy(
+            update={
+                "pitch": self.estimate.pitch,
+                "slope": self.estimate.slope,
+                "center": self.estimate.center,
+            }
+        )
+        fits = {m.name: m for m in self.models}
+        residuals = {"rms_lens_periods": self.rms}
+        residuals.update({f"rms_{name}": fit.rms for name, fit in fits.items()})
+        if self.model == "quadratic":
+            residuals.update({k: fits["quadratic"].parameters[k] for k in ("d20", "d11", "d02")})
+        used = ", ".join(s.name for s in self.sets if s.used)
+        provenance = Provenance(
+            source="camera-calibration",
+            nominal=False,
+            created=created or datetime.now(UTC),
+            method=(
+                f"lfd calibrate: phase-shifted moiré, sets {used}; model {self.model} "
+                f"({self.model_reason})"
+            ),
+            origin=origin,
+            notes=(
+                f"measured from {self.viewpoint.distance_mm or 'the nominal'} mm, offset "
+                f"{self.viewpoint.offset_mm} mm; uncertainties are 1σ statistical"
+            ),
+            residuals=residuals,
+            uncertainty=dict(self.uncertainty),
+        )
+        identity = assumed.identity
+        if serial is not None:
+            identity = identity.model_copy(update={"serial": serial})
+        updated = assumed.model_copy(
+            update={"lens": lens, "provenance": provenance, "identity": identity}
+        )
+        # model_copy does not validate: check the new values as a loaded profile would be.
+        return DisplayProfile.model_validate(updated.model_dump())
