@@ -9,4 +9,23 @@ its own dependencies when imported:
 - :mod:`conversion.interlace`: quilt -> native panel image, subpixel exact
   (``interlace(quilt, params, layout, method="fast", filter="nearest")``).
 - :mod:`conversion.bench_interlace`: the interlacer benchmark (``lfd bench interlace``).
+- :func:`conversion.convert` (:mod:`conversion.pipeline`): a 2D picture and its depth to a
+  quilt and a panel image (the EYE3 converter); :func:`conversion.render_views`: views
+  at given camera positions. Loaded on first use.
 """
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["convert", "render_views"]
+
+
+def __getattr__(name: str) -> Any:
+    # Lazy: `import conversion` stays free of numpy, OpenCV and numba.
+    if name in ("convert", "render_views"):
+        import importlib
+
+        module = importlib.import_module("conversion.pipeline")
+        return getattr(module, name)
+    raise AttributeError(f"module 'conversion' has no attribute {name!r}")

@@ -1,0 +1,1 @@
+"""Benchmarks run as scripts (``python -m bench.convert_bench``); they measure and print."""

@@ -1,0 +1,463 @@
+"""The converter benchmark: quality against time (measures and prints; never a test).
+
+::
+
+    python -m bench.convert_bench [--data ../shared/data] [--scenes N] [--chart PNG]
+                                  [--json OUT.json] [--skip-speed]
+
+What it measures
+----------------
+(a) **Middlebury** 2005/2006 HalfSize (``../shared/data/middlebury_2005_2006_halfsize``):
+    views 0, 2–6 rendered from view 1 and its ground-truth disparity (``disp1``: value/8
+    pixels per view step, 0 = unknown) and compared with the real photos.
+(b) **Synthetic** scenes ray-cast by :mod:`conversion.samples` with exact depth: the
+    centre camera's picture and depth in, every camera of a 40° rig as ground truth.
+
+Per method: PSNR and SSIM over each view (leaving out the border strip the source
+cannot see: the per-row run of render holes touching the frame edge the content moves
+away from) and over the disoccluded pixels only (the other render holes); the Lai et al.
+2018 warp error between adjacent views (flow and occlusion mask from the ground-truth
+views, border strips left out); render+inpaint time per view.
+
+Methods: ``baseline`` (nearest-pixel forward warp + OpenCV Telea per view: the naive
+DIBR), the splatting renderer with ``telea``, ``ns``, ``layered`` (the default) and
+``layered`` with Navier–Stokes inside, plus settings (no edge growth; view counts and
+resolutions on the synthetic scene). Speed: rendering + masks of 1080p views, and
+``lfd convert`` of a 1536×2048 picture with given depth to the Looking Glass Portrait.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = REPO.parent / "shared" / "data"
+
+#: name -> (render method, inpaint method, inpaint options, extra render_views options)
+METHODS: dict[str, tuple[str, str, dict[str, Any], dict[str, Any]]] = {
+    "baseline (nearest + telea)": ("nearest", "telea", {}, {"grow": 0}),
+    "splat + telea": ("splat", "telea", {}, {}),
+    "splat + ns": ("splat", "ns", {}, {}),
+    "layered (default)": ("splat", "layered", {}, {}),
+    "layered, ns inside": ("splat", "layered", {"inner": "ns"}, {}),
+    "layered, no edge growth": ("splat", "layered", {}, {"grow": 0}),
+}
+
+
+@dataclass
+class Score:
+    """Mean scores of one method on one dataset."""
+
+    method: str
+    dataset: str
+    psnr: float
+    ssim: float
+    psnr_holes: float
+    ssim_holes: float
+    warp_error: float
+    ms_per_view: float
+    views: int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _evaluation_masks(
+    disparity: np.ndarray, positions: np.ndarray, height: int, width: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Border strips (the source cannot see) and disocclusions, from a splat render."""
+    from conversion.depth.cleanup import fill_unknown_depth
+    from conversion.render import render_views
+
+    filled = fill_unknown_depth(disparity)
+    holes = render_views(np.zeros((height, width, 1), np.uint8), filled, positions).holes
+    border = np.zeros_like(holes)
+    for index, p in enumerate(positions):
+        if p == 0:
+            continue
+        row_holes = holes[index]
+        if p > 0:  # content moves left: the strip is at the right edge
+            run = np.cumprod(row_holes[:, ::-1], axis=1)[:, ::-1].astype(bool)
+        else:
+            run = np.cumprod(row_holes, axis=1).astype(bool)
+        border[index] = run
+    return border, holes & ~border
+
+
+def _score_views(
+    rendered: np.ndarray,
+    truth: np.ndarray,
+    border: np.ndarray,
+    disoccluded: np.ndarray,
+) -> dict[str, float]:
+    """Mean PSNR/SSIM over the views (border left out) and over disoccluded pixels."""
+    from conversion.metrics import psnr, ssim
+
+    values: dict[str, list[float]] = {"psnr": [], "ssim": [], "psnr_holes": [], "ssim_holes": []}
+    for index in range(len(rendered)):
+        keep = ~border[index]
+        values["psnr"].append(psnr(rendered[index], truth[index], mask=keep))
+        values["ssim"].append(ssim(rendered[index], truth[index], mask=keep))
+        if disoccluded[index].sum() >= 20:
+            values["psnr_holes"].append(
+                psnr(rendered[index], truth[index], mask=disoccluded[index])
+            )
+            values["ssim_holes"].append(
+                ssim(rendered[index], truth[index], mask=disoccluded[index])
+            )
+    return {
+        key: float(np.mean([x for x in v if math.isfinite(x)])) if v else math.nan
+        for key, v in values.items()
+    }
+
+
+def _run_method(
+    name: str,
+    image: np.ndarray,
+    depth: np.ndarray,
+    positions: np.ndarray,
+    kind_options: dict[str, Any],
+) -> tuple[np.ndarray, float]:
+    from conversion.pipeline import render_views
+
+    render_method, inpaint, inpaint_options, extra = METHODS[name]
+    started = time.perf_counter()
+    result = render_views(
+        image,
+        depth,
+        positions,
+        render_method=render_method,
+        inpaint=inpaint,
+        inpaint_options=inpaint_options,
+        **kind_options,
+        **extra,
+    )
+    return result.views, time.perf_counter() - started
+
+
+def middlebury(data: Path, scenes: int | None, methods: list[str]) -> list[Score]:
+    """Render views 0, 2–6 from view 1 + disp1 and score them against the photos."""
+    from conversion.imageio import read_image
+    from conversion.inputs import load_depth
+    from conversion.metrics import flow_pairs, warp_error
+
+    folder = data / "middlebury_2005_2006_halfsize"
+    names = sorted(p.name for p in folder.iterdir() if (p / "disp1.png").exists())[:scenes]
+    positions = np.array([-1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0])  # views 0..6 from view 1
+    per_method: dict[str, list[dict[str, float]]] = {m: [] for m in methods}
+    for scene in names:
+        source = read_image(folder / scene / "view1.png")
+        depth = load_depth(folder / scene / "disp1.png", "disparity", invalid=0)
+        truth = np.stack([read_image(folder / scene / f"view{j}.png") for j in range(7)])
+        height, width = source.shape[:2]
+        disparity = depth.values / 8.0
+        border, disoccluded = _evaluation_masks(disparity, positions, height, width)
+        flows = flow_pairs(truth)
+        for method in methods:
+            views, seconds = _run_method(
+                method,
+                source,
+                depth,
+                positions,
+                {"depth_kind": "disparity", "disparity_scale": 0.125},
+            )
+            # Score views 0, 2..6 (view 1 is the source); the warp error runs over 0..6.
+            others = [0, 2, 3, 4, 5, 6]
+            scores = _score_views(views[others], truth[others], border[others], disoccluded[others])
+            scores["warp_error"] = warp_error(views, flows=flows, exclude=border).mean
+            scores["ms_per_view"] = 1000.0 * seconds / len(positions)
+            per_method[method].append(scores)
+        print(f"  middlebury {scene}: done", file=sys.stderr)
+    return [_mean(method, "middlebury", rows, 7) for method, rows in per_method.items()]
+
+
+def _mean(
+    method: str, dataset: str, rows: list[dict[str, float]], views: int, **extra: Any
+) -> Score:
+    def avg(key: str) -> float:
+        values = [r[key] for r in rows if math.isfinite(r[key])]
+        return float(np.mean(values)) if values else math.nan
+
+    return Score(
+        method=method,
+        dataset=dataset,
+        psnr=avg("psnr"),
+        ssim=avg("ssim"),
+        psnr_holes=avg("psnr_holes"),
+        ssim_holes=avg("ssim_holes"),
+        warp_error=avg("warp_error"),
+        ms_per_view=avg("ms_per_view"),
+        views=views,
+        extra=extra,
+    )
+
+
+def synthetic(methods: list[str], settings: list[tuple[int, int, int]]) -> list[Score]:
+    """Ray-cast scenes: centre view + exact depth in, every rig camera as ground truth."""
+    from conversion.geometry import camera_rig
+    from conversion.metrics import flow_pairs, warp_error
+    from conversion.samples import DEFAULT_SCENE, Pole, Scene, Sphere, raycast
+
+    second = Scene(
+        wall_z=1.6,
+        floor_y=0.32,
+        spheres=(
+            Sphere((0.15, 0.05, 0.7), 0.09, (0.2, 0.8, 0.3), (0.1, 0.3, 0.1), 12.0),
+            Sphere((-0.2, -0.08, 1.0), 0.18, (0.9, 0.9, 0.2), (0.5, 0.2, 0.6), 6.0),
+        ),
+        poles=(Pole(-0.32, 0.85, 0.004, -0.35), Pole(0.05, 1.3, 0.01, -0.2)),
+    )
+    scores: list[Score] = []
+    for views, width, height in settings:
+        per_method: dict[str, list[dict[str, float]]] = {m: [] for m in methods}
+        for scene in (DEFAULT_SCENE, second):
+            cameras = camera_rig(views, 40.0, width, height)
+            truth_and_depth = [raycast(scene, camera, width, height) for camera in cameras]
+            truth = np.stack([t for t, _ in truth_and_depth])
+            (source_camera,) = camera_rig(1, 40.0, width, height)
+            source, z = raycast(scene, source_camera, width, height)
+            positions = np.array([c.x for c in cameras])
+            fx = cameras[0].fx
+            disparity = (fx * (1.0 / z - 1.0)).astype(np.float32)
+            border, disoccluded = _evaluation_masks(disparity, positions, height, width)
+            flows = flow_pairs(truth)
+            for method in methods:
+                rendered, seconds = _run_method(
+                    method,
+                    source,
+                    z,
+                    positions,
+                    {"depth_kind": "metric", "fx": fx, "focal_distance": 1.0},
+                )
+                row = _score_views(rendered, truth, border, disoccluded)
+                row["warp_error"] = warp_error(rendered, flows=flows, exclude=border).mean
+                row["ms_per_view"] = 1000.0 * seconds / views
+                per_method[method].append(row)
+        for method, rows in per_method.items():
+            scores.append(_mean(method, f"synthetic {views} views {width}x{height}", rows, views))
+        print(f"  synthetic {views} views {width}x{height}: done", file=sys.stderr)
+    return scores
+
+
+def render_speed(repeat: int = 5) -> dict[str, float]:
+    """Rendering + hole masks of 1080p views (blocky random disparity, ±2 % shifts)."""
+    from conversion.render import render_views
+
+    rng = np.random.default_rng(0)
+    height, width = 1080, 1920
+    image = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
+    blocks = rng.random((height // 60 + 1, width // 60 + 1)) * 0.02 * width
+    disparity = np.kron(blocks, np.ones((60, 60)))[:height, :width].astype(np.float32)
+    disparity += np.linspace(0, 3, width, dtype=np.float32)[None, :]
+    positions = np.linspace(-1, 1, 40)
+    out: dict[str, float] = {}
+    # Steady state: the kernel into reused output buffers (as a video loop would run).
+    from conversion.render._kernels import nearest_rows, splat_rows
+
+    views = np.empty((8, height, width, 3), np.uint8)
+    holes = np.empty((8, height, width), np.bool_)
+    no_depth = np.empty((1, 1, 1), np.float32)
+    for name, call in (
+        (
+            "splat",
+            lambda p: splat_rows(
+                image, disparity, p, 0.0, 1.0, True, views, holes, no_depth, False
+            ),
+        ),
+        ("nearest", lambda p: nearest_rows(image, disparity, p, 0.0, views, holes)),
+    ):
+        call(positions[:8])
+        times = []
+        for start in range(0, 40, 8):
+            began = time.perf_counter()
+            call(np.ascontiguousarray(positions[start : start + 8]))
+            times.append((time.perf_counter() - began) / 8)
+        out[f"{name} kernel into reused buffers, ms/view (median over 5 × 8 views)"] = 1000 * float(
+            np.median(times)
+        )
+        out[f"{name} kernel into reused buffers, ms/view (best)"] = 1000 * float(np.min(times))
+    for method in ("splat", "nearest"):
+        render_views(image, disparity, positions[:2], method=method)  # compile / load
+        times = []
+        for _ in range(repeat):
+            started = time.perf_counter()
+            render_views(image, disparity, positions, method=method)
+            times.append(time.perf_counter() - started)
+        out[f"{method} render_views (new output arrays), ms/view (median of {repeat} × 40)"] = (
+            1000 * float(np.median(times)) / 40
+        )
+        out[f"{method} ms/view (best)"] = 1000 * float(np.min(times)) / 40
+    return out
+
+
+def convert_speed(repeat: int = 3) -> dict[str, float]:
+    """``lfd convert`` of a 1536×2048 picture with given depth → Portrait (48 views)."""
+    import cv2
+
+    from conversion.pipeline import convert, write_conversion
+    from conversion.samples import sample_picture
+
+    folder = Path(tempfile.mkdtemp(prefix="lfd-bench-"))
+    picture, z = sample_picture(384, 512)
+    picture = cv2.resize(picture, (1536, 2048), interpolation=cv2.INTER_LINEAR)
+    z = cv2.resize(z.astype(np.float32), (1536, 2048), interpolation=cv2.INTER_NEAREST)
+    cv2.imwrite(str(folder / "in.png"), picture[:, :, ::-1])
+    np.save(folder / "in_z.npy", z)
+    out: dict[str, float] = {}
+    warm = []
+    for _ in range(repeat + 1):
+        started = time.perf_counter()
+        result = convert(folder / "in.png", depth=folder / "in_z.npy", depth_kind="metric")
+        write_conversion(result, folder / "panel.png", quilt_path=folder)
+        warm.append(time.perf_counter() - started)
+    out["API, warm process, median s (read, convert, write panel + quilt)"] = float(
+        np.median(warm[1:])
+    )
+    cold = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "lfd",
+                "convert",
+                str(folder / "in.png"),
+                "--depth",
+                str(folder / "in_z.npy"),
+                "--depth-kind",
+                "metric",
+                "-o",
+                str(folder / "cli.png"),
+                "--quilt",
+                str(folder),
+            ],
+            check=True,
+            capture_output=True,
+            cwd=REPO,
+        )
+        cold.append(time.perf_counter() - started)
+    out["CLI, new process, median s (interpreter start included)"] = float(np.median(cold))
+    return out
+
+
+def chart(scores: list[Score], path: Path) -> None:
+    """Quality (PSNR, disoccluded PSNR, warp error) against time per view."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    datasets = ["middlebury", *sorted({s.dataset for s in scores if s.dataset != "middlebury"})]
+    datasets = [d for d in datasets if any(s.dataset == d for s in scores)][:3]
+    figure, axes = plt.subplots(len(datasets), 3, figsize=(15, 4.2 * len(datasets)), squeeze=False)
+    markers = dict(zip(METHODS, "osD^vP", strict=True))
+    colours = dict(
+        zip(
+            METHODS,
+            ["tab:red", "tab:blue", "tab:orange", "tab:green", "tab:olive", "tab:purple"],
+            strict=True,
+        )
+    )
+    for row, dataset in enumerate(datasets):
+        for column, (key, label) in enumerate(
+            [
+                ("psnr", "PSNR, whole view (dB)"),
+                ("psnr_holes", "PSNR, disoccluded pixels (dB)"),
+                ("warp_error", "warp error (lower is better)"),
+            ]
+        ):
+            axis = axes[row][column]
+            for score in scores:
+                if score.dataset != dataset:
+                    continue
+                axis.scatter(
+                    score.ms_per_view,
+                    getattr(score, key),
+                    marker=markers.get(score.method, "o"),
+                    s=70,
+                    label=score.method,
+                    color=colours.get(score.method),
+                )
+            axis.set_xlabel("render + inpaint time per view (ms)")
+            axis.set_ylabel(label)
+            axis.set_title(dataset)
+            axis.grid(alpha=0.3)
+        axes[row][0].legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+
+
+def _table(scores: list[Score]) -> str:
+    lines = [
+        "| dataset | method | PSNR dB | SSIM | PSNR holes dB | SSIM holes | warp error ×10⁻³ | ms/view |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for s in scores:
+        lines.append(
+            f"| {s.dataset} | {s.method} | {s.psnr:.2f} | {s.ssim:.4f} | {s.psnr_holes:.2f} | "
+            f"{s.ssim_holes:.3f} | {1000 * s.warp_error:.3f} | {s.ms_per_view:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--scenes", type=int, default=None, help="Middlebury scenes (default all)")
+    parser.add_argument(
+        "--chart", type=Path, default=REPO / "docs" / "converter_quality_vs_time.png"
+    )
+    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="2 scenes, one synthetic setting")
+    parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
+    args = parser.parse_args(argv)
+    if args.from_json is not None:
+        saved = json.loads(args.from_json.read_text())
+        scores = [Score(**row) for row in saved["scores"]]
+        print(_table(scores))
+        for key, value in saved.get("speed", {}).items():
+            print(f"- {key}: {value:.3f}")
+        if args.chart:
+            chart(scores, args.chart)
+        return 0
+    methods = list(METHODS)
+    scores: list[Score] = []
+    if (args.data / "middlebury_2005_2006_halfsize").is_dir():
+        scores += middlebury(args.data, 2 if args.quick else args.scenes, methods)
+    else:
+        print(f"Middlebury data not found under {args.data}: skipped", file=sys.stderr)
+    settings = [(9, 210, 280)] if args.quick else [(9, 420, 560), (25, 420, 560), (9, 210, 280)]
+    scores += synthetic(methods, settings)
+    speed = {} if args.skip_speed else {**render_speed(), **convert_speed()}
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"python {platform.python_version()}, {time.strftime('%Y-%m-%d')}"
+    )
+    print(_table(scores))
+    for key, value in speed.items():
+        print(f"- {key}: {value:.3f}")
+    if args.chart:
+        chart(scores, args.chart)
+        print(f"chart: {args.chart}")
+    if args.json:
+        args.json.write_text(
+            json.dumps({"scores": [asdict(s) for s in scores], "speed": speed}, indent=1)
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

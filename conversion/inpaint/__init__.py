@@ -1,0 +1,161 @@
+"""Fill the disocclusions of rendered views: a registry of mask-guided inpainting methods.
+
+Methods (:data:`INPAINT_METHODS`, one module each, imported only when used):
+
+- ``"none"``: :mod:`conversion.inpaint.none`, holes stay black (see them).
+- ``"telea"``, ``"ns"``: :mod:`conversion.inpaint.telea`, :mod:`conversion.inpaint.ns`,
+  OpenCV's fast-marching (Telea 2004) and Navier–Stokes (Bertalmio et al. 2001)
+  inpainting, each view on its own (so neighbouring views may disagree).
+- ``"layered"`` (default): :mod:`conversion.inpaint.layered`, the multi-view-consistent
+  fill: the background behind depth edges is inpainted **once**, in the source view, as
+  a second layer with its own depth, and rendered under the first layer, so every view
+  shows the same filled content.
+- ``"diffusion"``: :mod:`conversion.inpaint.diffusion`, a mask-guided diffusers
+  inpainting pipeline with local weights (diffusers and torch load only there).
+
+Every method module exposes ``inpaint(request: InpaintRequest, **options) -> views``.
+:func:`inpaint` is the one dispatcher: it validates the name, turns a missing module or
+library into :class:`~lfd.errors.BackendUnavailableError`, and **enforces the mask**:
+pixels outside a view's hole mask are always the rendered pixels, whatever the method
+returns.
+
+Public API
+----------
+- :class:`InpaintRequest`
+- :data:`INPAINT_METHODS`, :data:`DEFAULT_INPAINT`
+- :func:`inpaint` ``(request, method="layered", **options) -> NDArray``
+- :func:`method_available` ``(name) -> bool``
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from lfd.errors import BackendUnavailableError, InputError
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from conversion.render import RenderedViews
+
+__all__ = ["DEFAULT_INPAINT", "INPAINT_METHODS", "InpaintRequest", "inpaint", "method_available"]
+
+#: Method name -> (module, function, libraries it needs, install hint).
+INPAINT_METHODS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
+    "none": ("conversion.inpaint.none", "inpaint", (), ""),
+    "telea": ("conversion.inpaint.telea", "inpaint", (), ""),
+    "ns": ("conversion.inpaint.ns", "inpaint", (), ""),
+    "layered": ("conversion.inpaint.layered", "inpaint", (), ""),
+    "diffusion": (
+        "conversion.inpaint.diffusion",
+        "inpaint",
+        ("torch", "diffusers"),
+        "pip install 'lfd[ml]' diffusers",
+    ),
+}
+
+#: The default method: consistent across views, CPU-only, no weights.
+DEFAULT_INPAINT = "layered"
+
+
+@dataclass(frozen=True, slots=True)
+class InpaintRequest:
+    """Everything an inpainting method may use.
+
+    Attributes
+    ----------
+    image
+        ``(H, W, 3)`` uint8 source picture at view resolution.
+    disparity
+        ``(H, W)`` float32 cleaned disparity per unit of position (finite).
+    positions
+        ``(N,)`` camera positions of the views.
+    rendered
+        The first-layer render: ``views (N, H, W, 3)``, ``holes (N, H, W)`` and
+        ``depth (N, H, W)`` (rendered disparity, −inf at holes).
+    gap
+        The renderer's surface-joining threshold, pixels.
+    render_method
+        The renderer used (``"splat"``), for methods that render again.
+    """
+
+    image: NDArray[np.uint8]
+    disparity: NDArray[np.float32]
+    positions: NDArray[np.float64]
+    rendered: RenderedViews
+    gap: float
+    render_method: str = "splat"
+
+
+def _load(name: str) -> Callable[..., Any]:
+    entry = INPAINT_METHODS.get(name)
+    if entry is None:
+        raise InputError(f"unknown inpaint method {name!r} (valid: {', '.join(INPAINT_METHODS)})")
+    module_name, attribute, libraries, hint = entry
+    for library in libraries:
+        if importlib.util.find_spec(library) is None:
+            raise BackendUnavailableError(name, hint=hint, reason=f"{library} is not installed")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise BackendUnavailableError(
+            name, hint=hint, reason=f"cannot import {module_name}: {error}"
+        ) from error
+    return getattr(module, attribute)  # type: ignore[no-any-return]
+
+
+def method_available(name: str) -> bool:
+    """Whether an inpainting method can run here (module and libraries installed)."""
+    entry = INPAINT_METHODS.get(name)
+    if entry is None:
+        return False
+    try:
+        found = importlib.util.find_spec(entry[0]) is not None
+    except (ImportError, ValueError):
+        return False
+    return found and all(importlib.util.find_spec(lib) is not None for lib in entry[2])
+
+
+def inpaint(request: InpaintRequest, method: str = DEFAULT_INPAINT, **options: Any) -> NDArray[Any]:
+    """Fill the holes of rendered views.
+
+    Parameters
+    ----------
+    request
+        The source, its disparity, the positions and the first-layer render.
+    method
+        A key of :data:`INPAINT_METHODS`.
+    **options
+        Passed to the method (``telea``/``ns``: ``radius``; ``layered``: ``inner``,
+        ``margin``).
+
+    Returns
+    -------
+    NDArray[np.uint8]
+        ``(N, H, W, 3)``: the rendered views, with only their hole pixels changed.
+
+    Raises
+    ------
+    InputError
+        Unknown method (the message lists the valid names) or a result of the wrong shape.
+    BackendUnavailableError
+        The method's module or libraries are missing (``diffusion``).
+    """
+    import numpy as np
+
+    function = _load(method)
+    views = request.rendered.views
+    filled = np.asarray(function(request, **options))
+    if filled.shape != views.shape:
+        raise InputError(
+            f"inpaint method {method!r} returned shape {filled.shape}, expected {views.shape}"
+        )
+    holes = request.rendered.holes
+    out = views.copy()
+    out[holes] = filled.astype(views.dtype, copy=False)[holes]
+    return out

@@ -1,0 +1,240 @@
+"""``lfd convert``: a 2D picture to a quilt and an interlaced panel image.
+
+::
+
+    lfd convert INPUT [--profile P] -o OUT.png [--quilt Q.png] [--views-dir D]
+                [--depth FILE [--depth-kind K] [--depth-invalid V] | --depth-model NAME]
+                [--rgbd-input [--rgbd-side S] [--rgbd-near N]]
+                [--inpaint METHOD] [--views N] [--depthiness K] [--fit cover|contain]
+                [--preview P.gif] [--rgbd-out R.png]
+
+Depth: ``--depth FILE`` (given), else ``--depth-model NAME``, else the best installed
+model, else the embedded heuristic (which says it is a guess). ``--rgbd-input``: INPUT
+is a Looking Glass RGB-D image (colour left, depth right, white = near).
+See :func:`conversion.pipeline.convert`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import click
+
+__all__ = ["convert", "progress_display"]
+
+DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
+DEPTH_MODEL_NAMES: tuple[str, ...] = ("auto", "heuristic", "depth-anything-v2")
+INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion")
+
+#: The progress display appears only for work that has already taken this long (s).
+PROGRESS_DELAY_S = 1.0
+
+
+@contextlib.contextmanager
+def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
+    """A rich progress bar on stderr that appears only once the work takes ``delay_s``.
+
+    Yields a ``progress(stage, fraction)`` callback; on a non-terminal it does nothing.
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield lambda stage, fraction: None
+        return
+    bar = Progress(
+        TextColumn("{task.description:<10}"), BarColumn(), TimeElapsedColumn(), console=console
+    )
+    task = bar.add_task("convert", total=1.0)
+    timer = threading.Timer(delay_s, bar.start)
+    timer.daemon = True
+    timer.start()
+
+    def update(stage: str, fraction: float) -> None:
+        bar.update(task, completed=fraction, description=stage)
+
+    try:
+        yield update
+    finally:
+        timer.cancel()
+        bar.stop()
+
+
+@click.command()
+@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--profile",
+    "profile_name",
+    default="lkg-portrait",
+    show_default=True,
+    help="Profile: a file, a stored serial or a model id.",
+)
+@click.option(
+    "-o",
+    "--out",
+    "out_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The interlaced panel image (PNG).",
+)
+@click.option(
+    "--quilt",
+    "quilt_path",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Also write the quilt (standard name added when missing).",
+)
+@click.option(
+    "--views-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Also write view_NN.png and mask_NN.png here.",
+)
+@click.option(
+    "--depth",
+    "depth_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Depth file (PNG/TIFF/.npy/PFM).",
+)
+@click.option(
+    "--depth-kind", type=click.Choice(DEPTH_KIND_NAMES), default="inverse", show_default=True
+)
+@click.option("--depth-invalid", type=float, default=None, help="Depth value meaning unknown.")
+@click.option(
+    "--depth-model",
+    type=click.Choice(DEPTH_MODEL_NAMES),
+    default="auto",
+    show_default=True,
+    help="Depth without --depth.",
+)
+@click.option(
+    "--rgbd-input", is_flag=True, help="INPUT is an RGB-D image (colour and depth side by side)."
+)
+@click.option(
+    "--rgbd-side",
+    type=click.Choice(["right", "left", "bottom", "top"]),
+    default="right",
+    show_default=True,
+)
+@click.option(
+    "--rgbd-near", type=click.Choice(["white", "black"]), default="white", show_default=True
+)
+@click.option(
+    "--inpaint",
+    "inpaint_method",
+    type=click.Choice(INPAINT_NAMES),
+    default="layered",
+    show_default=True,
+)
+@click.option(
+    "--views",
+    "view_count",
+    type=click.IntRange(1, 256),
+    default=None,
+    help="Number of views (default: the profile's quilt).",
+)
+@click.option(
+    "--depthiness",
+    type=click.FloatRange(min=0),
+    default=1.0,
+    show_default=True,
+    help="Scales the depth range.",
+)
+@click.option("--fit", type=click.Choice(["cover", "contain"]), default="cover", show_default=True)
+@click.option(
+    "--preview",
+    "preview_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="A GIF/WebP/MP4 sweep of the views.",
+)
+@click.option(
+    "--rgbd-out",
+    "rgbd_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also write an RGB-D image.",
+)
+def convert(
+    input_path: Path,
+    profile_name: str,
+    out_path: Path,
+    quilt_path: Path | None,
+    views_dir: Path | None,
+    depth_path: Path | None,
+    depth_kind: str,
+    depth_invalid: float | None,
+    depth_model: str,
+    rgbd_input: bool,
+    rgbd_side: str,
+    rgbd_near: str,
+    inpaint_method: str,
+    view_count: int | None,
+    depthiness: float,
+    fit: str,
+    preview_path: Path | None,
+    rgbd_path: Path | None,
+) -> None:
+    """Convert a 2D picture (and its depth) into a panel image and a quilt."""
+    from conversion.pipeline import convert as run_convert
+    from conversion.pipeline import write_conversion
+    from lfd.errors import InputError
+
+    if rgbd_input and depth_path is not None:
+        raise InputError("give either --rgbd-input or --depth, not both")
+    started = time.perf_counter()
+    image: Any = input_path
+    depth: Any = depth_path
+    if rgbd_input:
+        from conversion.imageio import read_image
+        from conversion.inputs import split_rgbd
+
+        image, depth = split_rgbd(
+            read_image(input_path, alpha="drop"),
+            depth_side=rgbd_side,
+            near=rgbd_near,  # type: ignore[arg-type]
+        )
+    with progress_display() as progress:
+        result = run_convert(
+            image,
+            profile=profile_name,
+            depth=depth,
+            depth_kind=depth_kind,
+            depth_invalid=depth_invalid,
+            depth_model=depth_model,
+            inpaint=inpaint_method,
+            views=view_count,
+            depthiness=depthiness,
+            fit=fit,  # type: ignore[arg-type]
+            progress=progress,
+        )
+        progress("write", 1.0)
+        written = write_conversion(
+            result,
+            out_path,
+            quilt_path=quilt_path,
+            views_dir=views_dir,
+            preview_path=preview_path,
+            rgbd_path=rgbd_path,
+        )
+    for note in result.warnings:
+        click.echo(f"note     {note}", err=True)
+    layout = result.layout
+    click.echo(
+        f"profile  {result.profile_name} ({result.panel.shape[1]}x{result.panel.shape[0]}, "
+        f"{layout.view_count} views of {layout.tile_width}x{layout.tile_height})"
+    )
+    guess = " (a rough guess)" if result.depth.is_guess else ""
+    click.echo(f"depth    {result.depth.backend}{guess}; inpaint {inpaint_method}")
+    for kind, path in written.items():
+        click.echo(f"{kind:<8} {path}")
+    click.echo(
+        f"took     {time.perf_counter() - started:.2f} s; show it with: lfd show {written['panel']}"
+    )

@@ -1,0 +1,143 @@
+"""``lfd views``: render views of an image at given camera positions (the expert path).
+
+::
+
+    lfd views IMAGE --depth FILE --depth-kind disparity|metric|inverse
+              [--disparity-scale S] [--fx F --focal-distance D]
+              --positions P1,P2,... --out DIR [--inpaint METHOD] [--depth-invalid V]
+
+With ``disparity``, a pixel at ``x`` lands at ``x − p·value·S``; with ``metric``, at
+``x − fx·p·(1/Z − 1/D)``. Writes ``DIR/view_00.png …`` in the order given, and
+``DIR/mask_00.png …`` (255 = a hole the renderer left: a disocclusion or a part the
+source frame does not reach). See :func:`conversion.pipeline.render_views`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from lfd.errors import InputError
+
+__all__ = ["parse_positions", "views"]
+
+# Spelled out so `lfd views --help` imports no numpy; tests check them against the modules.
+DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
+INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion")
+
+
+def parse_positions(text: str) -> list[float]:
+    """``"-1,0,0.5"`` -> ``[-1.0, 0.0, 0.5]``; a one-line :class:`InputError` otherwise."""
+    import math
+
+    values: list[float] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            value = float(part)
+        except ValueError:
+            raise InputError(f"--positions: {part!r} is not a number") from None
+        if not math.isfinite(value):
+            raise InputError(f"--positions: {part!r} is not finite")
+        values.append(value)
+    if not values:
+        raise InputError("--positions needs at least one number (e.g. -1,0,1)")
+    return values
+
+
+@click.command()
+@click.argument("image", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--depth",
+    "depth_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Depth file: 8/16-bit PNG or TIFF, .npy, or PFM.",
+)
+@click.option(
+    "--depth-kind",
+    type=click.Choice(DEPTH_KIND_NAMES),
+    required=True,
+    help="What the depth values are.",
+)
+@click.option(
+    "--disparity-scale",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="disparity: pixels per unit of position per depth value.",
+)
+@click.option("--fx", type=float, default=None, help="metric/inverse: focal length, pixels.")
+@click.option(
+    "--focal-distance",
+    type=float,
+    default=None,
+    help="metric/inverse: depth of the focal plane (no motion), scene units.",
+)
+@click.option(
+    "--positions",
+    "positions_text",
+    required=True,
+    metavar="P1,P2,...",
+    help="Camera offsets, in output order.",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder for view_NN.png and mask_NN.png.",
+)
+@click.option(
+    "--inpaint",
+    "inpaint_method",
+    type=click.Choice(INPAINT_NAMES),
+    default="none",
+    show_default=True,
+    help="How holes are filled.",
+)
+@click.option(
+    "--depth-invalid", type=float, default=None, help="Depth value meaning unknown (Middlebury: 0)."
+)
+def views(
+    image: Path,
+    depth_path: Path,
+    depth_kind: str,
+    disparity_scale: float,
+    fx: float | None,
+    focal_distance: float | None,
+    positions_text: str,
+    out_dir: Path,
+    inpaint_method: str,
+    depth_invalid: float | None,
+) -> None:
+    """Render views of IMAGE from cameras at --positions, with hole masks."""
+    import time
+
+    from conversion.pipeline import render_views
+    from conversion.quilt import write_view_folder
+
+    positions = parse_positions(positions_text)
+    started = time.perf_counter()
+    result = render_views(
+        image,
+        depth_path,
+        positions,
+        depth_kind=depth_kind,
+        disparity_scale=disparity_scale,
+        fx=fx,
+        focal_distance=focal_distance,
+        depth_invalid=depth_invalid,
+        inpaint=inpaint_method,
+    )
+    files = write_view_folder(out_dir, result.views)
+    write_view_folder(out_dir, result.holes.astype("uint8") * 255, prefix="mask_")
+    for note in result.warnings:
+        click.echo(f"note     {note}", err=True)
+    holes = float(result.holes.mean()) * 100
+    click.echo(f"views    {len(files)} in {out_dir} (view_00.png ..., mask_00.png ...)")
+    click.echo(f"holes    {holes:.2f} % of pixels, filled with '{inpaint_method}'")
+    click.echo(f"took     {time.perf_counter() - started:.2f} s")
