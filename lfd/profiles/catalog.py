@@ -5,6 +5,13 @@ Serial prefixes and hardware names are from LKG-Toolkit ``Device/Calibration.cs`
 (`looking-glass-notes.md` §1.3). The per-model nominal values (panel, DPI, view
 cone, quilt preset, typical lens) live as template profiles in the ``profiles/``
 data folder, one file per model id listed here (:mod:`lfd.profiles.library`).
+
+Not in the catalog, because no public source gives their nominal lens values: the Go in
+landscape (serial prefix ``LKG-G``, 2560x1440, reserved in LKG-Toolkit), the prototype
+(``LKG-Q``), the 27" Gen3 units (Kitware's ``27_gen3_l/p``, no known prefix) and the 65"
+portrait (Bridge template list only). Their units still import from their own
+``visual.json``; the model id is then ``looking-glass-unknown`` unless the panel size
+identifies a model.
 """
 
 from __future__ import annotations
