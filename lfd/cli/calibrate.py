@@ -1,7 +1,12 @@
-"""``lfd calibrate``: measure a panel's lens with a camera (patterns, simulate, solve).
+"""``lfd calibrate``: measure a panel's lens and tone with a camera.
 
 ::
 
+    lfd calibrate --camera SOURCE --profile P [--out NEW.json] [--store] [--serial S]
+                  [--display auto|NAME|INDEX] [--no-window] [--passes 2] [--no-tone]
+                  [--tone-levels 16] [--camera-curve srgb|linear|gamma:G|debevec]
+                  [--cube OUT.cube] [--report REPORT.json]
+                  [--sim-set KEY=VALUE ...] [--sim-optic KEY=VALUE ...]
     lfd calibrate patterns --profile P --out DIR [--steps 4] [--encoding gamma:2.2]
     lfd calibrate simulate --profile TRUE --patterns DIR --out DIR
                            [--camera CAMERA.json] [--set KEY=VALUE ...]
@@ -10,12 +15,27 @@
                         [--format lfd|looking-glass] [--camera-curve srgb]
                         [--camera-offset X Y] [--camera-distance MM] [--serial S]
                         [--report REPORT.json]
+    lfd calibrate tone patterns --profile P --out DIR [--levels 16] [--no-brackets]
+                                [--compensate]  (verification frames for P's colour)
+    lfd calibrate tone simulate --profile TRUE --patterns DIR --out DIR [--set ...] [--optic ...]
+    lfd calibrate tone solve --profile P --patterns DIR --captures DIR --out NEW.json
+                             [--camera-curve srgb|...|debevec] [--cube OUT.cube] [--report R.json]
+    lfd calibrate tone verify --profile P --patterns DIR --captures DIR [--out NEW.json]
+
+``--camera`` runs the live path (:mod:`calibration.live`): each pattern is shown through
+lfd's full-screen output window on the panel's monitor and photographed with an OpenCV
+``VideoCapture`` (SOURCE: a camera index, a stream URL, or ``sim:TRUE`` for a simulated
+camera backed by the simulator, TRUE a profile or a ``truth.json``); lens passes coarse
+to fine, then the tone ramps, a verification on re-captured compensated ramps, and the
+result written to ``--out`` and/or the user store (``--store``, by serial).
+``--no-window`` (simulated cameras only) skips the window.
 
 ``patterns`` writes the images to show 1:1 on the panel and ``manifest.json``;
 ``simulate`` photographs them with a simulated camera (ground truth in ``truth.json``);
 ``solve`` matches captures to patterns by file stem, solves pitch, slope and center with
 their uncertainties, and writes a new profile (atomically) with camera-calibration
-provenance. Heavy modules load only when a subcommand runs.
+provenance. ``tone ...`` does the same for the tone response (:mod:`calibration.tone`).
+Heavy modules load only when a subcommand runs.
 """
 
 from __future__ import annotations
@@ -28,9 +48,208 @@ import click
 __all__ = ["calibrate"]
 
 
-@click.group("calibrate")
-def calibrate() -> None:
-    """Measure a panel's lens (and tone) with a camera."""
+@click.group("calibrate", invoke_without_command=True)
+@click.option(
+    "--camera",
+    "camera_source",
+    default=None,
+    metavar="INDEX|URL|sim:TRUE",
+    help="Live: the camera (index, URL, or sim:PROFILE_OR_TRUTH for a simulated one).",
+)
+@click.option("--profile", "profile_name", default=None, help="Live: the starting profile.")
+@click.option(
+    "--out", "out_file", type=click.Path(dir_okay=False, path_type=Path), help="Live: write here."
+)
+@click.option("--store", is_flag=True, help="Live: save in the user profile store by serial.")
+@click.option("--serial", default=None, help="Live: the unit's serial (default: the profile's).")
+@click.option("--display", default="auto", show_default=True, help="Live: the panel's monitor.")
+@click.option(
+    "--no-window",
+    is_flag=True,
+    help="Live, simulated camera only: no window (the simulated camera is told the frames).",
+)
+@click.option("--passes", default=2, show_default=True, help="Live: most lens passes (1-5).")
+@click.option("--tone/--no-tone", default=True, show_default=True, help="Live: measure tone.")
+@click.option("--tone-levels", default=16, show_default=True, help="Live: codes per tone ramp.")
+@click.option(
+    "--camera-curve",
+    "live_curve",
+    default="srgb",
+    show_default=True,
+    help="Live: srgb, linear, gamma:G, or debevec (recover from brackets).",
+)
+@click.option(
+    "--cube", "cube_file", type=click.Path(dir_okay=False, path_type=Path), help="Live: .cube LUT."
+)
+@click.option(
+    "--report", "live_report", type=click.Path(dir_okay=False, path_type=Path), help="Live: JSON."
+)
+@click.option("--settle", default=0.3, show_default=True, help="Live: seconds per frame on screen.")
+@click.option("--sim-set", "sim_camera", multiple=True, metavar="KEY=VALUE")
+@click.option("--sim-optic", "sim_optics", multiple=True, metavar="KEY=VALUE")
+@click.pass_context
+def calibrate(
+    ctx: click.Context,
+    camera_source: str | None,
+    profile_name: str | None,
+    out_file: Path | None,
+    store: bool,
+    serial: str | None,
+    display: str,
+    no_window: bool,
+    passes: int,
+    tone: bool,
+    tone_levels: int,
+    live_curve: str,
+    cube_file: Path | None,
+    live_report: Path | None,
+    settle: float,
+    sim_camera: tuple[str, ...],
+    sim_optics: tuple[str, ...],
+) -> None:
+    """Measure a panel's lens (and tone) with a camera.
+
+    With --camera: the live calibration (show, photograph, solve, store). Otherwise run
+    one of the commands below on pattern and capture folders.
+    """
+    live_given = camera_source is not None or profile_name is not None or out_file or store
+    if ctx.invoked_subcommand is not None:
+        if live_given:
+            raise click.UsageError(
+                "--camera/--profile/--out/--store before a command are for the live path; "
+                "put the command's options after it"
+            )
+        return
+    if camera_source is None or profile_name is None:
+        if not live_given:
+            click.echo(ctx.get_help())
+            return
+        raise click.UsageError("the live path needs --camera SOURCE and --profile P")
+    if out_file is None and not store:
+        raise click.UsageError("give --out NEW.json and/or --store for the result")
+    _live(
+        camera_source, profile_name, out_file, store, serial, display, no_window, passes, tone,
+        tone_levels, live_curve, cube_file, live_report, settle, sim_camera, sim_optics,
+    )  # fmt: skip
+
+
+def _live(
+    camera_source: str,
+    profile_name: str,
+    out_file: Path | None,
+    store: bool,
+    serial: str | None,
+    display: str,
+    no_window: bool,
+    passes: int,
+    tone: bool,
+    tone_levels: int,
+    curve: str,
+    cube_file: Path | None,
+    report_file: Path | None,
+    settle: float,
+    sim_camera: tuple[str, ...],
+    sim_optics: tuple[str, ...],
+) -> None:
+    """The live path (:func:`calibration.live.calibrate_live`)."""
+    from calibration.live import (
+        HeadlessPresenter,
+        LiveSettings,
+        SimulatedCamera,
+        WindowPresenter,
+        calibrate_live,
+        open_camera,
+    )
+    from lfd.errors import DeviceNotFoundError, InputError
+    from lfd.profiles import ProfileStore, resolve_profile, save_profile_file
+    from lfd.profiles.io import atomic_write_text
+
+    profile = resolve_profile(profile_name)
+    serial = serial or profile.identity.serial
+    if store and not serial:
+        raise InputError(
+            f"--store needs the unit's serial: {profile_name} has none (pass --serial)"
+        )
+    if curve != "debevec":
+        from calibration.transfer import check_curve
+
+        check_curve(curve)
+    settings = LiveSettings(passes=passes, tone=tone, tone_levels=tone_levels, camera_curve=curve)
+    camera = open_camera(camera_source, sim_camera=sim_camera, sim_optics=sim_optics)
+    simulated = isinstance(camera, SimulatedCamera)
+    if no_window and not simulated:
+        camera.release()
+        raise InputError("--no-window works with a simulated camera only: a real camera "
+                         "photographs the real panel, which needs the window")  # fmt: skip
+    if simulated and (camera.profile.panel.width, camera.profile.panel.height) != (
+        profile.panel.width,
+        profile.panel.height,
+    ):
+        camera.release()
+        raise InputError(
+            f"the simulated panel is {camera.profile.panel.width}x{camera.profile.panel.height}"
+            f" but {profile_name} is {profile.panel.width}x{profile.panel.height}"
+        )
+    try:
+        if no_window:
+            presenter = HeadlessPresenter()
+        else:
+            from lfd.output.screens import list_monitors, require_graphical_session, select_monitor
+
+            require_graphical_session()
+            size = (profile.panel.width, profile.panel.height)
+            try:
+                monitor = select_monitor(list_monitors(), display, image_size=size)
+            except DeviceNotFoundError as error:
+                raise DeviceNotFoundError(
+                    f"no panel to show the patterns on: {error} (connect the panel and set it "
+                    "to its native resolution)",
+                    address=display,
+                ) from None
+            presenter = WindowPresenter(monitor, settle_s=settle)
+            click.echo(f"lfd: showing the patterns on monitor {monitor.describe()}", err=True)
+        if simulated:
+            presenter.add_observer(camera)
+        try:
+            result = calibrate_live(
+                profile,
+                camera,
+                presenter,
+                settings,
+                serial=serial,
+                origin=f"live camera {camera_source}",
+                log=lambda line: click.echo(f"lfd: {line}", err=True),
+            )
+        finally:
+            presenter.close()
+    finally:
+        camera.release()
+    new = result.profile
+    if out_file is not None:
+        save_profile_file(new, out_file)
+        click.echo(f"wrote {out_file}")
+    if store:
+        path = ProfileStore().save(new)
+        click.echo(f"stored {new.identity.serial} in {path}")
+    if cube_file is not None and new.colour is not None:
+        from calibration.tone import write_tone_cube
+
+        write_tone_cube(new.colour, cube_file)
+        click.echo(f"wrote {cube_file}")
+    if report_file is not None:
+        atomic_write_text(report_file, json.dumps(result.to_dict(), indent=2) + "\n")
+    lens = new.lens
+    click.echo(
+        f"pitch {lens.pitch:.9g}, slope {lens.slope:.9g}, center {lens.center:.9g} "
+        f"after {len(result.passes)} pass(es); {result.frames_shown} frames shown"
+    )
+    if result.verification is not None:
+        v = result.verification
+        click.echo(
+            f"tone ΔE00 mean {v.mean:.2f}, max {v.max:.2f}: "
+            + ("passes" if v.passed else "FAILS")
+            + " DisplayCAL's criteria (mean ≤ 1.0, max ≤ 3)"
+        )
 
 
 @calibrate.command("patterns")
@@ -213,3 +432,207 @@ def solve_command(
         if not s.used:
             click.echo(f"  set {s.name} not used: {s.note}")
     click.echo(f"wrote {out_file}")
+
+
+# --------------------------------------------------------------------------- tone
+
+
+@calibrate.group("tone")
+def tone_group() -> None:
+    """Measure the panel's tone response per channel (ramps, gamma or LUT, CIEDE2000)."""
+
+
+@tone_group.command("patterns")
+@click.option("--profile", "profile_name", required=True, help="The panel's profile.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--levels", default=16, show_default=True, help="Codes per ramp (3-256).")
+@click.option("--no-brackets", is_flag=True, help="No bracketing frames (camera curve known).")
+@click.option(
+    "--compensate",
+    is_flag=True,
+    help="Verification frames: the ramps pre-compensated for PROFILE's measured colour.",
+)
+@click.option("--target", default="srgb", show_default=True, help="Target curve (--compensate).")
+def tone_patterns_command(
+    profile_name: str, out_dir: Path, levels: int, no_brackets: bool, compensate: bool, target: str
+) -> None:
+    """Write the tone frames (flat ramps, markers, wedge) and tone_manifest.json."""
+    from calibration.tone_patterns import (
+        DEFAULT_BRACKETS,
+        nominal_exposure_note,
+        write_tone_patterns,
+    )
+    from lfd.errors import InputError
+    from lfd.profiles import resolve_profile
+
+    profile = resolve_profile(profile_name)
+    compensation = None
+    if compensate:
+        if profile.colour is None:
+            raise InputError(
+                f"{profile_name} has no measured tone to compensate for (run `lfd calibrate "
+                "tone solve` first)"
+            )
+        compensation = (profile.colour, target)
+    brackets = () if no_brackets or compensate else DEFAULT_BRACKETS
+    manifest = write_tone_patterns(
+        profile, out_dir, levels=levels, brackets=brackets, compensation=compensation
+    )
+    click.echo(f"wrote {len(manifest.names())} tone frames and tone_manifest.json to {out_dir}")
+    click.echo("show each 1:1 full-screen, camera fixed, exposure manual; name each photo after")
+    click.echo("its frame (tone-grey-017.png -> tone-grey-017.jpg)")
+    if manifest.brackets:
+        click.echo(nominal_exposure_note(manifest.brackets))
+
+
+@tone_group.command("simulate")
+@click.option("--profile", "profile_name", required=True, help="The TRUE profile of the panel.")
+@click.option(
+    "--patterns",
+    "patterns_dir",
+    required=True,
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+)
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--set", "camera_options", multiple=True, metavar="KEY=VALUE")
+@click.option("--optic", "optics_options", multiple=True, metavar="KEY=VALUE")
+def tone_simulate_command(
+    profile_name: str,
+    patterns_dir: Path,
+    out_dir: Path,
+    camera_options: tuple[str, ...],
+    optics_options: tuple[str, ...],
+) -> None:
+    """Photograph the tone frames with a simulated camera (panel curve: --optic gamma=...)."""
+    from calibration.camera import CameraConfig, PanelOptics
+    from calibration.tone_patterns import simulate_tone_captures
+    from lfd.profiles import resolve_profile
+
+    optics = PanelOptics().with_options(optics_options)
+    files = simulate_tone_captures(
+        resolve_profile(profile_name),
+        patterns_dir,
+        out_dir,
+        CameraConfig().with_options(camera_options),
+        optics,
+    )
+    click.echo(f"wrote {len(files)} tone captures and tone_truth.json to {out_dir}")
+    click.echo(f"true panel curve: {optics.gamma}, black level {optics.black_level}")
+
+
+def _tone_paths(fn):  # type: ignore[no-untyped-def]
+    fn = click.option(
+        "--captures",
+        "captures_dir",
+        required=True,
+        type=click.Path(exists=True, file_okay=False, path_type=Path),
+    )(fn)
+    fn = click.option(
+        "--patterns",
+        "patterns_dir",
+        required=True,
+        type=click.Path(exists=True, file_okay=False, path_type=Path),
+    )(fn)
+    return click.option("--profile", "profile_name", required=True, help="The panel's profile.")(fn)
+
+
+@tone_group.command("solve")
+@_tone_paths
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--camera-curve",
+    default="srgb",
+    show_default=True,
+    help="srgb, linear, gamma:G, or debevec (recover it from the bracketing frames).",
+)
+@click.option("--cube", "cube_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--target", default="srgb", show_default=True, help="Target curve of the .cube.")
+@click.option("--report", "report_file", type=click.Path(dir_okay=False, path_type=Path))
+def tone_solve_command(
+    profile_name: str,
+    patterns_dir: Path,
+    captures_dir: Path,
+    out_file: Path,
+    camera_curve: str,
+    cube_file: Path | None,
+    target: str,
+    report_file: Path | None,
+) -> None:
+    """Solve each channel's tone response; write PROFILE with it (and a .cube LUT)."""
+    from calibration.tone import solve_tone_from_folders, tone_to_profile, write_tone_cube
+    from lfd.errors import InputError
+    from lfd.profiles import resolve_profile, save_profile_file
+    from lfd.profiles.io import atomic_write_text
+
+    profile = resolve_profile(profile_name)
+    manifest, result = solve_tone_from_folders(
+        patterns_dir, captures_dir, camera_curve=camera_curve
+    )
+    if (manifest.profile.panel.width, manifest.profile.panel.height) != (
+        profile.panel.width,
+        profile.panel.height,
+    ):
+        raise InputError(f"the tone patterns in {patterns_dir} are for another panel size")
+    new = tone_to_profile(profile, result, origin=str(captures_dir))
+    save_profile_file(new, out_file)
+    for name, fit in result.channels.items():
+        click.echo(f"{name:5s} {fit.model:5s} gamma {fit.gamma:.4f} ± {fit.gamma_sigma:.1g} "
+                   f"(50% gamma {fit.gamma50:.3f}): {fit.reason}")  # fmt: skip
+    click.echo(f"camera curve: {result.camera}")
+    if cube_file is not None:
+        assert new.colour is not None
+        write_tone_cube(new.colour, cube_file, target=target)
+        click.echo(f"wrote {cube_file}")
+    if report_file is not None:
+        atomic_write_text(report_file, json.dumps(result.to_dict(), indent=2) + "\n")
+    click.echo(f"wrote {out_file} (verify it: lfd calibrate tone patterns --compensate ...)")
+
+
+@tone_group.command("verify")
+@_tone_paths
+@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--camera-curve", default="srgb", show_default=True, help="srgb, linear, gamma:G.")
+def tone_verify_command(
+    profile_name: str,
+    patterns_dir: Path,
+    captures_dir: Path,
+    out_file: Path | None,
+    camera_curve: str,
+) -> None:
+    """CIEDE2000 of re-captured compensated ramps; exit 1 if DisplayCAL's criteria fail."""
+    from calibration.tone import verify_tone_from_folders
+    from lfd.errors import InputError
+    from lfd.profiles import resolve_profile, save_profile_file
+
+    profile = resolve_profile(profile_name)
+    if profile.colour is None:
+        raise InputError(f"{profile_name} has no measured tone to verify")
+    manifest, verification = verify_tone_from_folders(
+        patterns_dir, captures_dir, camera_curve=camera_curve
+    )
+    assert manifest.compensation is not None
+    if (
+        manifest.compensation[0]
+        != profile.colour.model_copy(update={"delta_e_mean": None, "delta_e_max": None})
+        and manifest.compensation[0] != profile.colour
+    ):
+        raise InputError(
+            f"the frames in {patterns_dir} were compensated for another tone than {profile_name}'s"
+        )
+    worst = max(verification.delta_e, key=verification.delta_e.__getitem__)
+    click.echo(
+        f"ΔE00 mean {verification.mean:.2f}, max {verification.max:.2f} ({worst}): "
+        + ("passes" if verification.passed else "FAILS")
+        + " DisplayCAL's criteria (mean ≤ 1.0, max ≤ 3)"
+    )
+    if out_file is not None:
+        colour = profile.colour.model_copy(
+            update={
+                "delta_e_mean": round(verification.mean, 4),
+                "delta_e_max": round(verification.max, 4),
+            }
+        )
+        save_profile_file(profile.model_copy(update={"colour": colour}), out_file)
+        click.echo(f"wrote {out_file}")
+    if not verification.passed:
+        raise click.exceptions.Exit(1)

@@ -1,0 +1,409 @@
+"""The calibration sweep: accuracy against capture conditions and cost (measures and prints).
+
+::
+
+    python -m bench.calibration_bench [--quick] [--json OUT.json] [--chart-dir docs]
+
+One simulated calibration per point: the moiré patterns built from a template (pitch 1 %
+off, slope 2 % off) are photographed by the simulator and solved once
+(:func:`calibration.solve.solve_lens`), and the tone ramps (8 codes a channel, a gamma
+2.2 panel, an sRGB camera) are photographed and solved (:func:`calibration.tone.solve_tone`).
+Each sweep changes one camera setting from the baseline and keeps the rest:
+
+=============  ========================================================================
+noise          full-well capacity (shot noise: SNR at white ``√(0.6·full_well)``)
+blur           lens blur σ, camera px
+exposure       share of the full well white reaches (too dark → saturated)
+offset         camera moved sideways, mm, aimed at the panel's centre (told to the solver)
+angle          camera roll about its axis, degrees
+resolution     camera width (4:3), down to under-resolving the lenticules
+jpeg           JPEG quality (0 = PNG)
+captures       phase steps per fringe set (3 + 3·N lens frames) and tone codes per ramp
+=============  ========================================================================
+
+Each point is **ok** (every error within its target: pitch 1e-5 relative, lens angle
+0.001°, centre 0.005 period, gamma 0.01; a LUT tone model within ΔE00 1 of the true
+curve), **failed** (the method raised :class:`~lfd.errors.CalibrationError`: it said it
+cannot answer), **uncertain** (outside a target, but within 3× the uncertainty the
+method reported, so it said it could not meet the target), or **WRONG** (outside a
+target, beyond its reported uncertainty, without an error: that must not happen, and
+the summary counts it).
+
+Scale: a 640×480 panel with a real Portrait's lens at twice the pitch (about 3 px per
+lens period, ~200 lenticules; the tests' panel) and an 800×600 baseline camera (about
+one camera px per panel px at ``fill`` 0.8), instead of a 1536×2048 Portrait and 12 MP:
+the same equations at a size that keeps the default run within minutes on 2 cores.
+The resolution sweep's 200-px camera sees a lens period of about 0.75 camera px.
+
+Charts: ``calibration_sweep.png`` (each error relative to its target against each
+setting, failures marked) and ``calibration_time.png`` (error against solve time) in
+``--chart-dir``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: Targets (issue 5).
+TARGETS = {"pitch": 1e-5, "angle": 1e-3, "center": 5e-3, "gamma": 1e-2}
+
+#: A real Portrait's lens (LKG-PORT-05935) at twice the pitch, and a template-like start.
+TRUE_LENS = {"pitch": 2 * 52.56046553048362, "slope": -7.1423088016812, "center": 0.4734522}
+START_LENS = {"pitch": 104.0, "slope": -7.0, "center": 0.5}
+
+#: name -> (setting, values, quick values, label)
+SWEEPS: dict[str, tuple[str, list[Any], list[Any], str]] = {
+    "noise": ("full_well_e", [48000, 12000, 3000, 1000, 300, 100], [12000, 1000, 100],
+              "full-well capacity, e⁻ (less = noisier)"),
+    "blur": ("blur_sigma_px", [0.0, 0.7, 1.5, 3.0, 6.0, 10.0], [0.7, 3.0, 10.0],
+             "lens blur σ, camera px"),
+    "exposure": ("exposure", [0.02, 0.05, 0.1, 0.3, 0.6, 0.9, 1.3, 2.0], [0.02, 0.6, 2.0],
+                 "exposure (share of full well at white)"),
+    "offset": ("offset_mm", [0.0, 25.0, 50.0, 100.0, 200.0], [0.0, 100.0],
+               "sideways offset, mm (aimed at centre)"),
+    "angle": ("roll_deg", [0.0, 5.0, 15.0, 30.0, 45.0], [0.0, 30.0], "camera roll, degrees"),
+    "resolution": ("width", [200, 300, 400, 600, 800, 1200, 1600], [300, 800, 1600],
+                   "camera width, px (4:3)"),
+    "jpeg": ("jpeg_quality", [0, 95, 85, 70, 50, 30, 10], [0, 70, 10], "JPEG quality (0 = PNG)"),
+    "captures": ("steps", [3, 4, 6, 8], [3, 8], "phase steps N (3 + 3N lens frames)"),
+}  # fmt: skip
+
+#: Tone codes per ramp for the `captures` sweep's steps.
+TONE_LEVELS_FOR_STEPS = {3: 4, 4: 6, 6: 8, 8: 16}
+
+
+@dataclass
+class Point:
+    """One simulated calibration."""
+
+    sweep: str
+    value: Any
+    lens_status: str = "ok"
+    lens_note: str = ""
+    pitch: float = math.nan
+    angle: float = math.nan
+    center: float = math.nan
+    sigma_pitch: float = math.nan
+    sigma_angle: float = math.nan
+    sigma_center: float = math.nan
+    solve_s: float = math.nan
+    frames: int = 0
+    tone_status: str = "ok"
+    tone_note: str = ""
+    gamma: float = math.nan
+    gamma_model: str = ""
+    gamma_sigma: float = math.nan
+    tone_delta_e: float = math.nan
+    tone_s: float = math.nan
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _profiles() -> tuple[Any, Any]:
+    from lfd.profiles import DisplayProfile, load_template
+
+    template = load_template("lkg-portrait")
+
+    def make(lens: dict[str, float]) -> DisplayProfile:
+        panel = template.panel.model_copy(update={"width": 640, "height": 480})
+        return DisplayProfile.model_validate(
+            {
+                **template.model_dump(),
+                "panel": panel.model_dump(),
+                "lens": template.lens.model_copy(update=lens).model_dump(),
+            }
+        )
+
+    return make(TRUE_LENS), make(START_LENS)
+
+
+def _camera(sweep: str, value: Any) -> Any:
+    from calibration.camera import CameraConfig
+
+    base = CameraConfig(width=800, height=600)
+    setting = SWEEPS[sweep][0]
+    if setting == "width":
+        return dataclasses.replace(base, width=int(value), height=int(value) * 3 // 4)
+    if setting == "offset_mm":
+        return dataclasses.replace(base, offset_mm=(float(value), 0.0))
+    if setting == "jpeg_quality":
+        return dataclasses.replace(base, jpeg_quality=int(value) or None)
+    if setting == "steps":
+        return base
+    return dataclasses.replace(base, **{setting: value})
+
+
+def _jpeg(frames: dict[str, Any], quality: int | None) -> dict[str, Any]:
+    """Round-trip every frame through a JPEG encoder (what a camera file would hold)."""
+    if quality is None:
+        return frames
+    import cv2
+
+    out = {}
+    for name, frame in frames.items():
+        ok, data = cv2.imencode(".jpg", frame[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+        assert ok
+        out[name] = cv2.imdecode(data, cv2.IMREAD_COLOR)[:, :, ::-1]
+    return out
+
+
+def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
+    """Simulate and solve one point (lens, then tone)."""
+    from calibration.camera import PanelOptics, camera_viewpoint
+    from calibration.patterns import design_patterns
+    from calibration.simulate import simulate_frames
+    from calibration.solve import solve_lens
+    from calibration.tone import solve_tone
+    from calibration.tone_patterns import design_tone_patterns, simulate_tone_frames
+    from lfd.errors import CalibrationError
+
+    point = Point(sweep, value)
+    camera = _camera(sweep, value)
+    optics = PanelOptics()
+    steps = int(value) if sweep == "captures" else 4
+    manifest = design_patterns(start, steps=steps)
+    frames = _jpeg(simulate_frames(manifest, true, camera, optics), camera.jpeg_quality)
+    point.frames = len(frames)
+    begin = time.perf_counter()
+    try:
+        result = solve_lens(manifest, frames, viewpoint=camera_viewpoint(camera))
+    except CalibrationError as error:
+        point.lens_status, point.lens_note = "failed", str(error).split(" (")[0][:90]
+    else:
+        est = result.estimate
+        point.pitch = abs(est.pitch / true.lens.pitch - 1)
+        point.angle = abs(est.angle_degrees - true.lens.angle_degrees)
+        point.center = abs((est.center - true.lens.center + 0.5) % 1 - 0.5)
+        point.sigma_pitch = result.uncertainty["pitch"] / true.lens.pitch
+        point.sigma_angle = result.uncertainty["angle_degrees"]
+        point.sigma_center = result.uncertainty["center"]
+        point.extra["model"] = result.model
+        over = [
+            (key, getattr(point, key), getattr(point, f"sigma_{key}"))
+            for key in ("pitch", "angle", "center")
+            if getattr(point, key) > TARGETS[key]
+        ]
+        if over:
+            # Outside a target: honest when the reported 1σ covers it (3σ), else wrong.
+            honest = all(err <= 3 * sigma for _, err, sigma in over)
+            point.lens_status = "uncertain" if honest else "WRONG"
+            point.lens_note = ", ".join(
+                f"{key} {err:.1e} (reported σ {sigma:.1e})" for key, err, sigma in over
+            )
+    point.solve_s = time.perf_counter() - begin
+    levels = TONE_LEVELS_FOR_STEPS.get(steps, 8) if sweep == "captures" else 8
+    tone_manifest = design_tone_patterns(true, levels=levels, brackets=())
+    tone_frames = _jpeg(
+        simulate_tone_frames(tone_manifest, true, camera, optics), camera.jpeg_quality
+    )
+    begin = time.perf_counter()
+    try:
+        tone = solve_tone(tone_manifest, tone_frames)
+    except CalibrationError as error:
+        point.tone_status, point.tone_note = "failed", str(error).split(" (")[0][:90]
+    else:
+        channels = [tone.channels[c] for c in ("red", "green", "blue")]
+        point.gamma = max(abs(c.gamma - 2.2) for c in channels)
+        point.gamma_sigma = max(c.gamma_sigma for c in channels)
+        point.gamma_model = "/".join(sorted({c.model for c in channels}))
+        point.tone_delta_e = _tone_delta_e(tone)
+        if point.gamma_model == "gamma" and point.gamma > TARGETS["gamma"]:
+            honest = point.gamma <= 3 * point.gamma_sigma
+            point.tone_status = "uncertain" if honest else "WRONG"
+            point.tone_note = f"gamma off by {point.gamma:.3f} (σ {point.gamma_sigma:.3f})"
+        elif point.gamma_model != "gamma" and point.tone_delta_e > 1.0:
+            point.tone_status = "WRONG"
+            point.tone_note = f"LUT misses the true curve by ΔE00 {point.tone_delta_e:.2f}"
+    point.tone_s = time.perf_counter() - begin
+    return point
+
+
+def _tone_delta_e(tone: Any) -> float:
+    """Worst CIEDE2000 between the chosen models and the true response (x**2.2)."""
+    import numpy as np
+
+    from calibration.tone import delta_e_2000
+    from conversion.tone import channel_response
+
+    x = np.linspace(0.0, 1.0, 256)
+    worst = 0.0
+    for index, name in enumerate(("red", "green", "blue")):
+        primary = np.zeros(3)
+        primary[index] = 1.0
+        model = channel_response(tone.channels[name].channel_tone(), x)
+        error = delta_e_2000(model[:, None] * primary, (x**2.2)[:, None] * primary)
+        worst = max(worst, float(np.max(error)))
+    return worst
+
+
+def _machine() -> dict[str, str]:
+    def run(command: list[str]) -> str:
+        try:
+            return subprocess.run(command, capture_output=True, text=True, timeout=10).stdout
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    lscpu = run(["lscpu"])
+    model = next((line.split(":", 1)[1].strip() for line in lscpu.splitlines()
+                  if line.startswith("Model name")), platform.processor())  # fmt: skip
+    import cv2
+    import numpy as np
+
+    return {
+        "cpu": model,
+        "nproc": run(["nproc"]).strip() or str(os.cpu_count()),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "load": f"{os.getloadavg()[0]:.2f}",
+    }
+
+
+def _fmt(value: float, digits: str = ".1e") -> str:
+    return "—" if math.isnan(value) else format(value, digits)
+
+
+def print_table(points: list[Point]) -> None:
+    """Markdown tables per sweep (what docs/benchmarks.md holds)."""
+    for sweep, (_, _, _, label) in SWEEPS.items():
+        rows = [p for p in points if p.sweep == sweep]
+        if not rows:
+            continue
+        print(f"\n#### {sweep}: {label}\n")
+        print("| value | lens | pitch rel. err | angle err ° | centre err | solve s | frames "
+              "| tone | gamma err | tone ΔE00 vs truth | note |")  # fmt: skip
+        print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|---|")
+        for p in rows:
+            note = "; ".join(n for n in (p.lens_note, p.tone_note) if n)
+            print(
+                f"| {p.value} | {p.lens_status} | {_fmt(p.pitch)} | {_fmt(p.angle)} | "
+                f"{_fmt(p.center)} | {p.solve_s:.2f} | {p.frames} | {p.tone_status} | "
+                f"{_fmt(p.gamma, '.4f')} ({p.gamma_model or '—'}) | {_fmt(p.tone_delta_e, '.2f')} | "
+                f"{note} |"
+            )
+
+
+def chart(points: list[Point], folder: Path) -> list[Path]:
+    """The two charts (module docstring)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = (("pitch", "pitch"), ("angle", "angle"), ("center", "centre"), ("gamma", "gamma"))
+    colours = {"pitch": "C0", "angle": "C1", "center": "C2", "gamma": "C3"}
+    fig, axes = plt.subplots(2, 4, figsize=(18, 8.5), constrained_layout=True)
+    for ax, (sweep, (_, _, _, label)) in zip(axes.ravel(), SWEEPS.items(), strict=True):
+        rows = [p for p in points if p.sweep == sweep]
+        xs = list(range(len(rows)))
+        for key, name in metrics:
+            ys = [
+                p.tone_delta_e if key == "gamma" and p.gamma_model not in ("", "gamma")
+                else getattr(p, key) / TARGETS[key]
+                for p in rows
+            ]  # fmt: skip
+            ax.plot(xs, [max(y, 1e-4) for y in ys], "o-", color=colours[key], label=name, ms=4)
+        for x, p in zip(xs, rows, strict=True):
+            if p.lens_status == "failed":
+                ax.plot(x, 3e3, "x", color="red", ms=10, mew=2)
+            if p.tone_status == "failed":
+                ax.plot(x, 1.2e3, "+", color="darkred", ms=10, mew=2)
+            if "WRONG" in (p.lens_status, p.tone_status):
+                ax.plot(x, 3e3, "s", mfc="none", color="black", ms=12)
+            if "uncertain" in (p.lens_status, p.tone_status):
+                ax.plot(x, 3e3, "o", mfc="none", color="grey", ms=12)
+        ax.axhline(1.0, color="grey", ls="--", lw=1)
+        ax.set_yscale("log")
+        ax.set_ylim(5e-5, 1e4)
+        ax.set_xticks(xs, [str(p.value) for p in rows], rotation=30)
+        ax.set_title(f"{sweep}: {label}", fontsize=9)
+        ax.set_ylabel("error / target (gamma: or ΔE00 for a LUT)")
+    axes[0, 0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(
+        "Calibration error relative to target (dashed = target; red × lens failed with "
+        "CalibrationError, + tone failed; ○ outside target within reported 3σ; □ wrong answer)",
+        fontsize=11,
+    )
+    sweep_path = folder / "calibration_sweep.png"
+    fig.savefig(sweep_path, dpi=90)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    ok = [p for p in points if p.lens_status != "failed"]
+    for key, name in metrics[:3]:
+        ax.scatter([p.solve_s for p in ok], [max(getattr(p, key) / TARGETS[key], 1e-4) for p in ok],
+                   s=14, color=colours[key], label=name)  # fmt: skip
+    ax.axhline(1.0, color="grey", ls="--", lw=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("lens solve time, s (2-core VM)")
+    ax.set_ylabel("error / target")
+    ax.set_title("Lens error against solve time (every successful point of every sweep)")
+    ax.legend(fontsize=8)
+    time_path = folder / "calibration_time.png"
+    fig.savefig(time_path, dpi=90)
+    plt.close(fig)
+    return [sweep_path, time_path]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sweeps, print tables and a summary, write charts (and JSON)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="2-3 points per sweep")
+    parser.add_argument("--json", type=Path, default=None, help="write every point as JSON")
+    parser.add_argument("--chart-dir", type=Path, default=REPO / "docs")
+    parser.add_argument("--sweep", action="append", choices=sorted(SWEEPS), default=None)
+    args = parser.parse_args(argv)
+    sys.path.insert(0, str(REPO))
+    true, start = _profiles()
+    machine = _machine()
+    print(f"machine: {machine}")
+    points: list[Point] = []
+    started = time.perf_counter()
+    for sweep in args.sweep or SWEEPS:
+        _, values, quick, _ = SWEEPS[sweep]
+        for value in quick if args.quick else values:
+            point = run_point(sweep, value, true, start)
+            points.append(point)
+            print(
+                f"{sweep:10s} {value!s:>7s}: lens {point.lens_status:6s} pitch "
+                f"{_fmt(point.pitch)} angle {_fmt(point.angle)} centre {_fmt(point.center)} "
+                f"({point.solve_s:.2f} s)  tone {point.tone_status:6s} gamma "
+                f"{_fmt(point.gamma, '.4f')}  {point.lens_note} {point.tone_note}",
+                flush=True,
+            )
+    total = time.perf_counter() - started
+    print_table(points)
+    wrong = [p for p in points if "WRONG" in (p.lens_status, p.tone_status)]
+    failed = [p for p in points if "failed" in (p.lens_status, p.tone_status)]
+    print(f"\n{len(points)} points in {total:.0f} s: {len(failed)} with a reported failure, "
+          f"{len(wrong)} WRONG (an answer outside the targets without an error)")  # fmt: skip
+    for p in wrong:
+        print(f"  WRONG: {p.sweep} = {p.value}: {p.lens_note} {p.tone_note}")
+    if len({p.sweep for p in points}) == len(SWEEPS):
+        args.chart_dir.mkdir(parents=True, exist_ok=True)
+        for path in chart(points, args.chart_dir):
+            print(f"wrote {path}")
+    if args.json is not None:
+        args.json.write_text(
+            json.dumps({"machine": machine, "total_s": total,
+                        "points": [dataclasses.asdict(p) for p in points]}, indent=2, default=str)
+        )  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
