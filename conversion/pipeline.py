@@ -507,6 +507,7 @@ def convert(
     depthiness: float = 1.0,
     fit: Literal["cover", "contain"] = "cover",
     progress: ProgressCallback | None = None,
+    tone: bool = True,
 ) -> Conversion:
     """Convert a 2D picture into a quilt and a panel image for a display.
 
@@ -540,6 +541,10 @@ def convert(
         ``"cover"`` (crop to the view aspect) or ``"contain"`` (pad with black).
     progress
         Called as ``progress(stage, fraction)``.
+    tone
+        When the profile carries a measured tone response (``profile.colour``, from
+        ``lfd calibrate``), pre-compensate the panel image for it
+        (:func:`conversion.tone.apply_tone_response`); the quilt stays as rendered.
 
     Returns
     -------
@@ -647,6 +652,12 @@ def convert(
     stage("render", 0.8)
     quilt = views_to_quilt(rendered_views, layout)
     panel = interlace(quilt, render_parameters(display), layout)
+    colour = getattr(display, "colour", None)
+    if tone and colour is not None:
+        from conversion.tone import apply_tone_response
+
+        panel = apply_tone_response(panel, colour)
+        notes.append("panel image compensated for the unit's measured tone response")
     stage("interlace", 1.0)
     return Conversion(
         quilt=quilt,

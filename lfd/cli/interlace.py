@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from conversion.quilt import QuiltLayout
+    from lfd.profiles.model import ToneResponse
     from lfd.profiles.render import RenderParameters
 
 __all__ = ["FILTER_NAMES", "METHOD_NAMES", "interlace", "load_profile"]
@@ -58,8 +59,9 @@ class QuiltPreset(Protocol):
     aspect: float
 
 
-def load_profile(name: str) -> tuple[RenderParameters, QuiltPreset | None]:
-    """Resolve a profile (path, serial or model name) to render parameters and its quilt preset.
+def load_profile(name: str) -> tuple[RenderParameters, QuiltPreset | None, ToneResponse | None]:
+    """Resolve a profile (path, serial or model name) to render parameters, its quilt preset
+    and its measured tone response (None when not calibrated).
 
     Raises
     ------
@@ -73,7 +75,7 @@ def load_profile(name: str) -> tuple[RenderParameters, QuiltPreset | None]:
 
     profile = resolve_profile(name)
     viewing = getattr(profile, "viewing", None)
-    return render_parameters(profile), getattr(viewing, "quilt", None)
+    return render_parameters(profile), getattr(viewing, "quilt", None), profile.colour
 
 
 @contextlib.contextmanager
@@ -240,7 +242,7 @@ def interlace(
         raise InputError(f"unknown output format (use {known})", path=str(output))
     started = time.perf_counter()
     with delayed_status(f"interlacing {input_path.name}"):
-        params, preset = load_profile(profile_name)
+        params, preset, tone = load_profile(profile_name)
         quilt, layout, source = _read_input(input_path, cols, rows, preset)
         if quilt.dtype.name != "uint8" and output.suffix.lower() in (".jpg", ".jpeg", ".webp"):
             raise InputError(f"a {quilt.dtype} quilt needs a .png or .tif output", path=str(output))
@@ -248,9 +250,15 @@ def interlace(
         from conversion.interlace import interlace as interlace_quilt
 
         image = interlace_quilt(quilt, params, layout, method=method, filter=filter_name)  # type: ignore[arg-type]
+        if tone is not None:
+            # The unit's measured tone response: send the codes that make it show the
+            # content's intended tone (conversion.tone, equation (1)).
+            from conversion.tone import apply_tone_response
+
+            image = apply_tone_response(image, tone)
         write_image(output, image)
     elapsed = time.perf_counter() - started
     click.echo(
         f"wrote {output} ({params.width}x{params.height}) from {layout} [{source}], "
-        f"{filter_name}/{method}, {elapsed:.2f} s"
+        f"{filter_name}/{method}{', tone-compensated' if tone is not None else ''}, {elapsed:.2f} s"
     )

@@ -123,4 +123,8 @@ def prepare_panel_image(
     else:
         quilt, layout = read_quilt(path)
     panel_image = interlace(quilt, render_parameters(profile), layout)
+    if profile.colour is not None:
+        from conversion.tone import apply_tone_response
+
+        panel_image = apply_tone_response(panel_image, profile.colour)
     return _as_8_bit_rgb(np.asarray(panel_image), str(path))

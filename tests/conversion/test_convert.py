@@ -148,3 +148,37 @@ def test_bad_options_are_one_line_errors(sample: tuple[np.ndarray, np.ndarray]) 
         convert(picture, depth=z, views=0)
     with pytest.raises(InputError, match="fit"):
         convert(picture, depth=z, fit="stretch")  # type: ignore[arg-type]
+
+
+def test_a_measured_tone_response_compensates_the_panel_image_only(
+    sample: tuple[np.ndarray, np.ndarray],
+) -> None:
+    from conversion.tone import apply_tone_response
+    from lfd.profiles import ChannelTone, ToneResponse, load_template
+
+    picture, z = sample
+    template = load_template("lkg-go")
+    tone = ToneResponse(
+        red=ChannelTone(gamma=2.6), green=ChannelTone(gamma=2.2), blue=ChannelTone(gamma=1.9)
+    )
+    calibrated = template.model_copy(update={"colour": tone})
+    plain = convert(
+        picture, profile=template, depth=z, depth_kind="metric", views=4, inpaint="none"
+    )
+    compensated = convert(
+        picture, profile=calibrated, depth=z, depth_kind="metric", views=4, inpaint="none"
+    )
+    assert np.array_equal(compensated.quilt, plain.quilt)  # content stays as rendered
+    assert np.array_equal(compensated.panel, apply_tone_response(plain.panel, tone))
+    assert not np.array_equal(compensated.panel, plain.panel)
+    assert any("tone" in note for note in compensated.warnings)
+    untouched = convert(
+        picture,
+        profile=calibrated,
+        depth=z,
+        depth_kind="metric",
+        views=4,
+        inpaint="none",
+        tone=False,
+    )
+    assert np.array_equal(untouched.panel, plain.panel)

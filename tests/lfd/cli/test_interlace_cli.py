@@ -43,7 +43,7 @@ def profile(monkeypatch: pytest.MonkeyPatch) -> list[str]:
         asked.append(name)
         if name == "missing":
             raise ProfileNotFoundError(name, available=["portrait"])
-        return PARAMS, (None if name == "no-preset" else PRESET)
+        return PARAMS, (None if name == "no-preset" else PRESET), None
 
     monkeypatch.setattr(interlace_cli, "load_profile", load)
     return asked
@@ -231,3 +231,25 @@ def test_progress_shows_only_for_slow_work(monkeypatch: pytest.MonkeyPatch, caps
     with interlace_cli.delayed_status("slow job", delay_s=0.05):
         time.sleep(0.4)
     assert "slow job" in capsys.readouterr().err
+
+
+def test_a_calibrated_tone_response_is_applied_to_the_panel_image(tmp_path: Path) -> None:
+    from conversion.imageio import read_image, write_image
+    from conversion.interlace import interlace
+    from conversion.tone import apply_tone_response
+    from lfd.cli import main
+    from lfd.profiles import ChannelTone, ToneResponse, load_template, render_parameters
+
+    tone = ToneResponse(
+        red=ChannelTone(gamma=2.4), green=ChannelTone(gamma=2.2), blue=ChannelTone(gamma=2.0)
+    )
+    profile = load_template("lkg-portrait").model_copy(update={"colour": tone})
+    profile_file = tmp_path / "unit.json"
+    profile_file.write_text(profile.to_json())
+    layout = QuiltLayout(8, 6, 840, 840, 0.75)
+    quilt = _quilt(layout)
+    source = write_image(tmp_path / "q_qs8x6a0.75.png", quilt)
+    out = tmp_path / "panel.png"
+    assert main(["interlace", str(source), "--profile", str(profile_file), "-o", str(out)]) == 0
+    expected = apply_tone_response(interlace(quilt, render_parameters(profile), layout), tone)
+    assert np.array_equal(read_image(out), expected)
