@@ -14,6 +14,13 @@ One module per step (imports are explicit; nothing heavy loads on ``import calib
 - :mod:`calibration.moire`: phase-shift demodulation, fringe frequency and plane fits.
 - :mod:`calibration.solve`: pitch, slope and center with uncertainty, model selection.
 - :mod:`calibration.result`: :class:`~calibration.result.CalibrationResult`.
+- :mod:`calibration.tone_patterns`: grey/channel ramps and exposure brackets for tone.
+- :mod:`calibration.camera_response`: the camera's curve, known or recovered from
+  brackets (``cv2.createCalibrateDebevec``).
+- :mod:`calibration.tone`: each channel's tone response (gamma, or a LUT when residuals
+  demand it), ``.cube`` output, CIEDE2000 verification.
+- :mod:`calibration.live`: ``lfd calibrate --camera``: show patterns, capture (a real
+  ``VideoCapture`` or the shipped simulated camera), solve coarse to fine, store.
 
 The arrow points one way: ``calibration`` uses :mod:`conversion` and :mod:`lfd.profiles`,
 never the reverse. Background: ``calibration-notes.md`` §2 (moiré), §2.4 (distance).
