@@ -7,6 +7,11 @@ edges quantised to lenticules (unbiased on average along a slanted edge). Its in
 chessboard corners, found with OpenCV 5's ``cv2.aruco.CharucoDetector.detectBoard``,
 give the homography camera ← panel by ``cv2.findHomography`` (USAC MAGSAC; a warped,
 blurred board reproduced the true homography to 0.044 px, calibration-notes.md §6).
+Corners count as inliers within :func:`corner_tolerance_px` (half a lens period at the
+measured magnification, at least 1 camera px) and must fit with an RMS under twice that:
+the lens quantises the board's edges by a lens period *in panel pixels*, so a fixed
+camera-pixel limit failed at 2 camera px per panel px (the sweep benchmark's 1600-px
+camera).
 
 Board geometry: ``squares = (columns, rows)`` of ``square_px`` pixels with markers of
 ``marker_px``, drawn with its top-left corner at panel pixel ``origin_px``. The board's
@@ -18,7 +23,8 @@ Public API
 - :class:`BoardSpec` ``(squares, square_px, marker_px, origin_px, dictionary)``:
   ``for_panel(width, height, lens_period_px)``, ``to_dict``/``from_dict``
 - :func:`render_markers` ``(spec, width, height) -> (H, W) uint8``
-- :class:`PanelLocation`; :func:`locate_panel` ``(image, spec) -> PanelLocation``
+- :class:`PanelLocation`; :func:`locate_panel` ``(image, spec, ..., lens_period_px) -> PanelLocation``
+- :func:`corner_tolerance_px` ``(scale, lens_period_px) -> camera px``
 
 References
 ----------
@@ -37,7 +43,7 @@ from numpy.typing import NDArray
 
 from lfd.errors import CalibrationError
 
-__all__ = ["BoardSpec", "PanelLocation", "locate_panel", "render_markers"]
+__all__ = ["BoardSpec", "PanelLocation", "corner_tolerance_px", "locate_panel", "render_markers"]
 
 #: The ArUco dictionary of the boards lfd draws (250 markers: boards up to 500 squares).
 DEFAULT_DICTIONARY = "DICT_5X5_250"
@@ -147,8 +153,26 @@ def _grey8(image: NDArray[Any]) -> NDArray[np.uint8]:
     return np.clip(np.rint(grey), 0, 255).astype(np.uint8)
 
 
+def corner_tolerance_px(scale: float, lens_period_px: float) -> float:
+    """How far (camera px) a detected corner may sit from the homography and still count.
+
+    The lens shows each lenticule's content over its whole width, so a board edge is
+    quantised to lenticules: a corner moves by up to about half a lens period in panel
+    pixels, that is ``½·period·scale`` camera pixels, growing with magnification (a
+    fixed camera-pixel limit rejects good corners of a close-up or high-resolution
+    camera). Never below 1 camera px (detection noise and blur at low magnification).
+    """
+    return max(1.0, 0.5 * lens_period_px * scale)
+
+
 def locate_panel(
-    image: NDArray[Any], spec: BoardSpec, *, width: int, height: int, name: str = "markers"
+    image: NDArray[Any],
+    spec: BoardSpec,
+    *,
+    width: int,
+    height: int,
+    name: str = "markers",
+    lens_period_px: float | None = None,
 ) -> PanelLocation:
     """Find the board in a photo and return the panel → camera homography.
 
@@ -162,6 +186,10 @@ def locate_panel(
         Panel size, pixels (for the scale at its centre).
     name
         The capture's name, for messages.
+    lens_period_px
+        The lens period across a row, panel px: sets how far the lens's quantisation
+        may move a corner (:func:`corner_tolerance_px`). Default ``square_px / 25``
+        (:meth:`BoardSpec.for_panel` draws squares of at least 25 lens periods).
 
     Raises
     ------
@@ -191,7 +219,16 @@ def locate_panel(
             hint="move the camera so the whole panel is in the frame and nearer to straight "
             "on, fill more of the frame, and reduce glare",
         )
-    homography, inliers = cv2.findHomography(object_points, image_points, cv2.USAC_MAGSAC, 1.0)
+    # The inlier threshold and the RMS limit scale with the magnification (camera px per
+    # panel px), measured from a first least-squares fit over every corner.
+    period = lens_period_px if lens_period_px is not None else spec.square_px / 25.0
+    rough, _ = cv2.findHomography(object_points, image_points, 0)
+    centre = np.array([(width - 1) / 2, (height - 1) / 2])
+    tolerance = corner_tolerance_px(_local_scale(rough, centre) if rough is not None else 1.0,
+                                    period)  # fmt: skip
+    homography, inliers = cv2.findHomography(
+        object_points, image_points, cv2.USAC_MAGSAC, tolerance
+    )
     if homography is None:
         raise CalibrationError(
             f"markers in {name} do not fit one plane", hint="capture the markers frame again"
@@ -200,12 +237,13 @@ def locate_panel(
     projected = cv2.perspectiveTransform(object_points[None], homography)[0]
     error = np.linalg.norm(projected - image_points, axis=1)
     rms = float(np.sqrt(np.mean(error[keep] ** 2)))
-    if keep.sum() < MIN_CORNERS or rms > 2.0:
+    limit = 2.0 * tolerance
+    if keep.sum() < MIN_CORNERS or rms > limit:
         raise CalibrationError(
-            f"markers in {name} do not fit one plane (rms {rms:.2f} px over {keep.sum()} corners)",
+            f"markers in {name} do not fit one plane (rms {rms:.2f} px over {keep.sum()} "
+            f"corners; limit {limit:.2f} px, corners within {tolerance:.2f} px)",
             hint="the panel must be flat and still; check for lens distortion or motion blur",
         )
-    centre = np.array([(width - 1) / 2, (height - 1) / 2])
     scale = _local_scale(homography, centre)
     return PanelLocation(homography / homography[2, 2], found, expected, rms, scale)
 

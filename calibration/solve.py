@@ -19,7 +19,9 @@ Steps (:func:`solve_lens`):
    with ``z_s = s₀ + s_x·x + s_y·y`` the seen phase (:mod:`calibration.viewpoint`; 0.5
    everywhere when the camera is at the nominal central position, the default: the
    centre is solved so that this position sees phase 0.5) and ``(o_x, o_y)`` the mean
-   subpixel offset. Sets must agree (else "inconsistent captures").
+   subpixel offset. Sets must agree (else "inconsistent captures"). A viewpoint whose
+   seen phase comes within :func:`~calibration.viewpoint.edge_margin` of a lenticule
+   edge anywhere on the panel is refused first (equation (1) does not hold there).
 6. **Joint fit** of equation (1) over all usable sets by weighted Gauss–Newton on the
    wrapped residual: first the **global** lens ``(P, Q, c)``; then a **quadratic**
    lens-sheet deformation ``Δz = d20·X² + d11·X·Y + d02·Y²`` (``X, Y = ±1`` at the
@@ -73,7 +75,13 @@ from calibration.patterns import FringeSet, PatternManifest
 from calibration.phase import LensPlane, mean_subpixel_offset
 from calibration.result import CalibrationResult, LensEstimate, ModelFit, SetReport
 from calibration.transfer import check_curve, decode
-from calibration.viewpoint import Viewpoint, seen_phase_coefficients
+from calibration.viewpoint import (
+    Viewpoint,
+    edge_distance,
+    edge_margin,
+    offset_limit_mm,
+    seen_phase_coefficients,
+)
 from conversion.imageio import READ_EXTENSIONS, read_image
 from lfd.errors import CalibrationError
 
@@ -258,6 +266,43 @@ def _seen(
         profile.viewing.view_cone,
         viewpoint,
         nominal_mm=nominal_mm,
+    )
+
+
+def _check_viewpoint(
+    plane: LensPlane, manifest: PatternManifest, viewpoint: Viewpoint, nominal_mm: float | None
+) -> None:
+    """Refuse a viewpoint whose seen phase comes near a lenticule edge somewhere on the panel.
+
+    There each lenticule shows subpixels from both of its ends and equation (1) misplaces
+    the centre by up to ~|f|·(a lens period), far beyond its statistical σ
+    (:mod:`calibration.viewpoint`, "Where equation (1) holds").
+    """
+    if viewpoint.is_nominal:
+        return
+    panel = manifest.profile.panel
+    width, height = panel.width, panel.height
+    distance = edge_distance(_seen(plane, manifest, viewpoint, nominal_mm), width, height)
+    margin = edge_margin(plane, width)
+    if distance >= margin:
+        return
+    limit = offset_limit_mm(
+        plane, width, height, panel.dpi, manifest.profile.viewing.view_cone, viewpoint,
+        nominal_mm=nominal_mm,
+    )  # fmt: skip
+    where = (
+        f"stand on the panel's normal through its centre, or within {limit:.0f} mm of it "
+        "at this distance"
+        if limit > 0
+        else "stand on the panel's normal through its centre at the nominal distance"
+    )
+    raise CalibrationError(
+        f"the camera's viewpoint (offset {viewpoint.offset_mm[0]:g}, "
+        f"{viewpoint.offset_mm[1]:g} mm, distance "
+        f"{'nominal' if viewpoint.distance_mm is None else f'{viewpoint.distance_mm:g} mm'}) "
+        f"sees the lens {distance:.3f} periods from a lenticule edge (the view cone's edge), "
+        f"closer than the {margin:.3f} where the centre can be solved",
+        hint=f"{where} (the default position), and pass that position to the solver",
     )
 
 
@@ -597,7 +642,8 @@ def solve_lens(
     Raises
     ------
     CalibrationError
-        With a hint: missing or mismatched captures, no panel found or markers missing,
+        With a hint: missing or mismatched captures, a viewpoint whose seen phase comes
+        near a lenticule edge (the view cone's edge), no panel found or markers missing,
         saturation, too dark, too little fringe contrast, an ambiguous fringe peak,
         inconsistent captures, residuals too large for a lenticular lens, or (strict)
         no convergence.
@@ -607,10 +653,14 @@ def solve_lens(
     check_curve(camera_curve)
     params = manifest.params
     _check_captures(manifest, captures)
-    location = locate_panel(
-        captures["markers"], manifest.board, width=params.width, height=params.height
-    )
     assumed = LensPlane.from_params(params)
+    # The seen phase depends on the lens only through its frequency (P, Q), which the
+    # assumed profile knows well enough here.
+    _check_viewpoint(assumed, manifest, viewpoint, nominal_mm)
+    location = locate_panel(
+        captures["markers"], manifest.board, width=params.width, height=params.height,
+        lens_period_px=assumed.period_x(params.width),
+    )  # fmt: skip
     xs, ys = panel_grid(params.width, params.height, 4.0, 0.02 * min(params.width, params.height))
     _saturation(manifest, captures, location, xs, ys, settings)
     linear = {

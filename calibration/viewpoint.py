@@ -21,12 +21,27 @@ direction sweeps the cone, so ``g·|G_x|·2·tan(cone/2) = 1``::
 A viewer to the right (``R_x > r_x``) sees smaller ``z``, that is a larger
 ``f = 1 − frac(z)``: a higher view with ``inv_view``, as rays cross in a lens.
 
+**Where equation (1) holds.** A lenticule shows the subpixels *under it* around
+``frac(z_s)``; each primary has one subpixel per pixel, ``|P|/W`` lens periods apart in
+phase. When ``frac(z_s)`` comes within about half that spacing of a lenticule edge (the
+edge of the view cone, where the image flips to the next cone), the subpixels a
+lenticule shows straddle the edge: part of its light comes from the lenticule's other
+end, a lens period away, which equation (1) does not describe. The moiré centre is then
+biased by up to ``|f_m|`` × a lens period (about 0.01 period on the sweep benchmark's
+panel) while its statistical σ stays ~0.0015. :func:`edge_margin` is that zone's width
+(``½·|P|/W + 0.02``), :func:`edge_distance` how far the seen phase stays from an edge
+over the whole panel; the solver refuses viewpoints closer than the margin
+(``bench/calibration_bench.py --sweep offset``; docs/calibration.md).
+
 Public API
 ----------
 - :class:`Viewpoint` ``(offset_mm=(0, 0), distance_mm=None)``
 - :func:`nominal_distance_mm` ``(width, height, dpi) -> mm``
 - :func:`gap_px` ``(plane, width, view_cone) -> px``
 - :func:`seen_phase_coefficients` ``(plane, panel, view_cone, viewpoint, ...) -> (s0, sx, sy)``
+- :func:`edge_distance` ``(coefficients, width, height) -> lens periods``
+- :func:`edge_margin` ``(plane, width) -> lens periods``
+- :func:`offset_limit_mm` ``(plane, panel, view_cone, viewpoint, ...) -> mm``
 
 References
 ----------
@@ -40,9 +55,21 @@ from dataclasses import dataclass
 
 from calibration.phase import LensPlane
 
-__all__ = ["Viewpoint", "gap_px", "nominal_distance_mm", "seen_phase_coefficients"]
+__all__ = [
+    "Viewpoint",
+    "edge_distance",
+    "edge_margin",
+    "gap_px",
+    "nominal_distance_mm",
+    "offset_limit_mm",
+    "seen_phase_coefficients",
+]
 
 MM_PER_INCH = 25.4
+
+#: Beyond half a pixel of phase, the reach of the subpixel's width and the crosstalk
+#: (lens periods) that a seen phase must keep from a lenticule edge (module docstring).
+EDGE_MARGIN_EXTRA = 0.02
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,3 +152,60 @@ def seen_phase_coefficients(
     ramp = 1.0 / distance - 1.0 / nominal
     s0 = 0.5 + g * (-(gx * rx + gy * ry) / distance + (gx * c0x + gy * c0y) / nominal)
     return s0, g * gx * ramp, g * gy * ramp
+
+
+def edge_distance(coefficients: tuple[float, float, float], width: int, height: int) -> float:
+    """Least distance (lens periods) of ``frac(z_s)`` from a lenticule edge over the panel.
+
+    ``z_s`` is affine, so its extremes are at the panel's corners; 0 when the seen phase
+    crosses an edge somewhere on the panel (the view flips to the next cone there).
+    The nominal central viewer (``z_s = 0.5``) gets 0.5.
+    """
+    s0, sx, sy = coefficients
+    values = [s0 + sx * x + sy * y for x in (0.0, width - 1.0) for y in (0.0, height - 1.0)]
+    low, high = min(values), max(values)
+    base = math.floor(low)
+    if high >= base + 1:
+        return 0.0
+    return min(low - base, base + 1 - high)
+
+
+def edge_margin(plane: LensPlane, width: int) -> float:
+    """Least edge distance (lens periods) at which equation (1) holds (module docstring)."""
+    return 0.5 * abs(plane.p) / width + EDGE_MARGIN_EXTRA
+
+
+def offset_limit_mm(
+    plane: LensPlane,
+    width: int,
+    height: int,
+    dpi: float,
+    view_cone: float,
+    viewpoint: Viewpoint,
+    *,
+    nominal_mm: float | None = None,
+    gap: float | None = None,
+) -> float:
+    """The largest sideways move (mm, along ``viewpoint``'s offset, or x) from the panel's
+    normal that keeps the seen phase :func:`edge_margin` from an edge, at
+    ``viewpoint``'s distance; 0 when even the normal does not (a distance whose ramp
+    crosses an edge)."""
+    margin = edge_margin(plane, width)
+    norm = math.hypot(*viewpoint.offset_mm)
+    direction = (
+        (viewpoint.offset_mm[0] / norm, viewpoint.offset_mm[1] / norm) if norm else (1.0, 0.0)
+    )
+
+    def distance_at(mm: float) -> float:
+        moved = Viewpoint((direction[0] * mm, direction[1] * mm), viewpoint.distance_mm)
+        coefficients = seen_phase_coefficients(
+            plane, width, height, dpi, view_cone, moved, nominal_mm=nominal_mm, gap=gap
+        )
+        return edge_distance(coefficients, width, height)
+
+    if distance_at(0.0) < margin:
+        return 0.0
+    step, mm = 1.0, 0.0
+    while mm < 10_000.0 and distance_at(mm + step) >= margin:
+        mm += step
+    return mm
