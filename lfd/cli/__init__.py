@@ -116,8 +116,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except click.exceptions.Exit as done:
         return int(done.exit_code or 0)
+    except click.UsageError as error:
+        # One line like every other user-facing error, with where to look.
+        where = f" (see '{error.ctx.command_path} --help')" if error.ctx is not None else ""
+        click.echo(f"lfd: error: {' '.join(error.format_message().split())}{where}", err=True)
+        return 2
     except click.ClickException as error:
-        error.show()
+        click.echo(f"lfd: error: {' '.join(error.format_message().split())}", err=True)
         return 2
     except click.exceptions.Abort:
         click.echo("lfd: interrupted", err=True)

@@ -163,3 +163,18 @@ def test_cli_starts_fast_and_stays_light() -> None:
         timeout=60,
     )
     assert "HEAVY []" in probe.stdout, probe.stdout + probe.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["no-such-command"], "No such command"),
+        (["profiles", "show"], "Missing argument 'NAME'"),
+        (["profiles", "export", "lkg-go", "--format", "xml"], "Invalid value for '--format'"),
+    ],
+)
+def test_usage_errors_are_one_line_with_exit_2(args: list[str], needle: str) -> None:
+    result = run_lfd(*args)
+    assert result.returncode == 2
+    assert needle in result.stderr and "--help" in result.stderr
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("lfd: error: ")
