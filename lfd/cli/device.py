@@ -8,19 +8,11 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Sequence
 from typing import Any
 
 import click
 
 from lfd.errors import LfdError, LfdPermissionError
-
-
-def _attach_emulated(specs: Sequence[str]) -> None:
-    from lfd.emulation.spec import attach_emulated_panel, parse_emulate_option
-
-    for index, text in enumerate(specs, start=1):
-        attach_emulated_panel(parse_emulate_option(text), index)
 
 
 def _monitor_json(match: Any) -> dict[str, Any] | None:
@@ -58,7 +50,7 @@ def _panel_json(panel: Any) -> dict[str, Any]:
     return record
 
 
-def _describe(panel: Any) -> str:
+def _describe(panel: Any, *, with_monitor: bool = True) -> str:
     from lfd.profiles import render_parameters
 
     profile = panel.reading.profile
@@ -71,20 +63,19 @@ def _describe(panel: Any) -> str:
         f"  lens      pitch {lens.pitch!r}, slope {lens.slope!r}, center {lens.center!r}, "
         f"invView {int(lens.inv_view)} (pitch' {params.pitch:.4f}, tilt {params.tilt:.5f})",
     ]
-    match = panel.monitor
-    if match is None:
-        lines.append("  monitor   not found (no connected monitor has the panel's resolution)")
-    elif match.ambiguous:
-        lines.append(
-            f"  monitor   ambiguous: {', '.join(m.name for m in match.tied)} ({'; '.join(match.reasons)})"
-        )
-    else:
-        geometry = match.monitor.geometry
-        where = f" at +{geometry.x}+{geometry.y}" if geometry is not None else ""
-        lines.append(
-            f"  monitor   {match.monitor.name}{where} (confidence {match.confidence:.2f}: {'; '.join(match.reasons)})"
-        )
+    if with_monitor:
+        lines.append(f"  monitor   {_monitor_line(panel.monitor)}")
     return "\n".join(lines)
+
+
+def _monitor_line(match: Any) -> str:
+    if match is None:
+        return "not found (no connected monitor has the panel's resolution)"
+    if match.ambiguous:
+        return f"ambiguous: {', '.join(m.name for m in match.tied)} ({'; '.join(match.reasons)})"
+    geometry = match.monitor.geometry
+    where = f" at +{geometry.x}+{geometry.y}" if geometry is not None else ""
+    return f"{match.monitor.name}{where} (confidence {match.confidence:.2f}: {'; '.join(match.reasons)})"
 
 
 def _report_error(url: str, error: LfdError) -> None:
@@ -128,8 +119,9 @@ def detect(
 ) -> int:
     """Find attached lenticular panels, read their lens parameters, and find their monitors."""
     from lfd.device import detect_panels
+    from lfd.emulation.spec import attach_emulated_panels
 
-    _attach_emulated(emulate)
+    attach_emulated_panels(emulate)
     panels = detect_panels(
         extra_urls=ports, find_monitors=not no_monitors, reply_timeout=reply_timeout
     )
@@ -186,9 +178,10 @@ def info(
 ) -> None:
     """Read one panel by URL (hid://, usb://, serial://, virtual://, volume://, file://) and print its profile."""
     from lfd.device import read_panel
+    from lfd.emulation.spec import attach_emulated_panels
     from lfd.profiles import dumps_profile
 
-    _attach_emulated(emulate)
+    attach_emulated_panels(emulate)
     reading = read_panel(url, reply_timeout=reply_timeout)
     if as_json:
         click.echo(dumps_profile(reading.profile, fmt), nl=False)  # type: ignore[arg-type]

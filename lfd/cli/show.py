@@ -122,11 +122,10 @@ def show(
 def _detected_panel(emulate: tuple[str, ...], *, required: bool):  # -> DetectedPanel | None
     """The one attached panel (read, with its monitor match), or None when there is none."""
     from lfd.device import detect_panels
-    from lfd.emulation.spec import attach_emulated_panel, parse_emulate_option
+    from lfd.emulation.spec import attach_emulated_panels
     from lfd.errors import DeviceNotFoundError
 
-    for index, text in enumerate(emulate, start=1):
-        attach_emulated_panel(parse_emulate_option(text), index)
+    attach_emulated_panels(emulate)
     panels = [p for p in detect_panels() if p.reading is not None]
     if len(panels) > 1:
         names = ", ".join(f"{p.reading.profile.identity.serial} ({p.url})" for p in panels)

@@ -24,7 +24,12 @@ from typing import Any, Literal
 from lfd.emulation.faults import FaultPlan
 from lfd.errors import InputError
 
-__all__ = ["EmulatedPanelSpec", "attach_emulated_panel", "parse_emulate_option"]
+__all__ = [
+    "EmulatedPanelSpec",
+    "attach_emulated_panel",
+    "attach_emulated_panels",
+    "parse_emulate_option",
+]
 
 SPEC_VERSION = "1.0"
 
@@ -90,7 +95,7 @@ def parse_emulate_option(text: str) -> EmulatedPanelSpec:
 
 def emulated_serial(profile_name: str, serial: str | None, index: int = 1) -> tuple[Any, str]:
     """The profile for an emulated unit and its serial (the model's prefix + ``EMU`` + index)."""
-    from lfd.profiles import model_from_serial, resolve_profile
+    from lfd.profiles import resolve_profile
     from lfd.profiles.catalog import MODELS
 
     profile = resolve_profile(profile_name)
@@ -100,7 +105,6 @@ def emulated_serial(profile_name: str, serial: str | None, index: int = 1) -> tu
         model = next((m for m in MODELS if m.model_id == profile.identity.model), None)
         prefix = model.serial_prefixes[-1] if model else "EMU-"
         serial = f"{prefix}EMU{index:04d}"
-    assert model_from_serial(serial) is not None or not serial.startswith("LKG")
     return profile, serial
 
 
@@ -153,3 +157,11 @@ def attach_emulated_panel(spec: EmulatedPanelSpec, index: int = 1) -> str:
             replace=True,
         )
     return str(url)
+
+
+def attach_emulated_panels(texts: list[str] | tuple[str, ...]) -> list[str]:
+    """Attach one emulated panel per ``--emulate`` value (``virtual://emulated-1`` ...)."""
+    return [
+        attach_emulated_panel(parse_emulate_option(text), index)
+        for index, text in enumerate(texts, start=1)
+    ]
