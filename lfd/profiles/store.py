@@ -26,6 +26,8 @@ import hashlib
 import os
 import re
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -215,7 +217,9 @@ class ProfileStore:
         for old in sorted(folder.glob(f"{path.stem}.*.json"))[:-HISTORY_LIMIT]:
             old.unlink(missing_ok=True)
 
-    def _lock(self):  # -> filelock.FileLock (imported lazily: kiosks that only read skip it)
+    @contextmanager
+    def _lock(self) -> Iterator[None]:
+        """Hold the store's writer lock (filelock is imported here: kiosks that only read skip it)."""
         import filelock
 
         try:
@@ -226,29 +230,18 @@ class ProfileStore:
                 path=str(self.root),
             ) from None
         lock = filelock.FileLock(str(self.root / ".lock"), timeout=LOCK_TIMEOUT_S)
-        return _LockGuard(lock, self.root)
-
-
-class _LockGuard:
-    def __init__(self, lock, root: Path) -> None:  # type: ignore[no-untyped-def]
-        self._lock = lock
-        self._root = root
-
-    def __enter__(self) -> None:
-        import filelock
-
         try:
-            self._lock.acquire()
+            lock.acquire()
         except filelock.Timeout:
             raise StoreError(
-                f"the profile store {self._root} is locked by another writer for over {LOCK_TIMEOUT_S:.0f} s",
-                path=str(self._root),
+                f"the profile store {self.root} is locked by another writer for over {LOCK_TIMEOUT_S:.0f} s",
+                path=str(self.root),
             ) from None
         except OSError as error:
             raise StoreError(
-                f"cannot lock the profile store {self._root}: {error.strerror}",
-                path=str(self._root),
+                f"cannot lock the profile store {self.root}: {error.strerror}", path=str(self.root)
             ) from None
-
-    def __exit__(self, *exc: object) -> None:
-        self._lock.release()
+        try:
+            yield
+        finally:
+            lock.release()
