@@ -1,4 +1,4 @@
-"""Read and write images as RGB arrays (PNG, JPEG, WebP, TIFF) through OpenCV.
+"""Read and write images as RGB arrays (PNG, JPEG, WebP, TIFF).
 
 OpenCV stores colour as BGR; everything here is **RGB** (channel 0 is red), the order
 the interlacer and the quilt functions use.
@@ -20,6 +20,9 @@ Writes are atomic: the encoded bytes go to a temporary file in the destination f
 which is then renamed over the destination (:func:`os.replace`), so a crash never
 leaves half a PNG behind.
 
+PNG files are written by :func:`conversion.png.encode_png` (Up filter, fast deflate),
+every other format by OpenCV.
+
 References
 ----------
 OpenCV ``imdecode``/``imencode`` (``cv2.IMREAD_UNCHANGED``; 8/16-bit PNG and TIFF,
@@ -37,6 +40,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from conversion.png import encode_png
 from lfd.errors import InputError
 
 __all__ = ["READ_EXTENSIONS", "WRITE_EXTENSIONS", "read_image", "write_image"]
@@ -196,6 +200,10 @@ def write_image(
         )
     if array.shape[0] == 0 or array.shape[1] == 0:
         raise InputError(f"image shape {array.shape} is empty", path=str(file))
+    if extension == ".png":
+        # Our own encoder: RGB in, no BGR copy, 3-5x faster than OpenCV's (conversion.png).
+        _write_atomically(file, encode_png(array))
+        return file
     params: list[int] = []
     if quality is not None and extension in (".jpg", ".jpeg"):
         params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)]

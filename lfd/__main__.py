@@ -1,7 +1,5 @@
 """``python -m lfd`` runs the CLI."""
 
-import sys
+from lfd.cli import run
 
-from lfd.cli import main
-
-sys.exit(main())
+run()

@@ -10,10 +10,12 @@ invalid profile, device error: one line on stderr, no traceback), 130 interrupte
 
 from __future__ import annotations
 
+import gc
 import importlib
 import importlib.util
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 import click
 
@@ -136,5 +138,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     return status if isinstance(status, int) else 0
 
 
+def run() -> NoReturn:
+    """The ``lfd`` program: :func:`main`, then exit with its status.
+
+    Before exiting, every object is moved to the garbage collector's permanent
+    generation (:func:`gc.freeze`), so the interpreter's final collection passes skip
+    the large object graphs numba and OpenCV leave behind: 0.15 s of a 1.7 s
+    ``lfd convert`` (measured). Objects are still released by reference counting and
+    atexit handlers still run; every file lfd writes is closed (and fsynced) before
+    this point. :func:`main` itself leaves the collector alone, so calling it in a
+    long-lived process (tests, a kiosk) collects as usual.
+    """
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    gc.freeze()
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
