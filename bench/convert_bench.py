@@ -279,12 +279,13 @@ def render_speed(repeat: int = 5) -> dict[str, float]:
     ):
         call(positions[:8])
         times = []
-        for start in range(0, 40, 8):
-            began = time.perf_counter()
-            call(np.ascontiguousarray(positions[start : start + 8]))
-            times.append((time.perf_counter() - began) / 8)
-        out[f"{name} kernel into reused buffers, ms/view (median over 5 × 8 views)"] = 1000 * float(
-            np.median(times)
+        for _ in range(repeat):
+            for start in range(0, 40, 8):
+                began = time.perf_counter()
+                call(np.ascontiguousarray(positions[start : start + 8]))
+                times.append((time.perf_counter() - began) / 8)
+        out[f"{name} kernel into reused buffers, ms/view (median of {len(times)} × 8 views)"] = (
+            1000 * float(np.median(times))
         )
         out[f"{name} kernel into reused buffers, ms/view (best)"] = 1000 * float(np.min(times))
     for method in ("splat", "nearest"):
@@ -301,7 +302,7 @@ def render_speed(repeat: int = 5) -> dict[str, float]:
     return out
 
 
-def convert_speed(repeat: int = 3) -> dict[str, float]:
+def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
     """``lfd convert`` of a 1536×2048 picture with given depth → Portrait (48 views)."""
     import cv2
 
@@ -325,7 +326,7 @@ def convert_speed(repeat: int = 3) -> dict[str, float]:
         np.median(warm[1:])
     )
     cold = []
-    for _ in range(repeat):
+    for _ in range(cold_repeat):
         started = time.perf_counter()
         subprocess.run(
             [
@@ -349,6 +350,8 @@ def convert_speed(repeat: int = 3) -> dict[str, float]:
         )
         cold.append(time.perf_counter() - started)
     out["CLI, new process, median s (interpreter start included)"] = float(np.median(cold))
+    out["CLI, new process, fastest s"] = float(np.min(cold))
+    out["CLI, new process, slowest s"] = float(np.max(cold))
     return out
 
 
@@ -421,6 +424,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--speed-only", action="store_true", help="only the speed figures")
     parser.add_argument("--quick", action="store_true", help="2 scenes, one synthetic setting")
     parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
     args = parser.parse_args(argv)
@@ -432,6 +436,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"- {key}: {value:.3f}")
         if args.chart:
             chart(scores, args.chart)
+        return 0
+    if args.speed_only:
+        for key, value in {**render_speed(), **convert_speed()}.items():
+            print(f"- {key}: {value:.3f}")
         return 0
     methods = list(METHODS)
     scores: list[Score] = []
