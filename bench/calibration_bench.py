@@ -3,6 +3,7 @@
 ::
 
     python -m bench.calibration_bench [--quick] [--json OUT.json] [--chart-dir docs]
+        [--sweep NAME] [--principal-px X Y]
 
 One simulated calibration per point: the moiré patterns built from a template (pitch 1 %
 off, slope 2 % off) are photographed by the simulator and solved once
@@ -19,7 +20,16 @@ angle          camera roll about its axis, degrees
 resolution     camera width (4:3), down to under-resolving the lenticules
 jpeg           JPEG quality (0 = PNG)
 captures       phase steps per fringe set (3 + 3·N lens frames) and tone codes per ramp
+distortion     radial lens distortion ``k1`` over the frame's half-diagonal (``k2 = 0``)
 =============  ========================================================================
+
+The distortion sweep's ``k1`` is normalised by the photo's half-diagonal
+(:mod:`calibration.distortion` equation (2): ``k1·R`` camera px is how far the frame's
+corner moves; what the solver reports); the simulated camera gets OpenCV's
+``k1·(f/R)²`` (×104 for this camera's 5100-px focal length, ×1.6 for a phone's main
+camera). Barrel distortion beyond −0.148 folds the frame's corner (not simulated).
+``--principal-px X Y`` moves every camera's principal point (the distortion's centre)
+off the frame's centre, which the solver's model assumes.
 
 Each point is **ok** (every error within its target: pitch 1e-5 relative, lens angle
 0.001°, centre 0.005 period, gamma 0.01; a LUT tone model within ΔE00 1 of the true
@@ -27,7 +37,8 @@ curve), **failed** (the method raised :class:`~lfd.errors.CalibrationError`: it 
 cannot answer), **uncertain** (outside a target, but within 3× the uncertainty the
 method reported, so it said it could not meet the target), or **WRONG** (outside a
 target, beyond its reported uncertainty, without an error: that must not happen, and
-the summary counts it).
+the summary counts it). A camera the simulator refuses (a lens distortion that folds the
+frame) is **not simulated**.
 
 Scale: a 640×480 panel with a real Portrait's lens at twice the pitch (about 3 px per
 lens period, ~200 lenticules; the tests' panel) and an 800×600 baseline camera (about
@@ -80,6 +91,9 @@ SWEEPS: dict[str, tuple[str, list[Any], list[Any], str]] = {
                    "camera width, px (4:3)"),
     "jpeg": ("jpeg_quality", [0, 95, 85, 70, 50, 30, 10], [0, 70, 10], "JPEG quality (0 = PNG)"),
     "captures": ("steps", [3, 4, 6, 8], [3, 8], "phase steps N (3 + 3N lens frames)"),
+    "distortion": ("k1", [-0.14, -0.1, -0.05, -0.02, -0.01, 0.0, 0.01, 0.02, 0.05, 0.1, 0.2,
+                          0.3, 0.4, 0.5],
+                   [-0.05, 0.0, 0.05, 0.5], "radial distortion k1 (over the half-diagonal)"),
 }  # fmt: skip
 
 #: Tone codes per ramp for the `captures` sweep's steps.
@@ -130,11 +144,21 @@ def _profiles() -> tuple[Any, Any]:
     return make(TRUE_LENS), make(START_LENS)
 
 
-def _camera(sweep: str, value: Any) -> Any:
-    from calibration.camera import CameraConfig
+#: Principal point offset of every camera, px (``--principal-px``).
+PRINCIPAL_PX = (0.0, 0.0)
 
-    base = CameraConfig(width=800, height=600)
+
+def _camera(sweep: str, value: Any, true: Any) -> Any:
+    from calibration.camera import CameraConfig, camera_focal_px
+    from calibration.distortion import half_diagonal
+
+    base = CameraConfig(width=800, height=600, principal_px=PRINCIPAL_PX)
     setting = SWEEPS[sweep][0]
+    if setting == "k1":  # over the half-diagonal → OpenCV's, over the focal length
+        panel = true.panel
+        focal = camera_focal_px(base, panel.width, panel.height, panel.dpi)
+        ratio = (focal / half_diagonal(base.width, base.height)) ** 2
+        return dataclasses.replace(base, k1=float(value) * ratio)
     if setting == "width":
         return dataclasses.replace(base, width=int(value), height=int(value) * 3 // 4)
     if setting == "offset_mm":
@@ -168,14 +192,19 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
     from calibration.solve import solve_lens
     from calibration.tone import solve_tone
     from calibration.tone_patterns import design_tone_patterns, simulate_tone_frames
-    from lfd.errors import CalibrationError
+    from lfd.errors import CalibrationError, InputError
 
     point = Point(sweep, value)
-    camera = _camera(sweep, value)
+    camera = _camera(sweep, value, true)
     optics = PanelOptics()
     steps = int(value) if sweep == "captures" else 4
     manifest = design_patterns(start, steps=steps)
-    frames = _jpeg(simulate_frames(manifest, true, camera, optics), camera.jpeg_quality)
+    try:
+        frames = _jpeg(simulate_frames(manifest, true, camera, optics), camera.jpeg_quality)
+    except InputError as error:  # a camera the simulator refuses (a lens folding the frame)
+        point.lens_status = point.tone_status = "not simulated"
+        point.lens_note = str(error).split(": no real lens")[0][:110]
+        return point
     point.frames = len(frames)
     begin = time.perf_counter()
     try:
@@ -191,6 +220,11 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
         point.sigma_angle = result.uncertainty["angle_degrees"]
         point.sigma_center = result.uncertainty["center"]
         point.extra["model"] = result.model
+        point.extra["marker_rms"] = result.marker_rms
+        distortion = getattr(result, "distortion", None)
+        if distortion is not None:
+            point.extra["distortion_k1"] = distortion.k1
+            point.extra["distortion_k2"] = distortion.k2
         over = [
             (key, getattr(point, key), getattr(point, f"sigma_{key}"))
             for key in ("pitch", "angle", "center")
@@ -288,7 +322,11 @@ def print_table(points: list[Point]) -> None:
               "| tone | gamma err | tone ΔE00 vs truth | note |")  # fmt: skip
         print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|---|")
         for p in rows:
-            note = "; ".join(n for n in (p.lens_note, p.tone_note) if n)
+            modelled = ""
+            if "distortion_k1" in p.extra:
+                modelled = (f"distortion modelled: k1 {p.extra['distortion_k1']:.4f}, "
+                            f"k2 {p.extra['distortion_k2']:.4f}")  # fmt: skip
+            note = "; ".join(n for n in (p.lens_note, modelled, p.tone_note) if n)
             print(
                 f"| {p.value} | {p.lens_status} | {_fmt(p.pitch)} | {_fmt(p.angle)} | "
                 f"{_fmt(p.center)} | {p.solve_s:.2f} | {p.frames} | {p.tone_status} | "
@@ -306,7 +344,7 @@ def chart(points: list[Point], folder: Path) -> list[Path]:
 
     metrics = (("pitch", "pitch"), ("angle", "angle"), ("center", "centre"), ("gamma", "gamma"))
     colours = {"pitch": "C0", "angle": "C1", "center": "C2", "gamma": "C3"}
-    fig, axes = plt.subplots(2, 4, figsize=(18, 8.5), constrained_layout=True)
+    fig, axes = plt.subplots(3, 3, figsize=(16, 12.5), constrained_layout=True)
     for ax, (sweep, (_, _, _, label)) in zip(axes.ravel(), SWEEPS.items(), strict=True):
         rows = [p for p in points if p.sweep == sweep]
         xs = list(range(len(rows)))
@@ -366,11 +404,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None, help="write every point as JSON")
     parser.add_argument("--chart-dir", type=Path, default=REPO / "docs")
     parser.add_argument("--sweep", action="append", choices=sorted(SWEEPS), default=None)
+    parser.add_argument(
+        "--principal-px", nargs=2, type=float, default=(0.0, 0.0), metavar=("X", "Y"),
+        help="principal point offset from the frame's centre, camera px",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    global PRINCIPAL_PX
+    PRINCIPAL_PX = (float(args.principal_px[0]), float(args.principal_px[1]))
     sys.path.insert(0, str(REPO))
     true, start = _profiles()
     machine = _machine()
-    print(f"machine: {machine}")
+    print(f"machine: {machine}; principal point offset {PRINCIPAL_PX} px")
     points: list[Point] = []
     started = time.perf_counter()
     for sweep in args.sweep or SWEEPS:
@@ -399,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {path}")
     if args.json is not None:
         args.json.write_text(
-            json.dumps({"machine": machine, "total_s": total,
+            json.dumps({"machine": machine, "total_s": total, "principal_px": PRINCIPAL_PX,
                         "points": [dataclasses.asdict(p) for p in points]}, indent=2, default=str)
         )  # fmt: skip
     return 0

@@ -15,14 +15,19 @@ panel pixels to camera pixels is (Hartley & Zisserman, *Multiple View Geometry* 
 
     H = K · [r₁ r₂ −R·C] · S,    K = [[f, 0, c_x], [0, f, c_y], [0, 0, 1]]
 
-with ``R`` the world-to-camera rotation, ``C`` the camera centre and ``S`` the map
-from panel pixel ``(x, y)`` to millimetres ``((x − (W−1)/2)·25.4/DPI, …)``.
+with ``c = ((w − 1)/2, (h − 1)/2) + principal_px`` the principal point, ``R`` the
+world-to-camera rotation, ``C`` the camera centre and ``S`` the map
+from panel pixel ``(x, y)`` to millimetres ``((x − (W−1)/2)·25.4/DPI, …)``. A lens with
+radial distortion (``k1``, ``k2``) then moves each ideal image point radially about the
+principal point ``c`` (:mod:`calibration.distortion`, Brown 1966 / OpenCV's model).
 
 Public API
 ----------
 - :class:`CameraConfig`, :class:`PanelOptics` (``from_dict``, ``from_json``,
   ``with_options``, ``to_dict``)
 - :func:`camera_homography` ``(camera, width, height, dpi, nominal_mm) -> (3, 3)``
+- :func:`camera_focal_px` ``(camera, width, height, dpi, nominal_mm) -> px``
+- :func:`principal_point` ``(camera) -> (c_x, c_y)``
 - :func:`camera_viewpoint` ``(camera) -> Viewpoint``
 """
 
@@ -45,7 +50,14 @@ from calibration.transfer import check_curve
 from calibration.viewpoint import MM_PER_INCH, Viewpoint, nominal_distance_mm
 from lfd.errors import InputError
 
-__all__ = ["CameraConfig", "PanelOptics", "camera_homography", "camera_viewpoint"]
+__all__ = [
+    "CameraConfig",
+    "PanelOptics",
+    "camera_focal_px",
+    "camera_homography",
+    "camera_viewpoint",
+    "principal_point",
+]
 
 
 class _Settings:
@@ -165,6 +177,15 @@ class CameraConfig(_Settings):
         Point on the panel the camera looks at (mm from the centre).
     roll_deg
         Roll about the optical axis, degrees.
+    k1, k2
+        Radial lens distortion (Brown–Conrady, OpenCV's ``k1, k2``): an ideal image point
+        at ``x = (u − c)/f`` (``f`` the focal length, ``c`` the frame's centre) is
+        photographed at ``x·(1 + k1·r² + k2·r⁴)``, ``r = |x|`` (:mod:`calibration.distortion`).
+        0, 0 is a pinhole (the default). The photo fails (:class:`~lfd.errors.InputError`)
+        where the two would fold the image inside the frame.
+    principal_px
+        Offset of the principal point (the optical axis, the distortion's centre) from
+        the frame's centre, camera px; real cameras are off by up to ~1 % of the width.
     blur_sigma_px
         Gaussian lens blur (defocus), camera pixels (σ).
     oversample
@@ -195,6 +216,9 @@ class CameraConfig(_Settings):
     offset_mm: tuple[float, float] = (0.0, 0.0)
     aim_mm: tuple[float, float] = (0.0, 0.0)
     roll_deg: float = 0.0
+    k1: float = 0.0
+    k2: float = 0.0
+    principal_px: tuple[float, float] = (0.0, 0.0)
     blur_sigma_px: float = 0.7
     oversample: int = 2
     exposure: float = 0.6
@@ -212,6 +236,9 @@ class CameraConfig(_Settings):
         _require(self.focal_px is None or self.focal_px > 0, "focal_px must be positive")
         _require(0 < self.fill <= 4, "fill must be in (0, 4]")
         _require(self.distance_mm is None or self.distance_mm > 0, "distance_mm must be positive")
+        _require(
+            math.isfinite(self.k1) and math.isfinite(self.k2), "k1 and k2 must be finite numbers"
+        )
         _require(self.blur_sigma_px >= 0, "blur_sigma_px must be ≥ 0")
         _require(1 <= self.oversample <= 4, "oversample must be 1..4")
         _require(self.exposure > 0, "exposure must be positive")
@@ -297,20 +324,10 @@ def _look_at(centre: NDArray[np.float64], aim: NDArray[np.float64], roll_deg: fl
     return roll @ rotation
 
 
-def camera_homography(
-    camera: CameraConfig, width: int, height: int, dpi: float, nominal_mm: float | None = None
-) -> NDArray[np.float64]:
-    """Homography from panel pixels to camera pixels (module docstring), ``(3, 3)``.
-
-    Parameters
-    ----------
-    camera
-        The camera.
-    width, height, dpi
-        The panel (px, px, px/inch).
-    nominal_mm
-        Nominal viewing distance (used when ``camera.distance_mm`` is None).
-    """
+def _pose(
+    camera: CameraConfig, width: int, height: int, dpi: float, nominal_mm: float | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+    """``(centre, rotation, focal, mm per panel px)`` of the camera looking at the panel."""
     mm = MM_PER_INCH / dpi
     distance = camera.distance_mm or nominal_mm or nominal_distance_mm(width, height, dpi)
     centre = np.array([camera.offset_mm[0], camera.offset_mm[1], -distance])
@@ -321,9 +338,47 @@ def camera_homography(
         # Fill the frame as asked, measured for the camera standing on the panel's normal.
         focal = camera.fill * min(camera.width / (width * mm), camera.height / (height * mm))
         focal *= float(np.linalg.norm(aim - centre))
-    k = np.array(
-        [[focal, 0, (camera.width - 1) / 2], [0, focal, (camera.height - 1) / 2], [0, 0, 1]]
+    return centre, rotation, focal, mm
+
+
+def principal_point(camera: CameraConfig) -> tuple[float, float]:
+    """The camera's principal point ``(c_x, c_y)``, camera px: the frame's centre + offset."""
+    return (
+        (camera.width - 1) / 2 + camera.principal_px[0],
+        (camera.height - 1) / 2 + camera.principal_px[1],
     )
+
+
+def camera_focal_px(
+    camera: CameraConfig, width: int, height: int, dpi: float, nominal_mm: float | None = None
+) -> float:
+    """The camera's focal length, camera px: ``focal_px``, or what frames the panel to ``fill``.
+
+    Parameters are those of :func:`camera_homography`.
+    """
+    return float(_pose(camera, width, height, dpi, nominal_mm)[2])
+
+
+def camera_homography(
+    camera: CameraConfig, width: int, height: int, dpi: float, nominal_mm: float | None = None
+) -> NDArray[np.float64]:
+    """Homography from panel pixels to ideal camera pixels (module docstring), ``(3, 3)``.
+
+    Ideal: through a pinhole; the lens's distortion (``camera.k1``, ``k2``) is applied
+    after it (:func:`calibration.simulate.photograph`).
+
+    Parameters
+    ----------
+    camera
+        The camera.
+    width, height, dpi
+        The panel (px, px, px/inch).
+    nominal_mm
+        Nominal viewing distance (used when ``camera.distance_mm`` is None).
+    """
+    centre, rotation, focal, mm = _pose(camera, width, height, dpi, nominal_mm)
+    cx, cy = principal_point(camera)
+    k = np.array([[focal, 0, cx], [0, focal, cy], [0, 0, 1]])
     extrinsic = np.column_stack([rotation[:, 0], rotation[:, 1], -rotation @ centre])
     to_mm = np.array([[mm, 0, -(width - 1) / 2 * mm], [0, mm, -(height - 1) / 2 * mm], [0, 0, 1]])
     homography = k @ extrinsic @ to_mm

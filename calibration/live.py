@@ -52,7 +52,13 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from calibration.camera import CameraConfig, PanelOptics, camera_homography, camera_viewpoint
+from calibration.camera import (
+    CameraConfig,
+    PanelOptics,
+    camera_focal_px,
+    camera_homography,
+    camera_viewpoint,
+)
 from calibration.result import CalibrationResult
 from calibration.tone import ToneResult, ToneVerification
 from lfd.errors import CalibrationError, DeviceNotFoundError, InputError
@@ -236,6 +242,9 @@ class SimulatedCamera:
         self._homography = camera_homography(
             self.camera, panel.width, panel.height, panel.dpi, self.optics.nominal_distance_mm
         )
+        self._focal_px = camera_focal_px(
+            self.camera, panel.width, panel.height, panel.dpi, self.optics.nominal_distance_mm
+        )
         self._response = LensResponse.build(profile, self.optics, camera_viewpoint(self.camera))
         self._exposure = self.camera.exposure
         self._auto_exposure = 0.25
@@ -268,7 +277,13 @@ class SimulatedCamera:
             radiance = self._response.radiance(self._shown)
         shot = dataclasses.replace(self.camera, exposure=self._exposure)
         self.frames_read += 1
-        photo = photograph(radiance, self._homography, shot, seed_key=f"live-{self.frames_read}")
+        photo = photograph(
+            radiance,
+            self._homography,
+            shot,
+            seed_key=f"live-{self.frames_read}",
+            focal_px=self._focal_px,
+        )
         if photo.dtype != np.uint8:
             photo = (photo // 257).astype(np.uint8)
         return True, np.ascontiguousarray(photo[:, :, ::-1])
@@ -610,7 +625,15 @@ def calibrate_live(
         shown += len(captures)
         # The camera has not moved since the last lens pass: reuse where the panel is.
         last = passes[-1].result
-        location = PanelLocation(last.homography, 0, 0, last.marker_rms, last.scale)
+        location = PanelLocation(
+            last.homography,
+            0,
+            0,
+            last.marker_rms,
+            last.scale,
+            distortion=last.distortion,
+            distortion_reason=last.distortion_reason,
+        )
         tone_result = solve_tone(
             tone_manifest, captures, camera_curve=settings.camera_curve, location=location
         )

@@ -11,9 +11,11 @@ The fringe *modulation* ``m = |C| / (N/4·(W − K))`` (``W``, ``K`` the white a
 frames) is the fringe contrast, 1 for a perfect lens.
 
 ``C`` is computed per camera pixel, resampled onto a regular grid of panel pixels through
-the panel → camera homography (:func:`rectify`), and low-passed in panel space with a
-Gaussian wider across the lenticules (``σ_x ≈ 0.8`` lens periods, killing the lens-rate
-carrier by ``exp(−2π²σ²/p²) ≈ 3·10⁻⁶``) than along them (:func:`lowpass`).
+the panel → camera map (:func:`rectify`: the homography, and the camera lens's distortion
+when one was modelled, :meth:`calibration.markers.PanelLocation.panel_to_camera`), and
+low-passed in panel space with a Gaussian wider across the lenticules (``σ_x ≈ 0.8`` lens
+periods, killing the lens-rate carrier by ``exp(−2π²σ²/p²) ≈ 3·10⁻⁶``) than along them
+(:func:`lowpass`).
 
 The fringe is then a plane in phase, ``Φ/2π = f_x·x + f_y·y + φ₀`` (cycles; calibration-
 notes.md §2.2). :func:`fft_peak` finds ``(f_x, f_y)`` as the peak of the windowed, zero-
@@ -28,7 +30,7 @@ Public API
 ----------
 - :func:`demodulate` ``(frames, shifts) -> (re, im)``
 - :func:`panel_grid` ``(width, height, step, margin) -> (xs, ys)``
-- :func:`rectify` ``(images, homography, xs, ys) -> (arrays, valid)``
+- :func:`rectify` ``(images, to_camera, xs, ys) -> (arrays, valid)``
 - :func:`lowpass` ``(arrays, valid, sigma_x, sigma_y) -> arrays``
 - :func:`fft_peak` ``(field, valid, step) -> (f_x, f_y, peak_ratio)``
 - :class:`FringePlane`; :func:`fit_fringe_plane` ``(field, weight, x, y, f0) -> FringePlane``
@@ -43,7 +45,7 @@ calibration-notes.md §2.2–2.3, §2.5 (statistical floor of the plane fit); D.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -100,7 +102,7 @@ def panel_grid(
 
 def rectify(
     images: Sequence[NDArray[np.float32]],
-    homography: NDArray[np.float64],
+    to_camera: NDArray[np.float64] | Callable[[NDArray[np.float64]], NDArray[np.float64]],
     xs: NDArray[np.float64],
     ys: NDArray[np.float64],
     *,
@@ -108,11 +110,31 @@ def rectify(
 ) -> tuple[list[NDArray[np.float32]], NDArray[np.bool_]]:
     """Sample camera images at the panel grid points (bilinear), ``(len(ys), len(xs))`` each.
 
-    Returns the sampled arrays and the mask of grid points that land inside the frame.
+    Parameters
+    ----------
+    images
+        Camera images, ``(h, w)`` float32 each.
+    to_camera
+        Panel → camera: a ``(3, 3)`` homography, or a map of ``(n, 2)`` panel points to
+        ``(n, 2)`` camera points (:meth:`~calibration.markers.PanelLocation.panel_to_camera`,
+        which includes a modelled lens distortion).
+    xs, ys
+        The grid's panel coordinates, px.
+    interpolation
+        OpenCV interpolation flag.
+
+    Returns
+    -------
+    tuple
+        The sampled arrays and the mask of grid points that land inside the frame.
     """
     gx, gy = np.meshgrid(xs, ys)
-    points = np.stack([gx.ravel(), gy.ravel()], axis=1)[None].astype(np.float64)
-    mapped = cv2.perspectiveTransform(points, homography)[0].astype(np.float32)
+    points = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
+    if isinstance(to_camera, np.ndarray):
+        mapped = cv2.perspectiveTransform(points[None], to_camera)[0]
+    else:
+        mapped = to_camera(points)
+    mapped = mapped.astype(np.float32)
     map_x = mapped[:, 0].reshape(gx.shape)
     map_y = mapped[:, 1].reshape(gx.shape)
     h, w = images[0].shape[:2]

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from calibration.distortion import RadialDistortion
 from calibration.phase import LensPlane
 from calibration.viewpoint import Viewpoint
 from lfd.profiles.model import DisplayProfile, Lens, Provenance
@@ -184,13 +185,18 @@ class CalibrationResult:
     sets
         Every fringe set's own measurement.
     homography
-        Panel → camera, ``(3, 3)``.
+        Panel → ideal camera pixels, ``(3, 3)`` (then :attr:`distortion`, if any).
     marker_rms
-        ChArUco reprojection RMS, camera px.
+        ChArUco reprojection RMS of the chosen registration model, camera px.
     scale
         Camera pixels per panel pixel at the panel's centre.
     viewpoint
         The camera position the centre was solved for.
+    distortion
+        The camera lens's radial distortion when it was modelled (coefficients over the
+        photo's half-diagonal, :mod:`calibration.distortion`), else None.
+    distortion_reason
+        Why it was or was not modelled, one line.
     """
 
     model: str
@@ -207,6 +213,13 @@ class CalibrationResult:
     marker_rms: float
     scale: float
     viewpoint: Viewpoint = field(default_factory=Viewpoint)
+    distortion: RadialDistortion | None = None
+    distortion_reason: str = ""
+
+    @property
+    def registration(self) -> str:
+        """The panel → photo model: ``"homography"`` or ``"homography + radial distortion"``."""
+        return "homography" if self.distortion is None else "homography + radial distortion"
 
     @property
     def deformation(self) -> tuple[float, float, float] | None:
@@ -235,6 +248,11 @@ class CalibrationResult:
                 "offset_mm": list(self.viewpoint.offset_mm),
                 "distance_mm": self.viewpoint.distance_mm,
             },
+            # Added keys (older readers ignore them): the registration model and the lens
+            # distortion (None for the plain homography).
+            "registration": self.registration,
+            "registration_reason": self.distortion_reason,
+            "distortion": None if self.distortion is None else self.distortion.to_dict(),
         }
 
     def to_profile(
@@ -270,6 +288,14 @@ class CalibrationResult:
         residuals.update({f"rms_{name}": fit.rms for name, fit in fits.items()})
         if self.model == "quadratic":
             residuals.update({k: fits["quadratic"].parameters[k] for k in ("d20", "d11", "d02")})
+        camera = ""
+        if self.distortion is not None:
+            residuals["camera_distortion_k1"] = self.distortion.k1
+            residuals["camera_distortion_k2"] = self.distortion.k2
+            camera = (
+                f"; camera lens distortion modelled: k1 {self.distortion.k1:.4f}, k2 "
+                f"{self.distortion.k2:.4f} over the photo's half-diagonal"
+            )
         used = ", ".join(s.name for s in self.sets if s.used)
         provenance = Provenance(
             source="camera-calibration",
@@ -277,7 +303,7 @@ class CalibrationResult:
             created=created or datetime.now(UTC),
             method=(
                 f"lfd calibrate: phase-shifted moiré, sets {used}; model {self.model} "
-                f"({self.model_reason})"
+                f"({self.model_reason}){camera}"
             ),
             origin=origin,
             notes=(

@@ -13,23 +13,27 @@ The chain, for a pattern (``(H, W, 3)`` uint8, one value per output subpixel):
    in panel pixel coordinates.
 3. **Camera** (:class:`~calibration.camera.CameraConfig`): the homography of its pose
    (:func:`~calibration.camera.camera_homography`) onto an ``oversample``× grid
-   (``oversample = 1`` point-samples and may alias the lenticules), Gaussian lens
-   blur, area integration over each pixel, vignetting ``1 − v·r²``, ambient light,
-   exposure to electrons, Poisson shot noise (Gaussian approximation, variance = mean)
+   (``oversample = 1`` point-samples and may alias the lenticules), through the lens's
+   radial distortion when it has one (each grid point of the photo is traced back
+   through equation (1) of :mod:`calibration.distortion`, inverted, to the ideal
+   pinhole image and the panel), Gaussian lens blur, area integration over each pixel,
+   vignetting ``1 − v·r²``, ambient light, exposure to electrons, Poisson shot noise (Gaussian approximation, variance = mean)
    and read noise, clipping at the full well (saturation), the camera's tone curve,
    8/16-bit quantisation, optionally JPEG.
 
 Public API
 ----------
 - :func:`panel_radiance` ``(pattern, profile, optics, viewpoint) -> (H, W, 3) float32``
-- :func:`photograph` ``(radiance, homography, camera, *, seed_key="") -> uint8|uint16``
+- :func:`photograph` ``(radiance, homography, camera, *, seed_key="", focal_px=None)
+  -> uint8|uint16``
 - :func:`simulate_capture` ``(pattern, profile, camera, optics, *, name="") -> image``
 - :func:`simulate_captures` ``(profile, patterns_dir, out_dir, camera, optics) -> Truth``
 - :class:`Truth` (written as ``truth.json`` beside the captures)
 
 References
 ----------
-calibration-notes.md §2.1 (model), §2.4 (finite distance), §2.5 (camera simulation).
+calibration-notes.md §2.1 (model), §2.4 (finite distance), §2.5 (camera simulation);
+D. C. Brown (1966) and OpenCV's camera model for the lens distortion.
 """
 
 from __future__ import annotations
@@ -46,7 +50,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from calibration.camera import CameraConfig, PanelOptics, camera_homography, camera_viewpoint
+from calibration.camera import (
+    CameraConfig,
+    PanelOptics,
+    camera_focal_px,
+    camera_homography,
+    camera_viewpoint,
+    principal_point,
+)
+from calibration.distortion import RadialDistortion
 from calibration.patterns import PatternManifest
 from calibration.phase import LensPlane, subpixel_offsets
 from calibration.transfer import decode, encode
@@ -209,12 +221,84 @@ def _seed(camera: CameraConfig, key: str) -> int:
     return (camera.seed * 1_000_003 + zlib.crc32(key.encode())) % (2**63)
 
 
+@functools.lru_cache(maxsize=1)
+def _distorted_maps(
+    homography: tuple[float, ...],
+    width: int,
+    height: int,
+    oversample: int,
+    k1: float,
+    k2: float,
+    centre: tuple[float, float],
+    focal_px: float,
+) -> tuple[NDArray[np.int16], NDArray[np.uint16]]:
+    """``cv2.remap`` maps of :func:`_warp_distorted` (``cv2.convertMaps`` fixed point).
+
+    Cached (the last camera): a set of frames shares one geometry, and the maps cost
+    several times the remap itself.
+    """
+    s = oversample
+    distortion = RadialDistortion.from_opencv(k1, k2, focal_px, width, height, centre)
+    inverse = np.linalg.inv(np.asarray(homography, dtype=np.float64).reshape(3, 3))
+    gx = (np.arange(width * s, dtype=np.float64) - (s - 1) / 2) / s
+    map_x = np.empty((height * s, width * s), dtype=np.float32)
+    map_y = np.empty((height * s, width * s), dtype=np.float32)
+    rows = max(1, (1 << 20) // (width * s))  # ~1 M points a strip bounds the temporaries
+    for r0 in range(0, height * s, rows):
+        gy = (np.arange(r0, min(r0 + rows, height * s), dtype=np.float64) - (s - 1) / 2) / s
+        grid = np.stack(np.broadcast_arrays(gx[None, :], gy[:, None]), axis=-1)
+        ideal = distortion.undistort(grid)
+        x = inverse[0, 0] * ideal[..., 0] + inverse[0, 1] * ideal[..., 1] + inverse[0, 2]
+        y = inverse[1, 0] * ideal[..., 0] + inverse[1, 1] * ideal[..., 1] + inverse[1, 2]
+        z = inverse[2, 0] * ideal[..., 0] + inverse[2, 1] * ideal[..., 1] + inverse[2, 2]
+        map_x[r0 : r0 + gy.size] = x / z
+        map_y[r0 : r0 + gy.size] = y / z
+    # Fixed point, 1/32 px: the precision of warpPerspective's own bilinear sampling (the
+    # pinhole path), in 6 bytes a sample instead of 8.
+    fixed, fraction = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2, nninterpolation=False)
+    return fixed, fraction
+
+
+def _warp_distorted(
+    radiance: NDArray[np.float32],
+    homography: NDArray[np.float64],
+    camera: CameraConfig,
+    focal_px: float,
+) -> NDArray[np.float32]:
+    """The ``oversample``× grid of a camera with radial distortion, ``(h·s, w·s, 3)``.
+
+    Grid point ``g`` is at camera pixel ``u_d = (g − (s − 1)/2)/s`` (the centres of the
+    ``s × s`` sub-samples of each pixel); it sees the ideal point ``u`` with
+    ``distort(u) = u_d`` (:mod:`calibration.distortion` equation (1)), that is the panel
+    at ``H⁻¹·u`` (bilinear, as ``warpPerspective``).
+    """
+    fixed, fraction = _distorted_maps(
+        tuple(float(v) for v in np.asarray(homography, dtype=np.float64).ravel()),
+        camera.width,
+        camera.height,
+        camera.oversample,
+        camera.k1,
+        camera.k2,
+        principal_point(camera),
+        float(focal_px),
+    )
+    return cv2.remap(
+        np.ascontiguousarray(radiance),
+        fixed,
+        fraction,
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=(0.0, 0.0, 0.0),
+    )
+
+
 def photograph(
     radiance: NDArray[np.float32],
     homography: NDArray[np.float64],
     camera: CameraConfig,
     *,
     seed_key: str = "",
+    focal_px: float | None = None,
 ) -> NDArray[np.uint8] | NDArray[np.uint16]:
     """Photograph a lens-plane radiance image (step 3 of the module docstring).
 
@@ -223,28 +307,47 @@ def photograph(
     radiance
         ``(H, W, 3)`` float32 linear radiance relative to the panel's white.
     homography
-        Panel pixels → camera pixels, ``(3, 3)``.
+        Panel pixels → ideal (pinhole) camera pixels, ``(3, 3)``.
     camera
         The camera.
     seed_key
         Mixed into the noise seed (the frame's name), so frames differ but repeat.
+    focal_px
+        The camera's focal length, px (:func:`~calibration.camera.camera_focal_px`);
+        needed only for a lens with distortion (``camera.k1`` or ``k2`` not 0), whose
+        coefficients are on coordinates normalised by it. Default ``camera.focal_px``.
 
     Returns
     -------
     NDArray
         ``(camera.height, camera.width, 3)`` RGB, uint8 (or uint16 for ``bit_depth`` 16).
+
+    Raises
+    ------
+    InputError
+        A distorted camera without a focal length, or a distortion that folds the image
+        inside the frame.
     """
     s = camera.oversample
     w, h = camera.width, camera.height
-    to_grid = np.array([[s, 0, (s - 1) / 2], [0, s, (s - 1) / 2], [0, 0, 1]], dtype=np.float64)
-    image = cv2.warpPerspective(
-        np.ascontiguousarray(radiance),
-        to_grid @ homography,
-        (w * s, h * s),
-        flags=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=(0.0, 0.0, 0.0),
-    )
+    if camera.k1 == 0 and camera.k2 == 0:
+        to_grid = np.array([[s, 0, (s - 1) / 2], [0, s, (s - 1) / 2], [0, 0, 1]], dtype=np.float64)
+        image = cv2.warpPerspective(
+            np.ascontiguousarray(radiance),
+            to_grid @ homography,
+            (w * s, h * s),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=(0.0, 0.0, 0.0),
+        )
+    else:
+        focal = focal_px if focal_px is not None else camera.focal_px
+        if focal is None:
+            raise InputError(
+                "a camera with lens distortion (k1, k2) needs its focal length to photograph: "
+                "pass focal_px (calibration.camera.camera_focal_px) or set the camera's focal_px"
+            )
+        image = _warp_distorted(radiance, homography, camera, focal)
     if s > 1:  # area integration over each pixel (an exact box mean for integer factors)
         image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
     if camera.blur_sigma_px > 0:  # lens blur; convolutions commute with the box mean
@@ -276,11 +379,11 @@ def simulate_capture(
 ) -> NDArray[np.uint8] | NDArray[np.uint16]:
     """The photo ``camera`` takes of ``pattern`` shown on a panel whose true profile is ``profile``."""
     panel = profile.panel
-    homography = camera_homography(
-        camera, panel.width, panel.height, panel.dpi, _nominal_mm(profile, optics)
-    )
+    nominal = _nominal_mm(profile, optics)
+    homography = camera_homography(camera, panel.width, panel.height, panel.dpi, nominal)
+    focal = camera_focal_px(camera, panel.width, panel.height, panel.dpi, nominal)
     radiance = panel_radiance(pattern, profile, optics, camera_viewpoint(camera))
-    return photograph(radiance, homography, camera, seed_key=name)
+    return photograph(radiance, homography, camera, seed_key=name, focal_px=focal)
 
 
 def simulate_frames(
@@ -297,13 +400,15 @@ def simulate_frames(
     from calibration.patterns import iter_patterns
 
     panel = profile.panel
-    homography = camera_homography(
-        camera, panel.width, panel.height, panel.dpi, _nominal_mm(profile, optics)
-    )
+    nominal = _nominal_mm(profile, optics)
+    homography = camera_homography(camera, panel.width, panel.height, panel.dpi, nominal)
+    focal = camera_focal_px(camera, panel.width, panel.height, panel.dpi, nominal)
     response = LensResponse.build(profile, optics, camera_viewpoint(camera))
     source = patterns.items() if patterns is not None else iter_patterns(manifest)
     return {
-        name: photograph(response.radiance(pattern), homography, camera, seed_key=name)
+        name: photograph(
+            response.radiance(pattern), homography, camera, seed_key=name, focal_px=focal
+        )
         for name, pattern in source
     }
 
@@ -380,9 +485,9 @@ def simulate_captures(
             f"the patterns are for a {assumed.width}x{assumed.height} panel, the true profile "
             f"is {panel.width}x{panel.height}"
         )
-    homography = camera_homography(
-        camera, panel.width, panel.height, panel.dpi, _nominal_mm(profile, optics)
-    )
+    nominal = _nominal_mm(profile, optics)
+    homography = camera_homography(camera, panel.width, panel.height, panel.dpi, nominal)
+    focal = camera_focal_px(camera, panel.width, panel.height, panel.dpi, nominal)
     viewpoint = camera_viewpoint(camera)
     response = LensResponse.build(profile, optics, viewpoint)
     folder = Path(out_dir)
@@ -392,7 +497,8 @@ def simulate_captures(
         file = Path(patterns_dir) / f"{name}.png"
         if not file.is_file():
             raise InputError("pattern listed in the manifest is missing", path=str(file))
-        photo = photograph(response.radiance(read_image(file)), homography, camera, seed_key=name)
+        radiance = response.radiance(read_image(file))
+        photo = photograph(radiance, homography, camera, seed_key=name, focal_px=focal)
         path = folder / f"{name}{camera.extension}"
         write_image(path, photo, quality=camera.jpeg_quality)
         files.append(path.name)

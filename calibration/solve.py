@@ -4,7 +4,9 @@ Steps (:func:`solve_lens`):
 
 1. **Match** captures to patterns by name; check they exist and have one size.
 2. **Locate** the panel: the ChArUco board in ``markers`` gives the homography panel →
-   camera (:mod:`calibration.markers`).
+   camera (:mod:`calibration.markers`), and the camera lens's radial distortion when
+   the corners demand it; every later step maps panel points to the photo through both
+   (:meth:`~calibration.markers.PanelLocation.panel_to_camera`).
 3. **Check exposure**: saturated pixels in any frame, or a white frame no brighter than
    black, stop the solve with a hint.
 4. **Demodulate** every fringe set (:mod:`calibration.moire`, equation (1) there) in
@@ -203,7 +205,7 @@ def _saturation(
         top = 255 if image.dtype == np.uint8 else 65535
         peak = image.max(axis=2) if image.ndim == 3 else image
         (sampled,), valid = rectify(
-            [peak.astype(np.float32)], location.homography, sub_x, sub_y,
+            [peak.astype(np.float32)], location.panel_to_camera, sub_x, sub_y,
             interpolation=cv2.INTER_NEAREST,
         )  # fmt: skip
         share = float(np.mean(sampled[valid] >= top - 0.5)) if valid.any() else 0.0
@@ -353,7 +355,8 @@ def _fringe_sets(
     spacing = max(0.5 * period, math.sqrt(width * height / MAX_FIT_POINTS), step)
     decimate = max(1, round(spacing / step))
     sigma_x, sigma_y = 0.8 * period, max(0.25 * period, step, 0.5 * step * decimate)
-    (black, white), valid = rectify([linear["black"], linear["white"]], location.homography, xs, ys)
+    to_camera = location.panel_to_camera
+    (black, white), valid = rectify([linear["black"], linear["white"]], to_camera, xs, ys)
     amplitude = white - black
     median_amplitude = float(np.median(amplitude[valid])) if valid.any() else 0.0
     if median_amplitude < 0.005:
@@ -378,7 +381,7 @@ def _fringe_sets(
     for fringe_set in manifest.sets:
         frames = [linear[name] for name in fringe_set.frame_names()]
         re, im = demodulate(frames, fringe_set.shifts)
-        (re_g, im_g), _ = rectify([re, im], location.homography, xs, ys)
+        (re_g, im_g), _ = rectify([re, im], to_camera, xs, ys)
         re_f, im_f = lowpass([re_g, im_g], valid, sigma_x / step, sigma_y / step)
         field = (re_f + 1j * im_f)[::decimate, ::decimate]
         amp = amplitude_lp[::decimate, ::decimate] * (fringe_set.steps / 4.0)
@@ -726,6 +729,8 @@ def solve_lens(
         marker_rms=location.reprojection_rms,
         scale=location.scale,
         viewpoint=viewpoint,
+        distortion=location.distortion,
+        distortion_reason=location.distortion_reason,
     )
     if fit.rms > settings.max_rms:
         raise CalibrationError(

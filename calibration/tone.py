@@ -78,6 +78,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from calibration.camera_response import CameraResponse, recover_camera_response
+from calibration.distortion import RadialDistortion
 from calibration.markers import PanelLocation, locate_panel
 from calibration.tone_patterns import CHANNELS, ToneManifest
 from lfd.errors import CalibrationError, InputError
@@ -289,11 +290,14 @@ class ToneResult:
         ``(3, 3)`` camera linear colour of each primary's white minus black (columns
         R, G, B), the matrix ``M`` of the module docstring.
     homography, marker_rms
-        Panel → camera and the markers' reprojection RMS (camera px).
+        Panel → ideal camera pixels and the markers' reprojection RMS (camera px).
     camera_response
         The response used (recovered or known).
     additivity
         Worst difference between grey and red + green + blue, share of white.
+    distortion
+        The camera lens's radial distortion applied after the homography, when the
+        markers demanded it (:mod:`calibration.distortion`), else None.
     """
 
     channels: dict[str, ChannelFit]
@@ -303,6 +307,7 @@ class ToneResult:
     marker_rms: float
     camera_response: CameraResponse = field(repr=False)
     additivity: float = 0.0
+    distortion: RadialDistortion | None = None
 
     def tone_response(self, verification: ToneVerification | None = None) -> ToneResponse:
         """The profile's :class:`~lfd.profiles.model.ToneResponse` (with ΔE when verified)."""
@@ -323,6 +328,7 @@ class ToneResult:
             "homography": self.homography.tolist(),
             "marker_rms": self.marker_rms,
             "additivity": self.additivity,
+            "distortion": None if self.distortion is None else self.distortion.to_dict(),
         }
 
 
@@ -359,16 +365,25 @@ def _region(
     ys = np.linspace(inset * (height - 1), (1 - inset) * (height - 1), settings.grid)
     gx, gy = np.meshgrid(xs, ys)
     points = np.stack([gx.ravel(), gy.ravel()], axis=1)[None].astype(np.float64)
-    camera_points = cv2.perspectiveTransform(points, location.homography)[0]
+    camera_points = location.panel_to_camera(points[0])
     spacing = min(xs[1] - xs[0], ys[1] - ys[0]) * location.scale
     box = max(1, int(0.8 * spacing)) | 1
-    corners = np.array(
-        [[xs[0], ys[0]], [xs[-1], ys[0]], [xs[-1], ys[-1]], [xs[0], ys[-1]]], dtype=np.float64
-    )
-    quad = cv2.perspectiveTransform(corners[None], location.homography)[0]
     h, w = markers.shape[:2]
     mask = np.zeros((h, w), dtype=np.uint8)
-    cv2.fillConvexPoly(mask, np.rint(quad).astype(np.int32), 1)
+    x0, x1, y0, y1 = xs[0], xs[-1], ys[0], ys[-1]
+    if location.distortion is None:
+        corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
+        quad = location.panel_to_camera(corners)
+        cv2.fillConvexPoly(mask, np.rint(quad).astype(np.int32), 1)
+    else:  # a modelled lens distortion bends the region's edges: 16 points a side
+        t = np.linspace(0.0, 1.0, 16, endpoint=False)
+        outline = np.concatenate([
+            np.stack([x0 + (x1 - x0) * t, np.full_like(t, y0)], axis=1),
+            np.stack([np.full_like(t, x1), y0 + (y1 - y0) * t], axis=1),
+            np.stack([x1 - (x1 - x0) * t, np.full_like(t, y1)], axis=1),
+            np.stack([np.full_like(t, x0), y1 - (y1 - y0) * t], axis=1),
+        ])  # fmt: skip
+        cv2.fillPoly(mask, [np.rint(location.panel_to_camera(outline)).astype(np.int32)], 1)
     inside = (
         (camera_points[:, 0] >= 0)
         & (camera_points[:, 0] <= w - 1)
@@ -686,6 +701,7 @@ def solve_tone(
         location.reprojection_rms,
         measured.response,
         additivity,
+        location.distortion,
     )
 
 

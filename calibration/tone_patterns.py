@@ -52,7 +52,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from calibration.camera import CameraConfig, PanelOptics, camera_homography, camera_viewpoint
+from calibration.camera import (
+    CameraConfig,
+    PanelOptics,
+    camera_focal_px,
+    camera_homography,
+    camera_viewpoint,
+)
 from calibration.markers import BoardSpec, render_markers
 from calibration.phase import LensPlane
 from conversion.imageio import read_image, write_image
@@ -407,6 +413,9 @@ def simulate_tone_frames(
     homography = camera_homography(
         camera, panel.width, panel.height, panel.dpi, optics.nominal_distance_mm
     )
+    focal = camera_focal_px(
+        camera, panel.width, panel.height, panel.dpi, optics.nominal_distance_mm
+    )
     response = LensResponse.build(profile, optics, camera_viewpoint(camera))
     exposures = _exposures(manifest)
     source = patterns.items() if patterns is not None else iter_tone_patterns(manifest)
@@ -423,7 +432,7 @@ def simulate_tone_frames(
         shot = camera
         if name in exposures:
             shot = dataclasses.replace(camera, exposure=camera.exposure * exposures[name])
-        out[name] = photograph(radiance, homography, shot, seed_key=name)
+        out[name] = photograph(radiance, homography, shot, seed_key=name, focal_px=focal)
     return out
 
 

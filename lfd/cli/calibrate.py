@@ -424,6 +424,12 @@ def solve_command(
     )
     click.echo(f"center {est.center:.9g} ± {sd['center']:.2g} lens periods")
     click.echo(f"model  {result.model}: {result.model_reason}")
+    if result.distortion is not None:
+        d = result.distortion
+        click.echo(
+            f"camera lens distortion modelled: k1 {d.k1:.4f}, k2 {d.k2:.4f} over the photo's "
+            f"half-diagonal ({result.distortion_reason})"
+        )
     click.echo(
         f"residual {result.rms:.4f} lens periods RMS; sets used: "
         + ", ".join(s.name for s in result.sets if s.used)
