@@ -102,7 +102,7 @@ def panel_grid(
 
 def rectify(
     images: Sequence[NDArray[np.float32]],
-    to_camera: NDArray[np.float64] | Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    to_camera: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     xs: NDArray[np.float64],
     ys: NDArray[np.float64],
     *,
@@ -115,9 +115,9 @@ def rectify(
     images
         Camera images, ``(h, w)`` float32 each.
     to_camera
-        Panel → camera: a ``(3, 3)`` homography, or a map of ``(n, 2)`` panel points to
-        ``(n, 2)`` camera points (:meth:`~calibration.markers.PanelLocation.panel_to_camera`,
-        which includes a modelled lens distortion).
+        Panel → camera: a map of ``(n, 2)`` panel points to ``(n, 2)`` camera points
+        (:meth:`~calibration.markers.PanelLocation.panel_to_camera`: the homography, then
+        a modelled lens distortion).
     xs, ys
         The grid's panel coordinates, px.
     interpolation
@@ -130,11 +130,7 @@ def rectify(
     """
     gx, gy = np.meshgrid(xs, ys)
     points = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
-    if isinstance(to_camera, np.ndarray):
-        mapped = cv2.perspectiveTransform(points[None], to_camera)[0]
-    else:
-        mapped = to_camera(points)
-    mapped = mapped.astype(np.float32)
+    mapped = to_camera(points).astype(np.float32)
     map_x = mapped[:, 0].reshape(gx.shape)
     map_y = mapped[:, 1].reshape(gx.shape)
     h, w = images[0].shape[:2]

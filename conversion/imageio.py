@@ -188,22 +188,23 @@ def write_image(
     if array.dtype.type not in WRITE_EXTENSIONS[extension]:
         allowed = " or ".join(np.dtype(t).name for t in WRITE_EXTENSIONS[extension])
         raise InputError(f"{extension} holds {allowed} samples, not {array.dtype}", path=str(file))
-    if array.ndim == 3 and array.shape[2] == 3:
-        bgr = array[:, :, ::-1]
-    elif array.ndim == 3 and array.shape[2] == 4:
-        bgr = array[:, :, [2, 1, 0, 3]]
-    elif array.ndim == 2:
-        bgr = array
-    else:
+    if not (array.ndim == 2 or (array.ndim == 3 and array.shape[2] in (3, 4))):
         raise InputError(
             f"image shape {array.shape} is not (H, W), (H, W, 3) or (H, W, 4)", path=str(file)
         )
     if array.shape[0] == 0 or array.shape[1] == 0:
         raise InputError(f"image shape {array.shape} is empty", path=str(file))
     if extension == ".png":
-        # Our own encoder: RGB in, no BGR copy, 3-5x faster than OpenCV's (conversion.png).
+        # Our own encoder takes RGB as it is (no BGR copy) and is 2-5x faster than
+        # OpenCV's (conversion.png).
         _write_atomically(file, encode_png(array))
         return file
+    if array.ndim == 2:
+        bgr = array
+    elif array.shape[2] == 3:
+        bgr = array[:, :, ::-1]
+    else:
+        bgr = array[:, :, [2, 1, 0, 3]]
     params: list[int] = []
     if quality is not None and extension in (".jpg", ".jpeg"):
         params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)]

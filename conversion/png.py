@@ -5,8 +5,8 @@ OpenCV's PNG encoder (libpng with zlib level 1 and the RLE strategy) spent 263 m
 ``lfd convert`` (measured, see ``docs/benchmarks.md``). This encoder writes the same
 lossless PNG with every row filtered by "Up" (type 2: each byte minus the byte above)
 and compresses it with Intel ISA-L's deflate (``isal``) when installed, else with the
-standard library's zlib: 50 ms and 30 ms for the same two images, and files no larger
-(the Up filter compresses photographs about as well as OpenCV's choice did: 0.46 vs
+standard library's zlib. With ``isal``: 50–80 ms and 30–46 ms for the same two images,
+and files no larger (the Up filter compresses photographs about as well as OpenCV's choice did: 0.46 vs
 0.46 MB on ``astronaut.png``, 0.68 vs 0.67 MB on Middlebury *Dolls*).
 
 Public API

@@ -193,9 +193,8 @@ def _nearest_view_table(
     The same float64 operations, in the same order, as
     :func:`~conversion.interlace.reference.lens_phase` then
     :func:`~conversion.interlace.reference.nearest_views` (so the same views, ties
-    included; tested), computed in place per output channel: 3× faster than the
-    reference's ``(h, W, 3)`` temporaries, which cost 0.12 s of a one-shot
-    ``lfd convert`` to a Portrait.
+    included; tested), computed in place per output channel: 40 ms for the Portrait against
+    207–369 ms through the reference's ``(h, W, 3)`` temporaries (measured).
     """
     u = pixel_u(params)
     tilted_v = pixel_v(params) * params.tilt

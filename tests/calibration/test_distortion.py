@@ -180,10 +180,11 @@ def test_panel_location_maps_through_homography_then_distortion() -> None:
     ideal = cv2.perspectiveTransform(points.reshape(1, -1, 2), homography)[0].reshape(2, 2, 2)
     np.testing.assert_array_equal(plain.panel_to_camera(points), ideal)
     np.testing.assert_allclose(bent.panel_to_camera(points), distortion.distort(ideal))
-    # rectify takes the map or the plain homography alike.
+    # rectify through the plain location samples exactly where the homography alone does.
     image = np.random.default_rng(0).random((600, 800)).astype(np.float32)
     xs, ys = np.arange(0.0, 640.0, 7.0), np.arange(0.0, 480.0, 9.0)
-    (by_matrix,), valid_m = rectify([image], homography, xs, ys)
+    by_homography = lambda p: cv2.perspectiveTransform(p[None], homography)[0]  # noqa: E731
+    (by_matrix,), valid_m = rectify([image], by_homography, xs, ys)
     (by_map,), valid_f = rectify([image], plain.panel_to_camera, xs, ys)
     np.testing.assert_array_equal(by_matrix, by_map)
     np.testing.assert_array_equal(valid_m, valid_f)
