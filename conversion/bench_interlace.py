@@ -20,9 +20,9 @@ after one warm-up frame, with the one-time plan build (``precompute_ms``) and th
 call (``first_call_ms``: numba compile or cache load) reported separately; the error
 against the reference (max and mean absolute difference in code values, and the share
 of subpixels that differ); and, in the same process, the **floor**: the median time to
-copy the quilt's bytes and the output's bytes into preallocated arrays
-(:func:`numpy.copyto`), the least any interlacer that reads the quilt and writes the
-image must spend. ``ratio = ms_per_frame / floor_ms``. Each result also records the
+copy the output's bytes between two pre-faulted buffers (:func:`numpy.copyto`), the
+least any interlacer that writes the image must spend (issue 12 §6: an earlier floor
+also copied the quilt, which no interlacer does). ``ratio = ms_per_frame / floor_ms``. Each result also records the
 1-minute load average when it was taken: other processes on the machine slow the
 parallel kernel first (it waits for its slowest thread).
 
@@ -186,15 +186,22 @@ def _significant(value: float, digits: int = 5) -> float:
     return float(f"{value:.{digits}g}")
 
 
-def _floor_ms(quilt: NDArray[Any], out: NDArray[Any], repeat: int) -> float:
-    """Median time to copy the quilt's and the output's bytes into preallocated arrays."""
-    quilt_copy, out_copy = np.empty_like(quilt), np.empty_like(out)
+def _floor_ms(out: NDArray[Any], repeat: int) -> float:
+    """Median time to copy the output's bytes between two pre-faulted buffers.
+
+    The least any interlacer must spend: it writes every byte of the image once, and a
+    copy also reads as many (the quilt's reads are served mostly from cache, since one
+    output row touches one texel row per tile). Both buffers are written before timing
+    so that no page fault is counted.
+    """
+    source, target = np.empty_like(out), np.empty_like(out)
+    source.fill(1)
+    target.fill(0)
 
     def copy() -> None:
-        np.copyto(quilt_copy, quilt)
-        np.copyto(out_copy, out)
+        np.copyto(target, source)
 
-    copy()  # fault the destination pages in before timing
+    copy()
     return _median_ms(copy, max(repeat, 5))
 
 
@@ -274,7 +281,7 @@ def _measure_case(
 ) -> list[BenchResult]:
     params, layout = case.params, case.layout
     out = np.empty((params.height, params.width, 3), dtype=np.uint8)
-    floor = _floor_ms(quilt, out, repeat)
+    floor = _floor_ms(out, repeat)
     results = []
     for filter in filters:
         progress(f"{case.name} reference {filter}")
