@@ -1,0 +1,588 @@
+"""Views of an RGB-D frame rendered on the GPU (OpenGL 3.3 core) into a quilt texture.
+
+The CPU converter renders every view as a per-row warp: source pixel ``x`` of row ``y``
+lands at ``t = x − p·d[y, x]`` (:func:`conversion.geometry.view_shifts`), z-buffered,
+sub-pixel, cracks closed, holes where a depth edge opens (:mod:`conversion.render.splat`).
+Here the same rule is drawn as a **displaced grid mesh**, one draw for all views
+(instanced: one instance per view and row):
+
+- **Surface quads.** One quad per depth pixel and view, one row high, moved along its row
+  by the shift. Its left end is ``t_x`` when the pixel is joined to its left neighbour
+  (``|p·Δd| < gap``), else ``t_x − 0.5``; its right end ``t_{x+1}`` when joined to the right
+  neighbour, else ``t_x + 0.5``. The rasteriser's half-open coverage (pixel centre
+  ``c + 0.5`` in ``[left + 0.5, right + 0.5)``) is the CPU's ``ceil`` rule. The fragment
+  shader interpolates colour (the CPU's 16-bit fixed-point weights, on integer colours)
+  and nearness at the pixel centre, and the depth test keeps the nearest surface; ties
+  keep the first drawn quad, the leftmost source pixel, as the CPU does.
+- **Fill quads** (the disocclusions). Where an unjoined pair ``x, x+1`` opens a gap, a quad
+  spans it in the colour of the *farther* of the two (the background side stretched),
+  and the parts of the view outside the source frame repeat the row's edge pixel. Fills
+  live in the back half of the depth range, so a fill never covers a surface; alpha is 0
+  there (the hole mask, :meth:`GpuRgbdRenderer.read_holes`). Why this fill: the CPU
+  converter's ``layered`` fill shows, in every view, the background inpainted once behind
+  the foreground, moving with the background; stretching the background-side pixel is
+  that rule's one-pixel version (consistent between views, no CPU work per frame).
+  Measured against the CPU converter's views in ``bench/rgbd_gpu_bench.py``.
+
+Camera geometry comes from the CPU converter's functions, evaluated on the CPU into
+uniforms: positions from :func:`conversion.geometry.camera_rig`, disparity from
+:func:`conversion.geometry.disparity_from_normalised` with the range of
+:func:`conversion.geometry.depth_budget` (as :func:`conversion.pipeline.convert` does),
+tabulated for every depth code (a 256- or 65536-entry table: exact for 8- and 16-bit
+RGB-D depth).
+
+Texture layout: texel row ``r`` of :attr:`GpuRgbdRenderer.quilt_texture` holds row ``r``
+of the quilt image (row 0 = top), as a ``glTexImage2D`` upload of the quilt array would;
+view 0 (the leftmost camera) is the bottom-left tile (:func:`conversion.quilt.tile_origin`).
+
+Public API
+----------
+- :class:`GpuRgbdRenderer` (``quilt_texture``, ``render``, ``read_quilt``, ``read_views``,
+  ``read_holes``, ``release``)
+- :class:`RgbdGeometry`, :func:`rgbd_geometry` ``(profile, *, views, depthiness)``
+- :func:`nearness_lut` ``(codes, geometry) -> (65536,) or (256,) float32``
+- :func:`offscreen_context` ``(width, height)``: a hidden GLFW window with a 3.3 core
+  context, for tests and benchmarks
+
+References
+----------
+EYE3 eq. 1–6 via :mod:`conversion.geometry`; the OpenGL 3.3 core specification §3.6.1
+(polygon rasterisation: a fragment is produced where its centre is inside the polygon;
+points on a shared edge belong to exactly one polygon) and §2.1 (commands, including the
+primitives of one draw, take effect in order, so depth-test ties keep the first).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from importlib import resources
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lfd.errors import BackendUnavailableError, InputError
+
+if TYPE_CHECKING:
+    from conversion.geometry import DepthBudget
+    from conversion.quilt import QuiltLayout
+    from lfd.profiles import DisplayProfile
+
+__all__ = [
+    "MAX_GPU_VIEWS",
+    "GpuRgbdRenderer",
+    "RgbdGeometry",
+    "nearness_lut",
+    "offscreen_context",
+    "rgbd_geometry",
+]
+
+#: Views one render may draw (the size of the shader's position array).
+MAX_GPU_VIEWS = 256
+
+#: Texture units the renderer binds while it draws.
+_UNITS = {"colour_texture": 0, "disparity_texture": 1, "code_texture": 2, "code_lut": 3}
+
+
+def _gl() -> Any:
+    try:
+        from OpenGL import GL
+    except ImportError as error:  # pragma: no cover - PyOpenGL is a core dependency
+        raise BackendUnavailableError("opengl", hint="pip install PyOpenGL") from error
+    return GL
+
+
+@contextmanager
+def offscreen_context(width: int = 16, height: int = 16) -> Iterator[None]:
+    """A hidden GLFW window whose OpenGL 3.3 core context is current for the block.
+
+    For tests and benchmarks: the renderer draws into its own framebuffer, so the
+    window is never shown. GLFW is initialised and terminated here.
+
+    Raises
+    ------
+    BackendUnavailableError
+        GLFW missing, no display (``DISPLAY`` unset), or no OpenGL 3.3 core context.
+    """
+    try:
+        import glfw
+    except ImportError as error:
+        raise BackendUnavailableError("opengl", hint="pip install glfw") from error
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise BackendUnavailableError(
+            "opengl", reason="no display for an OpenGL context (DISPLAY is unset; run Xvfb)"
+        )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", glfw.GLFWError)
+        if not glfw.init():
+            detail = "; ".join(str(w.message) for w in caught) or "glfw.init failed"
+            raise BackendUnavailableError("opengl", reason=f"GLFW cannot start: {detail}")
+        glfw.default_window_hints()
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.VISIBLE, False)
+        window = glfw.create_window(int(width), int(height), "lfd offscreen", None, None)
+    if not window:
+        glfw.terminate()
+        detail = "; ".join(str(w.message) for w in caught) or "window creation failed"
+        raise BackendUnavailableError("opengl", reason=f"no OpenGL 3.3 core context: {detail}")
+    try:
+        glfw.make_context_current(window)
+        yield
+    finally:
+        glfw.make_context_current(None)
+        glfw.destroy_window(window)
+        glfw.terminate()
+
+
+@dataclass(frozen=True, slots=True)
+class RgbdGeometry:
+    """The camera rig and depth range the CPU converter uses for a display.
+
+    Attributes
+    ----------
+    positions
+        ``(N,)`` camera offsets ``x_i = D·tanθ_i``, scene units, leftmost first.
+    fx
+        Focal length of the views, pixels.
+    budget
+        The depth range (:func:`conversion.geometry.depth_budget`).
+    tile_width, tile_height
+        View size, pixels.
+    """
+
+    positions: NDArray[np.float64]
+    fx: float
+    budget: DepthBudget
+    tile_width: int
+    tile_height: int
+
+
+def rgbd_geometry(
+    profile: str | DisplayProfile = "lkg-portrait",
+    *,
+    views: int | None = None,
+    depthiness: float = 1.0,
+) -> RgbdGeometry:
+    """The rig of :func:`conversion.pipeline.convert` for a profile, from the same functions.
+
+    Parameters
+    ----------
+    profile
+        A display profile or anything :func:`lfd.profiles.resolve_profile` accepts.
+    views
+        Number of views (default: the profile's quilt preset).
+    depthiness
+        Scales the depth range (``K``, as ``convert``).
+
+    Returns
+    -------
+    RgbdGeometry
+
+    Raises
+    ------
+    InputError
+        A bad view count or depthiness.
+    """
+    from conversion.geometry import camera_rig, depth_budget
+    from lfd.profiles import resolve_profile
+
+    display = resolve_profile(profile) if isinstance(profile, str) else profile
+    preset = display.viewing.quilt
+    count = preset.columns * preset.rows if views is None else int(views)
+    if not 1 <= count <= MAX_GPU_VIEWS:
+        raise InputError(f"view count must be 1..{MAX_GPU_VIEWS}, not {views!r}")
+    tile_width, tile_height = preset.width // preset.columns, preset.height // preset.rows
+    budget = depth_budget(
+        display.viewing.view_cone,
+        count,
+        display.panel.width / display.panel.dpi,
+        tile_width,
+        depthiness=depthiness,
+    )
+    cameras = camera_rig(count, display.viewing.view_cone, tile_width, tile_height)
+    return RgbdGeometry(
+        positions=np.array([camera.x for camera in cameras], dtype=np.float64),
+        fx=float(cameras[0].fx),
+        budget=budget,
+        tile_width=tile_width,
+        tile_height=tile_height,
+    )
+
+
+def _percentile_from_counts(counts: NDArray[np.int64], q: float) -> float:
+    """``np.percentile`` (linear) of the values whose histogram over codes is ``counts``."""
+    total = int(counts.sum())
+    index = q / 100.0 * (total - 1)
+    below, above = math.floor(index), math.ceil(index)
+    cumulative = np.cumsum(counts)
+    low = float(np.searchsorted(cumulative, below, side="right"))
+    high = float(np.searchsorted(cumulative, above, side="right"))
+    return low + (index - below) * (high - low)
+
+
+def nearness_lut(codes: NDArray[np.integer], geometry: RgbdGeometry) -> NDArray[np.float32]:
+    """Disparity of every depth code, normalised as :func:`conversion.pipeline.convert` does.
+
+    The codes (white = near) are normalised by their 0.5 and 99.5 percentiles, clipped to
+    ``[0, 1]``, mapped into the display's depth range (EYE3 eq. 3) and turned into
+    disparity per unit of position (:func:`conversion.geometry.disparity_from_normalised`).
+    A flat map sits on the focal plane (no motion), as in ``convert``.
+
+    Parameters
+    ----------
+    codes
+        ``(H, W)`` uint8 or uint16 nearness codes.
+    geometry
+        The rig (:func:`rgbd_geometry`).
+
+    Returns
+    -------
+    NDArray[np.float32]
+        ``(256,)`` for uint8 codes, ``(65536,)`` for uint16: pixels per scene unit.
+    """
+    from conversion.geometry import disparity_from_normalised
+
+    levels = 256 if codes.dtype == np.uint8 else 65536
+    counts = np.bincount(codes.ravel(), minlength=levels).astype(np.int64)
+    full_scale = float(levels - 1)
+    low = _percentile_from_counts(counts, 0.5) / full_scale
+    high = _percentile_from_counts(counts, 99.5) / full_scale
+    nearness = np.arange(levels, dtype=np.float64) / full_scale
+    budget = geometry.budget
+    if high > low:
+        normalised = np.clip((nearness - low) / (high - low), 0.0, 1.0)
+    else:
+        focal = (budget.z_near + budget.z_max - budget.focal_distance) / budget.z_max
+        normalised = np.full(levels, focal)
+    return disparity_from_normalised(normalised.astype(np.float32), budget, geometry.fx)
+
+
+def _check_frame(
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    positions: ArrayLike | Sequence[float] | None,
+    geometry: RgbdGeometry | None,
+    tile: tuple[int, int],
+    capacity: int,
+) -> tuple[NDArray[np.uint8], NDArray[Any], NDArray[np.float64], NDArray[np.float32] | None]:
+    """Validate a frame like the CPU renderer; return colour, depth, positions, code table."""
+    from conversion.render import _check_inputs
+
+    if positions is None:
+        if geometry is None:
+            raise InputError("give the camera positions or an RgbdGeometry")
+        positions = geometry.positions
+    depth_array = np.asarray(depth)
+    codes = depth_array.dtype in (np.uint8, np.uint16)
+    colour, disparity, where, grey = _check_inputs(
+        rgb, np.zeros(depth_array.shape, np.float32) if codes else depth_array, positions
+    )
+    if grey or colour.shape[2] != 3 or colour.dtype != np.uint8:
+        raise InputError(f"the frame must be (H, W, 3) uint8, not {colour.shape} {colour.dtype}")
+    height, width = colour.shape[:2]
+    if (width, height) != tile:
+        raise InputError(
+            f"the frame is {width}x{height} but the quilt's tiles are {tile[0]}x{tile[1]}: "
+            "resize it first"
+        )
+    if where.size > capacity:
+        raise InputError(f"{where.size} positions for a quilt of {capacity} views")
+    if not codes:
+        return colour, disparity, where, None
+    if geometry is None:
+        raise InputError("integer depth codes need an RgbdGeometry (rgbd_geometry(profile))")
+    return colour, np.ascontiguousarray(depth_array), where, nearness_lut(depth_array, geometry)
+
+
+class GpuRgbdRenderer:
+    """Renders the views of an RGB-D frame into the tiles of a quilt texture it owns.
+
+    Create it with an OpenGL 3.3 core context current (the player's, or
+    :func:`offscreen_context`); every method must be called with that context current.
+
+    Parameters
+    ----------
+    layout
+        The quilt: tile size = the frame size, up to ``layout.view_count`` views.
+    gap
+        Surface-joining threshold, pixels (as :func:`conversion.render.render_views`).
+
+    Raises
+    ------
+    InputError
+        A bad gap, or more than :data:`MAX_GPU_VIEWS` tiles.
+    BackendUnavailableError
+        No current context, or the shaders do not compile or link (the log's first line).
+    """
+
+    def __init__(self, layout: QuiltLayout, *, gap: float = 1.0) -> None:
+        if not (math.isfinite(gap) and 0 < gap <= 1):
+            raise InputError(f"gap must be in (0, 1] pixels, not {gap!r}")
+        if layout.view_count > MAX_GPU_VIEWS:
+            raise InputError(f"{layout.view_count} tiles: at most {MAX_GPU_VIEWS} views")
+        self.layout = layout
+        self.gap = float(gap)
+        self.views_rendered = 0
+        gl = _gl()
+        try:
+            self._program = self._link()
+        except gl.GLError as error:
+            raise BackendUnavailableError(
+                "opengl", reason=f"no usable OpenGL 3.3 context ({error.description!r})"
+            ) from error
+        self._locations = {
+            name: gl.glGetUniformLocation(self._program, name)
+            for name in (
+                *_UNITS,
+                "depth_mode",
+                "source_size",
+                "quilt_size",
+                "quilt_columns",
+                "positions",
+                "gap",
+                "depth_scale",
+            )
+        }
+        self._vao = gl.glGenVertexArrays(1)
+        self._textures: dict[str, int] = {}
+        self._shapes: dict[str, tuple[int, ...]] = {}
+        for name in _UNITS:
+            self._textures[name] = int(gl.glGenTextures(1))
+        # Placeholders, so every sampler has a complete texture of its type.
+        self._upload("disparity_texture", np.zeros((1, 1), np.float32))
+        self._upload("code_texture", np.zeros((1, 1), np.uint8))
+        self._upload("code_lut", np.zeros((1, 256), np.float32))
+        self.quilt_texture = int(gl.glGenTextures(1))
+        gl.glBindTexture(gl.GL_TEXTURE_2D, self.quilt_texture)
+        gl.glTexImage2D(
+            gl.GL_TEXTURE_2D, 0, gl.GL_RGBA8, layout.width, layout.height, 0,
+            gl.GL_RGBA, gl.GL_UNSIGNED_BYTE, None,
+        )  # fmt: skip
+        for parameter in (gl.GL_TEXTURE_MIN_FILTER, gl.GL_TEXTURE_MAG_FILTER):
+            gl.glTexParameteri(gl.GL_TEXTURE_2D, parameter, gl.GL_NEAREST)
+        self._depth_buffer = int(gl.glGenRenderbuffers(1))
+        gl.glBindRenderbuffer(gl.GL_RENDERBUFFER, self._depth_buffer)
+        gl.glRenderbufferStorage(
+            gl.GL_RENDERBUFFER, gl.GL_DEPTH_COMPONENT32F, layout.width, layout.height
+        )
+        self._framebuffer = int(gl.glGenFramebuffers(1))
+        previous = gl.glGetIntegerv(gl.GL_DRAW_FRAMEBUFFER_BINDING)
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self._framebuffer)
+        gl.glFramebufferTexture2D(
+            gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, self.quilt_texture, 0
+        )
+        gl.glFramebufferRenderbuffer(
+            gl.GL_FRAMEBUFFER, gl.GL_DEPTH_ATTACHMENT, gl.GL_RENDERBUFFER, self._depth_buffer
+        )
+        status = gl.glCheckFramebufferStatus(gl.GL_FRAMEBUFFER)
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, int(previous))
+        if status != gl.GL_FRAMEBUFFER_COMPLETE:
+            self.release()
+            raise BackendUnavailableError(
+                "opengl", reason=f"the quilt framebuffer is incomplete (status 0x{status:x})"
+            )
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _link() -> int:
+        gl = _gl()
+        folder = resources.files("conversion.render") / "shaders"
+        program = gl.glCreateProgram()
+        shaders = []
+        for name, kind in (
+            ("rgbd_mesh.vert", gl.GL_VERTEX_SHADER),
+            ("rgbd_mesh.frag", gl.GL_FRAGMENT_SHADER),
+        ):
+            shader = gl.glCreateShader(kind)
+            gl.glShaderSource(shader, (folder / name).read_text(encoding="utf-8"))
+            gl.glCompileShader(shader)
+            if not gl.glGetShaderiv(shader, gl.GL_COMPILE_STATUS):
+                log = gl.glGetShaderInfoLog(shader).decode(errors="replace").strip()
+                raise BackendUnavailableError(
+                    "opengl",
+                    reason=f"{name} does not compile: {log.splitlines()[0] if log else '?'}",
+                )
+            gl.glAttachShader(program, shader)
+            shaders.append(shader)
+        gl.glLinkProgram(program)
+        for shader in shaders:
+            gl.glDeleteShader(shader)
+        if not gl.glGetProgramiv(program, gl.GL_LINK_STATUS):
+            log = gl.glGetProgramInfoLog(program).decode(errors="replace").strip()
+            raise BackendUnavailableError(
+                "opengl",
+                reason=f"the RGB-D shaders do not link: {log.splitlines()[0] if log else '?'}",
+            )
+        return int(program)
+
+    def _upload(self, name: str, array: NDArray[Any]) -> None:
+        """Upload ``array`` to the named texture, (re)allocating it when its shape changes."""
+        gl = _gl()
+        formats = {
+            (np.dtype(np.uint8), 3): (gl.GL_RGB8UI, gl.GL_RGB_INTEGER, gl.GL_UNSIGNED_BYTE),
+            (np.dtype(np.uint8), 1): (gl.GL_R8UI, gl.GL_RED_INTEGER, gl.GL_UNSIGNED_BYTE),
+            (np.dtype(np.uint16), 1): (gl.GL_R16UI, gl.GL_RED_INTEGER, gl.GL_UNSIGNED_SHORT),
+            (np.dtype(np.float32), 1): (gl.GL_R32F, gl.GL_RED, gl.GL_FLOAT),
+        }
+        channels = array.shape[2] if array.ndim == 3 else 1
+        internal, layout, kind = formats[(array.dtype, channels)]
+        height, width = array.shape[:2]
+        texture = self._textures[name]
+        gl.glActiveTexture(gl.GL_TEXTURE0 + _UNITS[name])
+        gl.glBindTexture(gl.GL_TEXTURE_2D, texture)
+        gl.glPixelStorei(gl.GL_UNPACK_ALIGNMENT, 1)
+        data = np.ascontiguousarray(array)
+        key = (*array.shape, array.dtype.num)
+        if self._shapes.get(name) != key:
+            gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, internal, width, height, 0, layout, kind, data)
+            for parameter in (gl.GL_TEXTURE_MIN_FILTER, gl.GL_TEXTURE_MAG_FILTER):
+                gl.glTexParameteri(gl.GL_TEXTURE_2D, parameter, gl.GL_NEAREST)
+            self._shapes[name] = key
+        else:
+            gl.glTexSubImage2D(gl.GL_TEXTURE_2D, 0, 0, 0, width, height, layout, kind, data)
+
+    # ------------------------------------------------------------------ rendering
+    def render(
+        self,
+        rgb: ArrayLike,
+        depth: ArrayLike,
+        positions: ArrayLike | Sequence[float] | None = None,
+        *,
+        geometry: RgbdGeometry | None = None,
+    ) -> None:
+        """Render the views of one frame into :attr:`quilt_texture`.
+
+        Parameters
+        ----------
+        rgb
+            ``(H, W, 3)`` uint8 colour, ``(W, H)`` = the layout's tile size.
+        depth
+            ``(H, W)``: float disparity per unit of position (pixels; a pixel at ``x``
+            lands at ``x − p·d``; finite), or uint8/uint16 nearness codes (white = near,
+            as in an RGB-D frame), turned into disparity by :func:`nearness_lut`.
+        positions
+            ``(N,)`` camera positions, view 0 (leftmost camera) first; default
+            ``geometry.positions``. ``N`` ≤ the layout's view count; tiles past ``N``
+            stay cleared.
+        geometry
+            The rig (:func:`rgbd_geometry`); needed for integer depth codes.
+
+        Raises
+        ------
+        InputError
+            Shapes that differ from each other or from the tile, non-finite disparity,
+            bad positions, integer codes without a geometry (as the CPU renderer).
+        """
+        gl = _gl()
+        tile = (self.layout.tile_width, self.layout.tile_height)
+        colour, values, where, lut = _check_frame(
+            rgb, depth, positions, geometry, tile, self.layout.view_count
+        )
+        self._upload("colour_texture", colour)
+        if lut is None:
+            self._upload("disparity_texture", values)
+            largest = float(np.max(np.abs(values)))
+        else:
+            self._upload("code_texture", values)
+            self._upload("code_lut", lut.reshape(-1, 256))
+            largest = float(np.max(np.abs(lut)))
+        previous_framebuffer = int(gl.glGetIntegerv(gl.GL_DRAW_FRAMEBUFFER_BINDING))
+        previous_viewport = gl.glGetIntegerv(gl.GL_VIEWPORT)
+        previous_program = int(gl.glGetIntegerv(gl.GL_CURRENT_PROGRAM))
+        depth_test = gl.glIsEnabled(gl.GL_DEPTH_TEST)
+        gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, self._framebuffer)
+        gl.glViewport(0, 0, self.layout.width, self.layout.height)
+        for capability in (gl.GL_BLEND, gl.GL_SCISSOR_TEST, gl.GL_CULL_FACE, gl.GL_DITHER):
+            gl.glDisable(capability)
+        gl.glEnable(gl.GL_DEPTH_TEST)
+        gl.glDepthFunc(gl.GL_LESS)
+        gl.glDepthMask(gl.GL_TRUE)
+        gl.glColorMask(gl.GL_TRUE, gl.GL_TRUE, gl.GL_TRUE, gl.GL_TRUE)
+        gl.glClearColor(0.0, 0.0, 0.0, 0.0)
+        gl.glClearDepth(1.0)
+        gl.glClear(gl.GL_COLOR_BUFFER_BIT | gl.GL_DEPTH_BUFFER_BIT)
+        gl.glUseProgram(self._program)
+        loc = self._locations
+        for name, unit in _UNITS.items():
+            gl.glUniform1i(loc[name], unit)
+        gl.glUniform1i(loc["depth_mode"], 0 if lut is None else 1)
+        gl.glUniform2i(loc["source_size"], tile[0], tile[1])
+        gl.glUniform2i(loc["quilt_size"], self.layout.width, self.layout.height)
+        gl.glUniform1i(loc["quilt_columns"], self.layout.columns)
+        gl.glUniform1fv(loc["positions"], where.size, where.astype(np.float32))
+        gl.glUniform1f(loc["gap"], self.gap)
+        gl.glUniform1f(loc["depth_scale"], 0.24 / (largest + 1e-6))
+        gl.glBindVertexArray(self._vao)
+        # 6 vertices per surface quad (W) and per fill quad (W + 1), one instance per row.
+        gl.glDrawArraysInstanced(gl.GL_TRIANGLES, 0, 6 * (2 * tile[0] + 1), tile[1] * where.size)
+        gl.glBindVertexArray(0)
+        gl.glUseProgram(previous_program)
+        gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, previous_framebuffer)
+        gl.glViewport(*(int(v) for v in previous_viewport))
+        if not depth_test:
+            gl.glDisable(gl.GL_DEPTH_TEST)
+        self.views_rendered = int(where.size)
+
+    def finish(self) -> None:
+        """Wait until the GPU has drawn everything (for timing)."""
+        _gl().glFinish()
+
+    # ------------------------------------------------------------------ read-back
+    def _read_rgba(self) -> NDArray[np.uint8]:
+        gl = _gl()
+        previous = int(gl.glGetIntegerv(gl.GL_READ_FRAMEBUFFER_BINDING))
+        gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, self._framebuffer)
+        gl.glPixelStorei(gl.GL_PACK_ALIGNMENT, 1)
+        data = gl.glReadPixels(
+            0, 0, self.layout.width, self.layout.height, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE
+        )
+        gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, previous)
+        return np.frombuffer(data, np.uint8).reshape(self.layout.height, self.layout.width, 4)
+
+    def read_quilt(self) -> NDArray[np.uint8]:
+        """The quilt as drawn: ``(layout.height, layout.width, 3)`` uint8, row 0 = top."""
+        return np.ascontiguousarray(self._read_rgba()[:, :, :3])
+
+    def read_views(self) -> NDArray[np.uint8]:
+        """The rendered views: ``(N, tile_height, tile_width, 3)`` uint8, leftmost first."""
+        from conversion.quilt import quilt_to_views
+
+        return quilt_to_views(self.read_quilt(), self.layout)[: self.views_rendered]
+
+    def read_holes(self) -> NDArray[np.bool_]:
+        """Where no surface reached (filled): ``(N, tile_height, tile_width)`` bool."""
+        from conversion.quilt import quilt_to_views
+
+        alpha = self._read_rgba()[:, :, 3]
+        return quilt_to_views(alpha, self.layout)[: self.views_rendered] == 0
+
+    def release(self) -> None:
+        """Delete the GL objects (idempotent; needs the context current)."""
+        gl = _gl()
+        if getattr(self, "_program", 0):
+            gl.glDeleteProgram(self._program)
+            self._program = 0
+        if getattr(self, "_framebuffer", 0):
+            gl.glDeleteFramebuffers(1, [self._framebuffer])
+            self._framebuffer = 0
+        if getattr(self, "_depth_buffer", 0):
+            gl.glDeleteRenderbuffers(1, [self._depth_buffer])
+            self._depth_buffer = 0
+        textures = list(getattr(self, "_textures", {}).values())
+        if getattr(self, "quilt_texture", 0):
+            textures.append(self.quilt_texture)
+            self.quilt_texture = 0
+        if textures:
+            gl.glDeleteTextures(len(textures), textures)
+            self._textures = {}
+        if getattr(self, "_vao", 0):
+            gl.glDeleteVertexArrays(1, [self._vao])
+            self._vao = 0
