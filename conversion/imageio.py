@@ -32,7 +32,7 @@ OpenCV ``imdecode``/``imencode`` (``cv2.IMREAD_UNCHANGED``; 8/16-bit PNG and TIF
 from __future__ import annotations
 
 import os
-import secrets
+import struct
 from pathlib import Path
 from typing import Literal
 
@@ -40,10 +40,23 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from conversion.inputs import MAX_INPUT_PIXELS
 from conversion.png import encode_png
 from lfd.errors import InputError
+from lfd.files import atomic_write_bytes, read_regular_file
 
-__all__ = ["READ_EXTENSIONS", "WRITE_EXTENSIONS", "read_image", "write_image"]
+__all__ = [
+    "MAX_DECODE_PIXELS",
+    "READ_EXTENSIONS",
+    "WRITE_EXTENSIONS",
+    "declared_image_size",
+    "read_image",
+    "write_image",
+]
+
+#: Largest image decoded, pixels (the converter's input limit): checked from the file's
+#: header before any pixel is decoded, so a small file that claims a huge image costs nothing.
+MAX_DECODE_PIXELS: int = MAX_INPUT_PIXELS
 
 #: File extensions :func:`read_image` is meant for (lower case, with the dot).
 READ_EXTENSIONS: frozenset[str] = frozenset(
@@ -102,24 +115,140 @@ def read_image(
     if grey not in ("expand", "keep"):
         raise ValueError(f"grey must be 'expand' or 'keep', not {grey!r}")
     file = Path(path)
-    if not file.exists():
-        raise InputError("no such file", path=str(file))
-    if file.is_dir():
-        raise InputError("is a folder, not an image file", path=str(file))
-    try:
-        data = np.frombuffer(file.read_bytes(), dtype=np.uint8)
-    except OSError as error:
-        raise InputError(f"cannot read: {error.strerror or error}", path=str(file)) from error
+    data = read_regular_file(file)
+    size = declared_image_size(data)
+    if size is None:
+        raise InputError(
+            "not a readable image (PNG, JPEG, WebP, TIFF or BMP expected)", path=str(file)
+        )
+    width, height = size
+    if width < 1 or height < 1:
+        raise InputError(f"the header declares an empty {width}x{height} image", path=str(file))
+    if width * height > MAX_DECODE_PIXELS:
+        raise InputError(
+            f"the header declares {width}x{height} ({width * height / 1e6:.0f} MP), over the "
+            f"{MAX_DECODE_PIXELS / 1e6:.0f} MP limit: not decoded (downscale it first)",
+            path=str(file),
+        )
     # imdecode (rather than imread) so non-ASCII paths work on every platform.
-    decoded = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    try:
+        decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as error:
+        reason = " ".join(str(error).split())[-120:]
+        raise InputError(f"not a readable image: {reason}", path=str(file)) from None
     if decoded is None:
-        raise InputError("not a readable image (PNG, JPEG, WebP or TIFF expected)", path=str(file))
+        raise InputError(
+            "not a readable image (corrupt or truncated; PNG, JPEG, WebP, TIFF or BMP expected)",
+            path=str(file),
+        )
     if decoded.dtype not in (np.uint8, np.uint16):
         raise InputError(
             f"unsupported sample type {decoded.dtype} (8- and 16-bit images only)",
             path=str(file),
         )
     return _to_rgb(decoded, alpha=alpha, grey=grey)
+
+
+def declared_image_size(data: bytes) -> tuple[int, int] | None:
+    """The ``(width, height)`` an image file's header declares, without decoding pixels.
+
+    Parameters
+    ----------
+    data
+        The file's bytes (only the header part is looked at).
+
+    Returns
+    -------
+    tuple[int, int] | None
+        Pixels, for PNG, JPEG, WebP, TIFF, BMP and HEIF/AVIF; None when the bytes are
+        none of these (or the header is cut short).
+
+    References
+    ----------
+    PNG: ISO/IEC 15948 §11.2.2 (IHDR). JPEG: ITU-T T.81 §B.2.2 (SOFn frame header).
+    WebP: Google's RIFF container spec (VP8, VP8L, VP8X). TIFF 6.0 §2 (IFD; tags 256,
+    257). BMP: BITMAPINFOHEADER. HEIF: ISO/IEC 23008-12 §6.5.3 (``ispe``).
+    """
+    try:
+        if data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR":
+            return struct.unpack(">II", data[16:24])
+        if data[:2] == b"\xff\xd8":
+            return _jpeg_size(data)
+        if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+            return _webp_size(data)
+        if data[:4] in (b"II*\x00", b"MM\x00*"):
+            return _tiff_size(data)
+        if data[:2] == b"BM" and len(data) >= 26:
+            width, height = struct.unpack("<ii", data[18:26])
+            return width, abs(height)  # negative height: rows stored top-down
+        if data[4:8] == b"ftyp":
+            return _heif_size(data)
+    except struct.error:
+        return None
+    return None
+
+
+def _jpeg_size(data: bytes) -> tuple[int, int] | None:
+    position = 2
+    while position + 4 <= len(data):
+        if data[position] != 0xFF:
+            return None
+        marker = data[position + 1]
+        if marker == 0xFF:  # fill byte
+            position += 1
+            continue
+        if marker in (0x01, *range(0xD0, 0xD8)):  # markers without a length
+            position += 2
+            continue
+        (length,) = struct.unpack(">H", data[position + 2 : position + 4])
+        # SOF0..SOF15 except DHT (C4), JPG (C8), DAC (CC): frame header with the size.
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            height, width = struct.unpack(">HH", data[position + 5 : position + 9])
+            return width, height
+        position += 2 + length
+    return None
+
+
+def _webp_size(data: bytes) -> tuple[int, int] | None:
+    chunk = data[12:16]
+    if chunk == b"VP8X":
+        width = int.from_bytes(data[24:27], "little") + 1
+        height = int.from_bytes(data[27:30], "little") + 1
+        return width, height
+    if chunk == b"VP8L" and data[20] == 0x2F:
+        bits = int.from_bytes(data[21:25], "little")
+        return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1
+    if chunk == b"VP8 " and data[23:26] == b"\x9d\x01\x2a":
+        width, height = struct.unpack("<HH", data[26:30])
+        return width & 0x3FFF, height & 0x3FFF
+    return None
+
+
+def _tiff_size(data: bytes) -> tuple[int, int] | None:
+    order = "<" if data[:2] == b"II" else ">"
+    (offset,) = struct.unpack(order + "I", data[4:8])
+    (count,) = struct.unpack(order + "H", data[offset : offset + 2])
+    found: dict[int, int] = {}
+    for index in range(min(count, 4096)):
+        entry = data[offset + 2 + 12 * index : offset + 14 + 12 * index]
+        tag, kind = struct.unpack(order + "HH", entry[:4])
+        if tag in (256, 257):
+            # SHORT (3) or LONG (4), stored in the value field.
+            value = struct.unpack(
+                order + ("H" if kind == 3 else "I"), entry[8 : 10 if kind == 3 else 12]
+            )
+            found[tag] = value[0]
+    if 256 in found and 257 in found:
+        return found[256], found[257]
+    return None
+
+
+def _heif_size(data: bytes) -> tuple[int, int] | None:
+    # The image spatial extents box: size(4) 'ispe' version/flags(4) width(4) height(4).
+    position = data.find(b"ispe", 0, 1 << 20)
+    if position < 0:
+        return None
+    return struct.unpack(">II", data[position + 8 : position + 16])
 
 
 def _to_rgb(
@@ -197,7 +326,7 @@ def write_image(
     if extension == ".png":
         # Our own encoder takes RGB as it is (no BGR copy) and is 2-5x faster than
         # OpenCV's (conversion.png).
-        _write_atomically(file, encode_png(array))
+        atomic_write_bytes(file, encode_png(array))
         return file
     if array.ndim == 2:
         bgr = array
@@ -213,28 +342,5 @@ def write_image(
     ok, encoded = cv2.imencode(extension, np.ascontiguousarray(bgr), params)
     if not ok:
         raise InputError(f"OpenCV could not encode a {extension} image", path=str(file))
-    _write_atomically(file, encoded.tobytes())
+    atomic_write_bytes(file, encoded.tobytes())
     return file
-
-
-def _write_atomically(file: Path, data: bytes) -> None:
-    """Write ``data`` to a temp file beside ``file``, fsync it, then rename it over ``file``."""
-    temporary = file.with_name(f".{file.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        # os.open with 0o666 lets the umask decide the mode, as a plain open() would
-        # (tempfile's 0o600 would leave a private file behind after the rename).
-        descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as error:
-        raise InputError(f"cannot write: {error.strerror or error}", path=str(file)) from error
-    try:
-        with os.fdopen(descriptor, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, file)
-    except OSError as error:
-        temporary.unlink(missing_ok=True)
-        raise InputError(f"cannot write: {error.strerror or error}", path=str(file)) from error
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise

@@ -165,7 +165,9 @@ def load_picture(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
     return to_rgb8(image, path=str(path))
 
 
-_PFM_HEADER = re.compile(rb"^(PF|Pf)\s+(\d+)\s+(\d+)\s+(-?[0-9.eE+-]+)\s")
+# Sizes of at most 9 digits: a longer number is no image size (and int() of thousands of
+# digits raises).
+_PFM_HEADER = re.compile(rb"^(PF|Pf)\s+(\d{1,9})\s+(\d{1,9})\s+(-?[0-9.eE+-]{1,40})\s")
 
 
 def read_pfm(path: str | os.PathLike[str]) -> NDArray[np.float32]:
@@ -182,16 +184,19 @@ def read_pfm(path: str | os.PathLike[str]) -> NDArray[np.float32]:
     InputError
         Missing file, bad header or truncated data.
     """
+    from lfd.files import read_regular_file
+
     file = Path(path)
-    try:
-        data = file.read_bytes()
-    except OSError as error:
-        raise InputError(f"cannot read: {error.strerror or error}", path=str(file)) from error
+    data = read_regular_file(file)
     match = _PFM_HEADER.match(data)
     if match is None:
         raise InputError("not a PFM file (header 'PF'/'Pf' W H scale expected)", path=str(file))
     channels = 3 if match[1] == b"PF" else 1
-    width, height, scale = int(match[2]), int(match[3]), float(match[4])
+    width, height = int(match[2]), int(match[3])
+    try:
+        scale = float(match[4])
+    except ValueError:
+        raise InputError(f"PFM scale {match[4]!r} is not a number", path=str(file)) from None
     _check_size(height, width, str(file))
     dtype = np.dtype("<f4") if scale < 0 else np.dtype(">f4")
     count = width * height * channels
@@ -273,15 +278,20 @@ def load_depth(
     InputError
         Missing/unreadable file, a format it is not, or a map with no known value.
     """
+    import io
+
+    from lfd.files import read_regular_file
+
     file = Path(path)
-    if not file.exists():
-        raise InputError("no such file", path=str(file))
     suffix = file.suffix.lower()
     if suffix == ".npy":
+        data = read_regular_file(file)
         try:
-            array = np.load(file, allow_pickle=False)
-        except (OSError, ValueError) as error:
-            raise InputError(f"not a readable .npy array: {error}", path=str(file)) from error
+            # allow_pickle=False: a .npy of Python objects would run code on load.
+            array = np.load(io.BytesIO(data), allow_pickle=False)
+        except (OSError, ValueError, EOFError) as error:
+            reason = " ".join(str(error).split())[:160]
+            raise InputError(f"not a readable .npy array: {reason}", path=str(file)) from None
     elif suffix == ".pfm":
         array = read_pfm(file)
     else:

@@ -7,13 +7,12 @@ half of one.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from pathlib import Path
 from typing import Literal
 
-from lfd.errors import ProfileError, StoreError
+from lfd.errors import InputError, ProfileError, StoreError
+from lfd.files import atomic_write_bytes, describe_os_error, read_regular_file
 from lfd.profiles.jsontext import decode_json_object
 from lfd.profiles.looking_glass import dumps_visual_json, is_visual_json, profile_from_visual_json
 from lfd.profiles.model import DisplayProfile, profile_from_dict
@@ -59,14 +58,10 @@ def load_profile_file(path: str | os.PathLike[str]) -> DisplayProfile:
     """
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_PROFILE_BYTES:
-            raise ProfileError(f"{size} bytes is too large for a profile", source=str(path))
-        data = path.read_bytes()
-    except ProfileError:
-        raise
-    except OSError as error:
-        raise ProfileError(f"cannot read: {error.strerror or error}", source=str(path)) from None
+        # Regular files only, at most the cap: /dev/zero and FIFOs are refused unread.
+        data = read_regular_file(path, max_bytes=MAX_PROFILE_BYTES)
+    except InputError as error:
+        raise ProfileError(error.problem, source=str(path)) from None
     return loads_profile(data, source=str(path))
 
 
@@ -80,42 +75,26 @@ def dumps_profile(profile: DisplayProfile, fmt: ProfileFormat = "lfd") -> str:
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write text so the file is, at every instant, either the old content or the new."""
+    """Write text so the file is, at every instant, either the old content or the new.
+
+    The folder is created when missing (:func:`lfd.files.atomic_write_bytes` does the rest).
+
+    Raises
+    ------
+    StoreError
+        The folder or the file cannot be written (one line naming it and why).
+    """
     path = Path(path)
-    folder = path.parent
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise StoreError(
-            f"cannot write {path}: {error.strerror or error}", path=str(path)
+            f"cannot write {path}: {describe_os_error(error)}", path=str(path)
         ) from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-        _fsync_dir(folder)
-    except BaseException as error:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        if isinstance(error, OSError):
-            raise StoreError(
-                f"cannot write {path}: {error.strerror or error}", path=str(path)
-            ) from None
-        raise
-
-
-def _fsync_dir(folder: Path) -> None:
-    # The rename is durable only once the directory entry is on disk (POSIX).
-    if os.name != "posix":
-        return
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+        atomic_write_bytes(path, text.encode("utf-8"))
+    except InputError as error:
+        raise StoreError(f"{path}: {error.problem}", path=str(path)) from None
 
 
 def save_profile_file(

@@ -358,6 +358,12 @@ def profile_to_visual_json(
 
 def dumps_visual_json(profile: DisplayProfile, *, config_version: str | None = None) -> str:
     """``profile_to_visual_json`` as indented JSON text (floats written with ``repr``: exact)."""
-    return (
-        json.dumps(profile_to_visual_json(profile, config_version=config_version), indent=4) + "\n"
-    )
+    document = profile_to_visual_json(profile, config_version=config_version)
+    try:
+        # allow_nan=False: a bare NaN is not JSON, and Looking Glass software cannot read it.
+        return json.dumps(document, indent=4, allow_nan=False) + "\n"
+    except ValueError:
+        raise ProfileError(
+            "holds a number that is not finite (NaN or infinity); JSON cannot carry it",
+            source=profile.name,
+        ) from None

@@ -28,11 +28,21 @@ from __future__ import annotations
 
 import math
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from lfd.errors import ProfileError
+from lfd.profiles.jsontext import non_finite_path
+from lfd.profiles.render import render_parameters
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -58,6 +68,24 @@ MAX_PANEL_SIDE = 32768
 MAX_QUILT_SIDE = 32768
 #: Looking Glass shaders carry at most 10 subpixel cells (``MaxSubpixelPatterns``).
 MAX_SUBPIXEL_CELLS = 10
+
+
+#: Largest derived pitch' accepted: three lenticules per pixel column (one per subpixel).
+MAX_PITCH_PER_PIXEL = 3.0
+
+
+def _refuse_bool_and_text(value: Any) -> Any:
+    # pydantic's lax mode reads `true` as 1 and "52" as 52.0; in a profile file either
+    # is a typo, not a number (`schema_version: true` must not pass as version 1).
+    if isinstance(value, bool | str | bytes):
+        raise ValueError(f"expected a number, not {type(value).__name__}")
+    return value
+
+
+#: An int field that refuses booleans and text (numpy integers are fine).
+Whole = Annotated[int, BeforeValidator(_refuse_bool_and_text)]
+#: A float field that refuses booleans and text.
+Number = Annotated[float, BeforeValidator(_refuse_bool_and_text)]
 
 
 class _Frozen(BaseModel):
@@ -87,22 +115,22 @@ class Identity(_Frozen):
 class SubpixelCell(_Frozen):
     """Centre offsets of the R, G, B subpixels of one Gen3 cell, in pixels (0.333 ≈ a third)."""
 
-    r_offset_x: float = Field(ge=-4, le=4)
-    r_offset_y: float = Field(ge=-4, le=4)
-    g_offset_x: float = Field(ge=-4, le=4)
-    g_offset_y: float = Field(ge=-4, le=4)
-    b_offset_x: float = Field(ge=-4, le=4)
-    b_offset_y: float = Field(ge=-4, le=4)
+    r_offset_x: Number = Field(ge=-4, le=4)
+    r_offset_y: Number = Field(ge=-4, le=4)
+    g_offset_x: Number = Field(ge=-4, le=4)
+    g_offset_y: Number = Field(ge=-4, le=4)
+    b_offset_x: Number = Field(ge=-4, le=4)
+    b_offset_y: Number = Field(ge=-4, le=4)
 
 
 class Panel(_Frozen):
     """The display panel under the lens."""
 
-    width: int = Field(ge=1, le=MAX_PANEL_SIDE, description="native width, pixels")
-    height: int = Field(ge=1, le=MAX_PANEL_SIDE, description="native height, pixels")
-    dpi: float = Field(gt=0, le=10_000, description="pixels per inch")
+    width: Whole = Field(ge=1, le=MAX_PANEL_SIDE, description="native width, pixels")
+    height: Whole = Field(ge=1, le=MAX_PANEL_SIDE, description="native height, pixels")
+    dpi: Number = Field(gt=0, le=10_000, description="pixels per inch")
     subpixel_order: Literal["RGB", "BGR"] = "RGB"
-    cell_pattern_mode: int = Field(default=0, ge=0, le=4)
+    cell_pattern_mode: Whole = Field(default=0, ge=0, le=4)
     subpixel_cells: tuple[SubpixelCell, ...] = Field(default=(), max_length=MAX_SUBPIXEL_CELLS)
 
     @model_validator(mode="after")
@@ -122,11 +150,11 @@ class Panel(_Frozen):
 class Lens(_Frozen):
     """The lenticular sheet's parameters (Looking Glass calibration units)."""
 
-    pitch: float = Field(gt=0, le=10_000, description="lenticules per inch, across the lens")
-    slope: float = Field(ge=-1e4, le=1e4, description="pixel rows per column along a lenticule")
-    center: float = Field(ge=-1e4, le=1e4, description="phase offset, lens periods")
-    fringe: float = Field(default=0.0, ge=-1e4, le=1e4)
-    vertical_angle: float = Field(default=0.0, ge=-90, le=90)
+    pitch: Number = Field(gt=0, le=10_000, description="lenticules per inch, across the lens")
+    slope: Number = Field(ge=-1e4, le=1e4, description="pixel rows per column along a lenticule")
+    center: Number = Field(ge=-1e4, le=1e4, description="phase offset, lens periods")
+    fringe: Number = Field(default=0.0, ge=-1e4, le=1e4)
+    vertical_angle: Number = Field(default=0.0, ge=-90, le=90)
     inv_view: bool = True
     flip_image_x: bool = False
     flip_image_y: bool = False
@@ -152,11 +180,11 @@ class QuiltPreset(_Frozen):
     ``aspect`` is the aspect (W/H) of one rendered view, not of the quilt image.
     """
 
-    columns: int = Field(ge=1, le=256)
-    rows: int = Field(ge=1, le=256)
-    width: int = Field(ge=1, le=MAX_QUILT_SIDE)
-    height: int = Field(ge=1, le=MAX_QUILT_SIDE)
-    aspect: float = Field(gt=0, le=100)
+    columns: Whole = Field(ge=1, le=256)
+    rows: Whole = Field(ge=1, le=256)
+    width: Whole = Field(ge=1, le=MAX_QUILT_SIDE)
+    height: Whole = Field(ge=1, le=MAX_QUILT_SIDE)
+    aspect: Number = Field(gt=0, le=100)
 
     @model_validator(mode="after")
     def _tiles_fit(self) -> QuiltPreset:
@@ -185,7 +213,7 @@ class QuiltPreset(_Frozen):
 class Viewing(_Frozen):
     """How content should be rendered for the panel."""
 
-    view_cone: float = Field(gt=0, lt=180, description="total horizontal view cone, degrees")
+    view_cone: Number = Field(gt=0, lt=180, description="total horizontal view cone, degrees")
     quilt: QuiltPreset
 
 
@@ -246,7 +274,7 @@ class Provenance(_Frozen):
 class DisplayProfile(_Frozen):
     """A complete, validated display profile (one per unit, or a model template)."""
 
-    schema_version: int = SCHEMA_VERSION
+    schema_version: Whole = SCHEMA_VERSION
     identity: Identity
     panel: Panel
     lens: Lens
@@ -266,6 +294,34 @@ class DisplayProfile(_Frozen):
                 "upgrade lfd"
             )
         return value
+
+    @field_validator("extensions")
+    @classmethod
+    def _finite_extensions(cls, value: dict[str, Any]) -> dict[str, Any]:
+        # NaN and infinity are not JSON: kept, they would be exported as bare `NaN`.
+        where = non_finite_path(value)
+        if where is not None:
+            raise ValueError(f"{where} is not a finite number (JSON has no NaN or infinity)")
+        return value
+
+    @model_validator(mode="after")
+    def _renderable(self) -> DisplayProfile:
+        # Every raw field can be in range while the numbers an interlacer uses are not
+        # (DPI 1e-308 gives pitch' = inf): check the derived ones too (lfd.profiles.render).
+        params = render_parameters(self)
+        limit = MAX_PITCH_PER_PIXEL * self.panel.width
+        if not (math.isfinite(params.pitch) and 1.0 <= abs(params.pitch) <= limit):
+            raise ValueError(
+                f"the derived pitch' (lenticules across the screen, pitch·width/DPI·"
+                f"cos(atan(1/slope))) is {params.pitch:.6g}, outside 1..{limit:g} for a "
+                f"{self.panel.width}-pixel-wide panel: check pitch, DPI and slope"
+            )
+        if not (math.isfinite(params.tilt) and abs(params.tilt) <= self.panel.height):
+            raise ValueError(
+                f"the derived tilt (height/(width·slope)) is {params.tilt:.6g}, outside "
+                f"±{self.panel.height}: check slope"
+            )
+        return self
 
     @property
     def name(self) -> str:

@@ -123,7 +123,7 @@ def test_missing_file_and_unknown_profile(tmp_path: Path) -> None:
     result = run_lfd("profiles", "validate", str(tmp_path / "absent.json"))
     assert (
         result.returncode == 2
-        and "cannot read" in result.stderr
+        and "no such file" in result.stderr
         and "Traceback" not in result.stderr
     )
     result = run_lfd("profiles", "show", "no-such-thing")
