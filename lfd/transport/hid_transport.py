@@ -12,7 +12,8 @@ hint is the udev rule; no matching device at all is a :class:`~lfd.errors.Device
 
 Public API
 ----------
-HidTransport, HidBackend, default_hid_backend, hid_device_nodes, classify_hid_open_failure
+HidTransport, HidBackend, default_hid_backend, hid_device_nodes, classify_hid_open_failure,
+classify_hid_io_failure
 
 References
 ----------
@@ -23,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import errno
 import importlib
 import os
 import sys
@@ -36,17 +38,21 @@ from lfd.errors import (
     BackendUnavailableError,
     DeviceDisconnectedError,
     DeviceNotFoundError,
+    LfdError,
     LfdPermissionError,
+    LfdTimeoutError,
+    ProtocolError,
     TransportError,
 )
 from lfd.transport.base import DeviceInfo, Transport
-from lfd.transport.ids import KNOWN_HID_IDS
+from lfd.transport.ids import KNOWN_HID_IDS, is_known_product
 from lfd.transport.url import HidUrl, parse_device_url
 from lfd.udev import permission_hint
 
 __all__ = [
     "HidBackend",
     "HidTransport",
+    "classify_hid_io_failure",
     "classify_hid_open_failure",
     "default_hid_backend",
     "hid_device_nodes",
@@ -184,6 +190,72 @@ def classify_hid_open_failure(
     )
 
 
+#: Fragments of hidapi's error text (``hid_error()``) and of the OSError it raises, by what
+#: they mean. hidraw: a poll error on an unplugged device reads "device disconnected", ioctls on
+#: it fail with ENODEV; libusb: LIBUSB_ERROR_NO_DEVICE / _TIMEOUT / _PIPE (a stalled control
+#: request: the device refused the report) and their strerror texts.
+_DISCONNECTED_TEXTS = ("disconnect", "no such device", "enodev", "no_device", "not connected")
+_TIMEOUT_TEXTS = ("timed out", "timeout", "etimedout")
+_REFUSED_TEXTS = ("broken pipe", "epipe", "error_pipe", "invalid argument", "einval", "overflow")
+
+
+def classify_hid_io_failure(
+    address: str,
+    operation: str,
+    error: BaseException,
+    device_error: str = "",
+    nodes: Sequence[Path] = (),
+) -> LfdError:
+    """Say why a read, write or feature report on an open HID device failed.
+
+    hidapi reports every failure the same way (``IOError("read error")`` or a return of -1);
+    the reason is in its error text and in whether the device node is still there.
+
+    Parameters
+    ----------
+    address
+        The device URL, for the message.
+    operation
+        ``read``, ``write``, ``send_feature_report`` or ``get_feature_report``.
+    error
+        What hidapi raised (or an OSError made from a -1 return).
+    device_error
+        hidapi's ``device.error()`` text at the time ("" when unavailable).
+    nodes
+        The device nodes that existed when the device was opened (:func:`hid_device_nodes`);
+        all of them gone means unplugged.
+
+    Returns
+    -------
+    DeviceDisconnectedError
+        The node is gone or hidapi says the device is: unplugged.
+    LfdTimeoutError
+        The transfer timed out (libusb control transfers have a timeout).
+    ProtocolError
+        The device refused or could not take the report (a stalled request, a wrong size).
+    TransportError
+        Any other failure, with hidapi's words.
+    """
+    detail = "; ".join(text for text in (str(error), device_error) if text and text != "Success")
+    message = f"{address}: {operation} failed: {detail or 'hidapi gave no reason'}"
+    lowered = detail.lower()
+    errno_value = getattr(error, "errno", None)
+    gone = bool(nodes) and not any(node.exists() for node in nodes)
+    if (
+        gone
+        or errno_value in (errno.ENODEV, errno.ENXIO, errno.ESHUTDOWN)
+        or any(text in lowered for text in _DISCONNECTED_TEXTS)
+    ):
+        return DeviceDisconnectedError(message + " (the device went away)", address=address)
+    if errno_value == errno.ETIMEDOUT or any(text in lowered for text in _TIMEOUT_TEXTS):
+        return LfdTimeoutError(message, address=address)
+    if errno_value in (errno.EPIPE, errno.EINVAL, errno.EOVERFLOW) or any(
+        text in lowered for text in _REFUSED_TEXTS
+    ):
+        return ProtocolError(message + " (the device refused the report)", address=address)
+    return TransportError(message, address=address)
+
+
 def _text(value: object) -> str | None:
     return value if isinstance(value, str) and value else None
 
@@ -228,6 +300,7 @@ class HidTransport(Transport):
         )
         self._device: Any = None
         self._path: bytes | None = None
+        self._nodes: list[Path] = []
 
     @property
     def device_path(self) -> str | None:
@@ -253,7 +326,9 @@ class HidTransport(Transport):
         -------
         list of DeviceInfo
             One per device path. The URL names the serial when it tells devices apart
-            (Gen1 panels all report "C"), else the device path.
+            (Gen1 panels all report "C"), else the device path. A device on a known id whose
+            product string is not the panel's (:data:`lfd.transport.ids.KNOWN_PRODUCT_STRINGS`)
+            is left out.
 
         Raises
         ------
@@ -268,7 +343,8 @@ class HidTransport(Transport):
         for entry in hid.enumerate(0, 0):
             key = (entry.get("vendor_id"), entry.get("product_id"))
             path = _path_text(entry.get("path", b""))
-            if key in wanted and path not in seen_paths:
+            product = _text(entry.get("product_string"))
+            if key in wanted and path not in seen_paths and is_known_product(*key, product):
                 seen_paths.add(path)
                 entries.append((entry, path))
         serial_counts: dict[tuple[Any, Any, str | None], int] = {}
@@ -319,24 +395,32 @@ class HidTransport(Transport):
         except OSError as error:
             nodes = hid_device_nodes(_path_text(path))
             raise classify_hid_open_failure(self.address, error, nodes) from error
+        # The nodes are looked up now (once the device has left, sysfs no longer says which);
+        # only those that exist can later be seen to vanish.
         self._device, self._path = device, path
+        self._nodes = [node for node in hid_device_nodes(_path_text(path)) if node.exists()]
 
     def _close(self) -> None:
         device, self._device, self._path = self._device, None, None
         if device is not None:
             device.close()
 
-    def _io_error(self, operation: str, error: BaseException) -> TransportError:
-        # hidapi reports every failure the same way; a device that left the bus is the
-        # usual cause of a failing read or write, so say so when its node is gone.
-        path = self.device_path or ""
-        nodes = hid_device_nodes(path)
-        gone = bool(nodes) and not any(node.exists() for node in nodes)
-        if gone or operation in ("read", "write"):
-            return DeviceDisconnectedError(
-                f"{self.address}: {operation} failed: {error}", address=self.address
-            )
-        return TransportError(f"{self.address}: {operation} failed: {error}", address=self.address)
+    def _io_error(self, operation: str, error: BaseException) -> LfdError:
+        return classify_hid_io_failure(
+            self.address, operation, error, self._device_error_text(), self._nodes
+        )
+
+    def _device_error_text(self) -> str:
+        # hidapi raises a bare IOError("read error") or returns -1; the reason is in
+        # hid_error(), which cython-hidapi exposes as device.error() [1].
+        device = self._device
+        if device is None:
+            return ""
+        try:
+            text = device.error()
+        except (OSError, ValueError):
+            return ""
+        return text if isinstance(text, str) else ""
 
     def _read(self, size: int, timeout: float | None) -> bytes:
         device = self._device
@@ -362,7 +446,7 @@ class HidTransport(Transport):
         except (OSError, ValueError) as error:
             raise self._io_error("write", error) from error
         if written < 0:
-            raise self._io_error("write", OSError(self._device.error()))
+            raise self._io_error("write", OSError(f"hid_write returned {written}"))
         return int(written)
 
     def send_feature_report(self, data: bytes) -> int:
@@ -370,10 +454,9 @@ class HidTransport(Transport):
 
         Raises
         ------
-        DeviceDisconnectedError
-            The device went away.
-        TransportError
-            The device refused the report.
+        DeviceDisconnectedError, LfdTimeoutError, ProtocolError, TransportError
+            The device went away, timed out, refused the report, or failed otherwise
+            (:func:`classify_hid_io_failure`).
         """
         self._check_open()
         try:
@@ -381,11 +464,17 @@ class HidTransport(Transport):
         except (OSError, ValueError) as error:
             raise self._io_error("send_feature_report", error) from error
         if sent < 0:
-            raise self._io_error("send_feature_report", OSError(self._device.error()))
+            raise self._io_error("send_feature_report", OSError(f"returned {sent}"))
         return int(sent)
 
     def get_feature_report(self, report_id: int, size: int) -> bytes:
-        """Read a feature report of at most ``size`` bytes; the report id comes first."""
+        """Read a feature report of at most ``size`` bytes; the report id comes first.
+
+        Raises
+        ------
+        DeviceDisconnectedError, LfdTimeoutError, ProtocolError, TransportError
+            As for :meth:`send_feature_report`.
+        """
         self._check_open()
         try:
             data = self._device.get_feature_report(report_id, size)

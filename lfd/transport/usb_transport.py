@@ -53,7 +53,7 @@ from lfd.errors import (
     TransportError,
 )
 from lfd.transport.base import DeviceInfo, Transport
-from lfd.transport.ids import KNOWN_USB_IDS
+from lfd.transport.ids import KNOWN_USB_IDS, is_known_product
 from lfd.transport.url import UsbUrl, parse_device_url
 from lfd.udev import permission_hint
 
@@ -291,6 +291,10 @@ class UsbTransport(Transport):
         found = []
         for device, serial in described:
             vid, pid = device.idVendor, device.idProduct
+            product = _read_string(usb, device, device.iProduct)
+            if not is_known_product(vid, pid, product):
+                usb.util.dispose_resources(device)
+                continue
             if serial is not None and triples.count((vid, pid, serial)) == 1:
                 url = UsbUrl(vid, pid, serial=serial)
             else:
@@ -301,7 +305,7 @@ class UsbTransport(Transport):
                     vid=vid,
                     pid=pid,
                     serial=serial,
-                    product=_read_string(usb, device, device.iProduct),
+                    product=product,
                     manufacturer=_read_string(usb, device, device.iManufacturer),
                     transport="usb",
                 )
@@ -321,13 +325,19 @@ class UsbTransport(Transport):
             if url.serial is None:
                 return True
             try:
-                return usb.util.get_string(device, device.iSerialNumber) == url.serial
+                if usb.util.get_string(device, device.iSerialNumber) == url.serial:
+                    return True
+                # Reading the serial opened a libusb handle on a device we do not take.
+                usb.util.dispose_resources(device)
+                return False
             except usb.core.USBError as error:
+                usb.util.dispose_resources(device)
                 raise usb_error_to_lfd(
                     error, self.address, device_node=_device_node(device), opening=True
                 ) from error
             except ValueError as error:
                 # pyusb's "The device has no langid": usually the string request was refused.
+                usb.util.dispose_resources(device)
                 node = _device_node(device)
                 if node is not None and os.path.exists(node) and not os.access(node, os.W_OK):
                     raise LfdPermissionError(

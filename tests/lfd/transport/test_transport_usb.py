@@ -72,6 +72,8 @@ class FakeDevice:
     unplugged: bool = False
     deny_access: bool = False
     configuration: int = 1
+    product: str = STRINGS[2]
+    open_handles: int = 0
 
 
 class FakeGen1UsbBackend(usb_backend.IBackend):
@@ -137,10 +139,11 @@ class FakeGen1UsbBackend(usb_backend.IBackend):
         if dev.deny_access:
             raise usb_core.USBError("Access denied (insufficient permissions)", -3, errno.EACCES)
         self._check(dev)
+        dev.open_handles += 1
         return dev
 
     def close_device(self, dev_handle: FakeDevice) -> None:
-        pass
+        dev_handle.open_handles -= 1
 
     def set_configuration(self, dev_handle: FakeDevice, config_value: int) -> None:
         dev_handle.configuration = config_value
@@ -223,7 +226,7 @@ class FakeGen1UsbBackend(usb_backend.IBackend):
         if index == 0:
             raw = bytes([4, 3, 0x09, 0x04])  # LANGID en-US
         else:
-            text = dev.serial if index == 3 else STRINGS[index]
+            text = {2: dev.product, 3: dev.serial}.get(index, STRINGS[index])
             encoded = text.encode("utf-16-le")
             raw = bytes([2 + len(encoded), 3]) + encoded
         raw = raw[: len(data)]
@@ -354,6 +357,16 @@ def test_url_options_select_the_device_by_serial_bus_address_and_interface() -> 
     with pytest.raises(TransportError, match="no interrupt IN endpoint"):
         open_transport("usb://04d8:ef7e?interface=1", backend=backend)
     assert all(not device.claimed for device in backend.devices)
+    # Every handle opened to read a serial, on the device taken or on the others, is closed.
+    assert [device.open_handles for device in backend.devices] == [0, 0]
+
+
+def test_a_device_on_the_gen1_id_with_another_product_string_is_not_a_panel() -> None:
+    other = FakeDevice(serial="X", bus=1, address=3, product="PICkit 3")
+    backend = FakeGen1UsbBackend([other, FakeDevice(serial="A", bus=1, address=5)])
+    found = UsbTransport.detect(backend=backend)
+    assert [info.serial for info in found] == ["A"]
+    assert other.open_handles == 0
 
 
 def test_detect_with_a_backend_reports_constructor_ready_urls() -> None:
