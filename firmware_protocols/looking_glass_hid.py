@@ -606,8 +606,8 @@ class CalibrationReader:
     Pure state machine, no I/O. A host loop drives it::
 
         reader = CalibrationReader()
-        # first drain stale input reports: read(68, timeout=0) until it returns b""
         while not reader.done:
+            # before EACH request drain stale input reports: read(68, timeout=0) until b""
             transport.send_feature_report(reader.request())
             assembler.reset()
             reply = ...read chunks through a ReplyAssembler until one reply or a timeout...

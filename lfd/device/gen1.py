@@ -16,7 +16,8 @@ from lfd.transport.base import SupportsFeatureReports, Timeout, Transport
 
 __all__ = ["read_gen1_calibration"]
 
-#: Stale input reports drained before the first request, at most.
+#: Stale input reports drained before each request, at most (a bound, so a device that
+#: streams reports cannot keep the host draining forever).
 MAX_STALE_REPORTS = 64
 
 
@@ -64,11 +65,11 @@ def read_gen1_calibration(
         )
     reader = CalibrationReader(confirm_reads=confirm_reads, retries_per_page=retries_per_page)
     assembler = ReplyAssembler()
-    for _ in range(MAX_STALE_REPORTS):
-        if not transport.read(REPLY_SIZE, 0):
-            break
     with translate_protocol_errors(transport.address, reply_timeout=reply_timeout):
         while not reader.done:
+            # Before EVERY request: a reply that missed its wait arrives later, and read
+            # then would answer the next request, keeping the host one request behind.
+            _drain_stale_reports(transport)
             transport.send_feature_report(reader.request())
             assembler.reset()
             reply = _await_reply(transport, assembler, reply_timeout)
@@ -77,6 +78,14 @@ def read_gen1_calibration(
             else:
                 reader.accept(reply)
         return reader.calibration()
+
+
+def _drain_stale_reports(transport: Transport) -> int:
+    """Read and drop every input report already waiting (a poll, no wait); returns how many."""
+    for count in range(MAX_STALE_REPORTS):
+        if not transport.read(REPLY_SIZE, 0):
+            return count
+    return MAX_STALE_REPORTS
 
 
 def _await_reply(

@@ -85,6 +85,9 @@ class FaultKind(enum.StrEnum):
     """Serial: power is lost half-way through writing the inactive bank (then unplugged)."""
     NOISE = "noise"
     """Serial: ``noise_bytes`` random bytes precede the reply on the line."""
+    LATE_REPLY = "late_reply"
+    """Gen1: the reply comes too late for its request's wait: it arrives after the host's
+    next request, just before that request's own reply."""
 
 
 GEN1_FAULT_KINDS: Final = frozenset(
@@ -96,6 +99,7 @@ GEN1_FAULT_KINDS: Final = frozenset(
         FaultKind.LENGTH_HEADER,
         FaultKind.INVALID_JSON,
         FaultKind.UNPLUG,
+        FaultKind.LATE_REPLY,
     }
 )
 """Kinds the emulated Gen1 panel understands."""

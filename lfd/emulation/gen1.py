@@ -151,6 +151,8 @@ class EmulatedGen1Panel:
         self._injector = FaultInjector(plan)
         self._link = EmulatedLink(self._injector, address)
         self._outgoing: deque[bytes] = deque()
+        # Replies held back by a late_reply fault, delivered on the next request.
+        self._late: list[bytes] = []
         self._stall_remaining = 0
         self.requests_received = 0
         """Page requests decoded (diagnostics)."""
@@ -178,6 +180,7 @@ class EmulatedGen1Panel:
     def reconnect(self) -> None:
         """Plug the panel back in: pending replies are gone, the EEPROM is kept."""
         self._outgoing.clear()
+        self._late.clear()
         self._stall_remaining = 0
         self._link.connect()
 
@@ -204,8 +207,10 @@ class EmulatedGen1Panel:
             self.ignored_requests += 1
             return len(data)
         self.requests_received += 1
-        reply = self._reply_for(page)
-        if reply is not None:
+        late, self._late = self._late, []
+        for reply in (*late, self._reply_for(page)):
+            if reply is None:
+                continue
             if self.chunked:
                 self._outgoing.extend((reply[:USB_PACKET_SIZE], reply[USB_PACKET_SIZE:]))
             else:
@@ -267,6 +272,9 @@ class EmulatedGen1Panel:
                 position = corrupt.rng.randrange(REPLY_SIZE)
             reply[position % REPLY_SIZE] ^= corrupt.rule.xor_mask
             self.corruptions.append((reply_page, position % REPLY_SIZE, corrupt.rule.xor_mask))
+        if injector.fires(FaultKind.LATE_REPLY, page=page) is not None:
+            self._late.append(bytes(reply))
+            return None
         return bytes(reply)
 
     def _bad_length(self, variant: str) -> int:

@@ -59,6 +59,7 @@ TRANSIENT_GEN1 = [
     {"kind": "stall", "requests": 2},
     {"kind": "corrupt_byte", "position": 30, "count": 1},
     {"kind": "wrong_page_echo", "count": 3},
+    {"kind": "late_reply", "count": 3},
 ]
 
 

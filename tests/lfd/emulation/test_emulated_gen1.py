@@ -27,6 +27,7 @@ from firmware_protocols.looking_glass_hid import (
     encode_read_page_request,
 )
 from lfd.emulation import EmulatedGen1Panel, FaultKind, FaultPlan, FaultRule
+from lfd.emulation.faults import GEN1_FAULT_KINDS
 from lfd.errors import DeviceDisconnectedError, LfdTimeoutError
 
 FIXTURES = Path(__file__).parent / "fixtures"
@@ -38,14 +39,14 @@ CALIBRATION_FILE = (
 def read_calibration(
     panel: EmulatedGen1Panel, *, confirm_reads: int = 2, reads_per_request: int = 4
 ) -> dict[str, Any]:
-    """What a host does: drain stale reports, then request pages until the reader is done."""
+    """What a host does: drain stale reports before each request, until the reader is done."""
     reader = CalibrationReader(confirm_reads=confirm_reads)
     assembler = ReplyAssembler()
-    for _ in range(64):
-        if not panel.read(REPLY_SIZE, timeout=0):
-            break
     try:
         while not reader.done:
+            for _ in range(64):
+                if not panel.read(REPLY_SIZE, timeout=0):
+                    break
             panel.send_feature_report(reader.request())
             assembler.reset()
             reply = None
@@ -217,17 +218,7 @@ def test_serial_only_fault_kinds_are_refused(calibration: dict[str, Any]) -> Non
 
 gen1_rules = st.builds(
     FaultRule,
-    kind=st.sampled_from(
-        [
-            FaultKind.DROP_REPLY,
-            FaultKind.STALL,
-            FaultKind.CORRUPT_BYTE,
-            FaultKind.WRONG_PAGE_ECHO,
-            FaultKind.LENGTH_HEADER,
-            FaultKind.INVALID_JSON,
-            FaultKind.UNPLUG,
-        ]
-    ),
+    kind=st.sampled_from(sorted(GEN1_FAULT_KINDS)),
     count=st.one_of(st.none(), st.integers(1, 4)),
     # Mostly certain faults: hypothesis's floats in [0, 1] favour tiny values that never fire.
     probability=st.one_of(st.just(1.0), st.just(1.0), st.floats(0.0, 1.0)),
