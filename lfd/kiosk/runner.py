@@ -1,0 +1,779 @@
+"""The kiosk: a playlist on the panel for months, through edits, broken files and unplugged cables.
+
+One frame loop runs everything that must keep moving, so that when it stops, everything stops
+(and systemd's watchdog notices): each iteration presents or holds a frame, pumps window
+events, feeds the watchdog (:class:`~lfd.kiosk.notify.Heartbeat`), polls the panel's monitor
+(RandR, every :data:`MONITOR_POLL_S`), fingerprints the playlist (every ``reload_poll_s``),
+and rewrites the statistics file (every ``stats_every_s``). Only the panel check (USB/serial
+probing, which may block for a reply timeout) runs on a thread of its own.
+
+Behaviour, item by item:
+
+- an item is opened (:func:`lfd.playback.sources.open_media`) before the previous one stops
+  showing, so the screen keeps the last frame until the next one is ready: no black frame
+  between items, and none on a hot reload;
+- a broken item (missing, corrupt, unsupported, a stream that breaks) is skipped; its one-line
+  reason is logged when it first appears and again only when it changes (or clears), never
+  once per loop;
+- an edited playlist, or an added, changed or removed file, is picked up at the next item
+  boundary (a ``stat`` of each file, no reading, no extra dependency); a playlist edit that
+  does not parse is logged once and the previous list keeps playing;
+- when the panel's monitor goes away the window closes and the kiosk waits, polling RandR;
+  when it returns (anywhere on the desktop) the window reopens on it with the current frame.
+
+Logs are one line per state change, ``lfd kiosk: <event>`` on stderr (journald keeps them),
+never one per frame.
+
+Public API
+----------
+- :class:`KioskOptions`, :class:`Kiosk` (:meth:`Kiosk.run`), :class:`ItemRecord`.
+- :func:`choose_profile`: the profile by the detected panel's serial, else ``--profile``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from lfd.errors import DeviceNotFoundError, InputError, LfdError
+from lfd.kiosk.notify import Heartbeat, Notifier
+from lfd.kiosk.playlist import (
+    DEFAULT_STILL_SECONDS,
+    Playlist,
+    PlaylistItem,
+    Signature,
+    load_playlist,
+    playlist_signature,
+)
+from lfd.kiosk.service import write_text_atomically
+
+__all__ = ["ItemRecord", "Kiosk", "KioskOptions", "choose_profile"]
+
+#: How often the panel's monitor is looked up, seconds (one RandR round trip, ~1 ms).
+MONITOR_POLL_S = 0.25
+#: Longest sleep of the loop while it waits with nothing to present, seconds (bounds the
+#: reaction time to signals and the watchdog).
+WAIT_STEP_S = 0.05
+#: The environment variable that compresses item durations (a testing aid, like --time-scale).
+TIME_SCALE_ENV = "LFD_KIOSK_TIME_SCALE"
+#: Largest accepted time compression.
+MAX_TIME_SCALE = 10_000.0
+
+
+@dataclass(frozen=True, slots=True)
+class KioskOptions:
+    """What ``lfd kiosk`` was asked to do.
+
+    Attributes
+    ----------
+    playlist
+        The playlist file or folder.
+    profile
+        ``--profile`` (file, serial, model id), used when the store has no profile for the
+        detected panel; None: the detected panel's.
+    display
+        ``auto`` (the detected panel's monitor, else the one monitor of the panel's size), a
+        monitor name or an index.
+    seconds
+        Stop after this many real seconds; None: run until stopped.
+    stats_path
+        Where the statistics JSON is rewritten (atomically) every ``stats_every_s`` and at exit.
+    cpu
+        Interlace on the CPU (the numba interlacer).
+    time_scale
+        Divide every item duration by this (a testing aid: 10 plays 30 min of playlist in 3).
+    ports, emulate
+        Extra panel URLs to probe, emulated panels to attach (as ``lfd detect`` takes them).
+    reload_poll_s, panel_poll_s, stats_every_s
+        Real seconds between playlist fingerprints, panel checks and statistics rewrites.
+    """
+
+    playlist: Path
+    profile: str | None = None
+    display: str = "auto"
+    seconds: float | None = None
+    stats_path: Path | None = None
+    cpu: bool = False
+    time_scale: float = 1.0
+    ports: tuple[str, ...] = ()
+    emulate: tuple[str, ...] = ()
+    reload_poll_s: float = 2.0
+    panel_poll_s: float = 5.0
+    stats_every_s: float = 5.0
+
+
+@dataclass
+class ItemRecord:
+    """What happened to one playlist entry (a row of the statistics file)."""
+
+    source: str
+    times_shown: int = 0
+    error: str | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON row: ``source``, ``times_shown``, ``error``."""
+        return {"source": self.source, "times_shown": self.times_shown, "error": self.error}
+
+
+class _Stop(Exception):
+    """Raised inside the frame loop when the kiosk must stop (signal, --seconds)."""
+
+
+# --------------------------------------------------------------------------- profile
+
+
+def choose_profile(
+    requested: str | None,
+    *,
+    ports: tuple[str, ...] = (),
+    emulate: tuple[str, ...] = (),
+    log: Callable[[str], None],
+) -> tuple[Any, Any]:
+    """The profile to play for, and the detected panel (or None).
+
+    Order: the user store's profile for the detected panel's serial; else ``requested``
+    (``--profile``; a serial without a stored profile gives its model's template, with a
+    logged warning); else the calibration read from the detected panel itself.
+
+    Raises
+    ------
+    DeviceNotFoundError
+        No panel detected and no ``--profile``, or several panels and no ``--profile``.
+    ProfileError
+        ``--profile`` names nothing, or an invalid file.
+    """
+    from lfd.device import detect_panels
+    from lfd.emulation.spec import attach_emulated_panels
+    from lfd.profiles import resolve_profile
+    from lfd.profiles.store import ProfileStore
+
+    attach_emulated_panels(list(emulate))
+    panels = [p for p in detect_panels(extra_urls=ports) if p.reading is not None]
+    panel = panels[0] if len(panels) == 1 else None
+    if len(panels) > 1 and requested is None:
+        serials = ", ".join(str(p.reading.profile.identity.serial) for p in panels)
+        raise DeviceNotFoundError(
+            f"several panels are attached ({serials}): choose one with --profile and --display"
+        )
+    if panel is not None:
+        serial = panel.reading.profile.identity.serial
+        store = ProfileStore()
+        if serial and serial in store:
+            log(f"profile: {serial} from the store (detected panel {panel.url})")
+            return store.load(serial), panel
+    if requested is not None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            profile = resolve_profile(requested)
+        for warning in caught:
+            log(f"warning: {warning.message}")
+        log(f"profile: {requested} (--profile)")
+        return profile, panel
+    if panel is not None:
+        serial = panel.reading.profile.identity.serial
+        log(f"profile: the calibration read from panel {serial} ({panel.url}); not in the store")
+        return panel.reading.profile, panel
+    raise DeviceNotFoundError(
+        "no panel detected and no --profile: attach the panel, or name its profile "
+        "(a file, serial or model id)"
+    )
+
+
+class _PanelWatch:
+    """Which panels are attached, checked on a thread (probing may wait on reply timeouts)."""
+
+    def __init__(self, ports: tuple[str, ...], interval: float, log: Callable[[str], None]):
+        self.ports, self.interval, self.log = ports, interval, log
+        self.present: set[str] | None = None
+        self.changes = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="lfd-kiosk-panels", daemon=True)
+
+    def start(self, initial: set[str]) -> None:
+        self.present = set(initial)
+        self._thread.start()
+
+    def _check(self) -> set[str]:
+        from lfd.device import detect_panels
+
+        found = detect_panels(extra_urls=self.ports, find_monitors=False)
+        return {
+            str(p.reading.profile.identity.serial or p.url) for p in found if p.reading is not None
+        }
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval):
+            try:
+                now = self._check()
+            except LfdError as error:  # a probe that fails is "not there", said once
+                now = set()
+                del error
+            before = self.present or set()
+            for serial in sorted(before - now):
+                self.changes += 1
+                self.log(f"panel {serial} unplugged; playing on with its profile")
+            for serial in sorted(now - before):
+                self.changes += 1
+                self.log(f"panel {serial} plugged in")
+            self.present = now
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=10)
+
+
+# --------------------------------------------------------------------------- monitor
+
+
+class _MonitorWatch:
+    """Finds the panel's monitor again and again: by name, or by the panel's size for auto."""
+
+    def __init__(self, display: str, panel_size: tuple[int, int], preferred: str | None):
+        self.display = display
+        self.panel_size = panel_size
+        self.preferred = preferred
+        self.name: str | None = None
+
+    def find(self) -> Any:
+        """The monitor now, or None when it is not on the desktop."""
+        from lfd.output.screens import list_monitors, list_randr_monitors, select_monitor
+
+        monitors = list_randr_monitors()
+        if monitors is None:  # no RandR 1.5 (not X11): no hot-plug, ask the platform
+            monitors = list_monitors()
+        if not monitors:
+            return None
+        names = [self.name, self.preferred] if self.display == "auto" else [self.display]
+        for name in names:
+            if name is None:
+                continue
+            try:
+                return select_monitor(monitors, name, image_size=self.panel_size)
+            except DeviceNotFoundError:
+                continue
+        if self.display != "auto":
+            return None
+        try:
+            return select_monitor(monitors, "auto", image_size=self.panel_size)
+        except DeviceNotFoundError:
+            return None
+
+
+# --------------------------------------------------------------------------- the kiosk
+
+
+class _LoopTick(threading.Event):
+    """The ``stop`` event handed to :meth:`lfd.playback.player.Player.play`.
+
+    The player asks ``stop.is_set()`` on every iteration of its frame loop (each frame of a
+    video, every 50 ms of a still), so this is where the kiosk's housekeeping runs: the
+    watchdog is fed by the player's own progress, and a hung frame loop stops feeding it.
+    """
+
+    def __init__(self, kiosk: Kiosk) -> None:
+        super().__init__()
+        self.kiosk = kiosk
+        self.reason: str | None = None
+
+    def is_set(self) -> bool:
+        if self.reason is None:
+            try:
+                self.kiosk._tick()
+            except _Stop as stop:
+                self.reason = str(stop)
+        return self.reason is not None
+
+
+class Kiosk:
+    """A playlist on the panel until stopped.
+
+    Parameters
+    ----------
+    options
+        What to play and where.
+    log
+        Receives each event line without the ``lfd kiosk:`` prefix (default: stderr).
+    notifier
+        Where systemd messages go (default: ``$NOTIFY_SOCKET``).
+    """
+
+    def __init__(
+        self,
+        options: KioskOptions,
+        *,
+        log: Callable[[str], None] | None = None,
+        notifier: Notifier | None = None,
+    ) -> None:
+        self.options = options
+        self._emit = log
+        self.notifier = notifier or Notifier()
+        self.heartbeat = Heartbeat(self.notifier)
+        self.records: dict[str, ItemRecord] = {}
+        self.events: list[str] = []
+        self.scale = _time_scale(options.time_scale)
+        self.started = time.monotonic()
+        self.stop_reason: str | None = None
+        self.monitor_returns: list[float] = []
+        self.reload_latencies: list[float] = []
+        self.playlist: Playlist | None = None
+        self.stats: Any = None
+        self.profile: Any = None
+        self._signature: Signature = ()
+        self._refused_signature: Signature | None = None
+        self._pending_reload: float | None = None
+        # (wall-clock time of the edit, frames presented when the new list took over)
+        self._pending_effect: tuple[float, int] | None = None
+        # (monotonic time the monitor was seen again, frames presented then)
+        self._pending_return: tuple[float, int] | None = None
+        self._window: Any = None
+        self._player: Any = None
+        self._monitor: Any = None
+        self._last_poll = {"reload": 0.0, "stats": 0.0}
+        self._stop_requested: str | None = None
+        self._nothing_playable_logged = False
+
+    # -- logging and stats
+
+    def log(self, event: str) -> None:
+        """One state change: ``lfd kiosk: <event>`` on stderr, and STATUS= to systemd."""
+        event = " ".join(event.split())
+        self.events.append(event)
+        if self._emit is not None:
+            self._emit(event)
+        else:
+            sys.stderr.write(f"lfd kiosk: {event}\n")
+            sys.stderr.flush()
+        self.notifier.status(event[:200])
+
+    def _record(self, item: PlaylistItem) -> ItemRecord:
+        key = str(item.source)
+        if key not in self.records:
+            self.records[key] = ItemRecord(key)
+        return self.records[key]
+
+    def _set_error(self, item: PlaylistItem, problem: str | None) -> None:
+        record = self._record(item)
+        if problem == record.error:
+            return
+        if problem is None:
+            self.log(f"{item.source.name} plays again")
+        else:
+            self.log(f"skipping {item.source.name}: {problem}")
+        record.error = problem
+
+    def stats_dict(self) -> dict[str, Any]:
+        """The statistics file's content (see docs/kiosk.md)."""
+        current = [str(item.source) for item in self.playlist.items] if self.playlist else []
+        frames = self.stats.as_dict() if self.stats is not None else {}
+        # The player's "items" (a count) becomes "items_played"; "items" is the list.
+        frames["items_played"] = frames.pop("items", 0)
+        return {
+            "playlist": str(self.options.playlist),
+            "uptime_s": round(time.monotonic() - self.started, 2),
+            "time_scale": self.scale,
+            **frames,
+            "items": [
+                self.records[key].as_dict() for key in dict.fromkeys(current) if key in self.records
+            ],
+            "monitor": {
+                "name": getattr(self._monitor, "name", None),
+                "present": self._window is not None,
+                "returns": len(self.monitor_returns),
+                "return_to_pixels_ms": [round(v * 1000, 1) for v in self.monitor_returns[-20:]],
+            },
+            "reloads": len(self.reload_latencies),
+            "edit_to_effect_ms": [round(v * 1000, 1) for v in self.reload_latencies[-20:]],
+            "stopped": self.stop_reason,
+        }
+
+    def write_stats(self) -> None:
+        """Rewrite ``--stats`` atomically (never raises: a full disk must not stop the show)."""
+        if self.options.stats_path is None:
+            return
+        try:
+            write_text_atomically(
+                self.options.stats_path, json.dumps(self.stats_dict(), indent=2) + "\n"
+            )
+        except OSError as error:
+            self.log(f"cannot write the statistics file: {error.strerror or error}")
+
+    # -- the loop's housekeeping
+
+    def _tick(self) -> None:
+        """Everything the frame loop does besides frames (called by the player's loop)."""
+        if self._stop_requested is not None:
+            raise _Stop(self._stop_requested)
+        now = time.monotonic()
+        if self.options.seconds is not None and now - self.started >= self.options.seconds:
+            raise _Stop("time limit")
+        self.heartbeat.beat()
+        presented = self.stats.frames_presented if self.stats is not None else 0
+        if self._pending_effect is not None and presented > self._pending_effect[1]:
+            latency = time.time() - self._pending_effect[0]
+            self._pending_effect = None
+            self.reload_latencies.append(latency)
+            self.log(f"the edit took effect {latency * 1000:.0f} ms after the file changed")
+        if self._pending_return is not None and presented > self._pending_return[1]:
+            latency = now - self._pending_return[0]
+            self._pending_return = None
+            self.monitor_returns.append(latency)
+            self.log(
+                f"pixels on monitor {self._monitor.name} {latency * 1000:.0f} ms after it returned"
+            )
+        if now - self._last_poll["reload"] >= self.options.reload_poll_s:
+            self._last_poll["reload"] = now
+            self._check_playlist()
+        if now - self._last_poll["stats"] >= self.options.stats_every_s:
+            self._last_poll["stats"] = now
+            self.write_stats()
+
+    def _wait(self, seconds: float) -> None:
+        """Keep the loop alive for ``seconds`` without presenting (nothing to show, no monitor)."""
+        deadline = time.monotonic() + seconds
+        while (remaining := deadline - time.monotonic()) > 0:
+            self._tick()
+            if self._window is not None:
+                self._window.poll(min(WAIT_STEP_S, remaining))
+            else:
+                time.sleep(min(WAIT_STEP_S, remaining))
+
+    # -- the window and monitor hot-plug
+
+    def _open_window(self, monitor: Any) -> None:
+        from lfd.output.window import PanelWindow
+        from lfd.playback.player import Player
+
+        window = PanelWindow(monitor, title="lfd kiosk")
+        window.open()
+        try:
+            player = Player(window, self.profile, interlacer="cpu" if self.options.cpu else "auto")
+        except BaseException:
+            window.close()
+            raise
+        for note in player.notes:
+            self.log(note)
+        # One set of statistics for the whole run, whichever window and player drew.
+        if self.stats is None:
+            self.stats = player.stats
+        else:
+            self.stats.interlacer, self.stats.renderer = (
+                player.stats.interlacer,
+                player.stats.renderer,
+            )
+            player.stats = self.stats
+        self._window, self._player, self._monitor = window, player, monitor
+        self._watch.name = monitor.name
+
+    def _close_window(self) -> None:
+        player, self._player = self._player, None
+        window, self._window = self._window, None
+        try:
+            if player is not None:
+                player.release()
+        finally:
+            if window is not None:
+                window.close()
+
+    def _wait_for_monitor(self, why: str) -> None:
+        self._close_window()
+        self.log(why)
+        lost = time.monotonic()
+        while True:
+            monitor = self._watch.find()
+            if monitor is not None:
+                seen = time.monotonic()
+                try:
+                    self._open_window(monitor)
+                except LfdError as error:
+                    self.log(f"monitor {monitor.name} is back but no window opens: {error}")
+                    self._wait(2.0)
+                    continue
+                presented = self.stats.frames_presented
+                self._pending_return = (seen, presented)
+                self.log(f"monitor {monitor.describe()} is back after {seen - lost:.1f} s")
+                return
+            self._wait(MONITOR_POLL_S)
+
+    # -- hot reload
+
+    def _check_playlist(self) -> None:
+        signature = playlist_signature(self.options.playlist, self.playlist)
+        unseen = signature not in (self._signature, self._refused_signature)
+        if unseen and self._pending_reload is None:
+            self._pending_reload = _newest_mtime(signature)
+
+    def _apply_reload(self) -> None:
+        if self._pending_reload is None:
+            return
+        changed_at, self._pending_reload = self._pending_reload, None
+        signature = playlist_signature(self.options.playlist, self.playlist)
+        try:
+            playlist = load_playlist(self.options.playlist)
+        except LfdError as error:
+            self._refused_signature = signature
+            self.log(f"playlist edit refused, the previous list plays on: {error}")
+            return
+        self.playlist = playlist
+        self._signature = playlist_signature(self.options.playlist, playlist)
+        self._refused_signature = None
+        presented = self.stats.frames_presented if self.stats is not None else 0
+        self._pending_effect = (changed_at, presented)
+        self.log(f"the playlist or its files changed: reloaded, {len(playlist.items)} items")
+
+    # -- items
+
+    def _play_item(self, item: PlaylistItem) -> bool:
+        """Play one entry; False when nothing of it was shown (skipped)."""
+        if item.kind is None:
+            self._set_error(item, "not a playable file (unknown extension)")
+            return False
+        from lfd.output.window import WindowLostError
+        from lfd.playback.sources import open_media
+
+        if self._player is None:
+            self._wait_for_monitor("the panel's monitor is not on the desktop; waiting for it")
+        try:
+            source = open_media(
+                item.source,
+                quilt=(*item.quilt, item.aspect) if item.quilt else None,
+                rgbd_side="right" if item.rgbd else None,
+                panel_size=self.panel_size,
+            )
+        except (LfdError, OSError, ValueError) as error:
+            self._set_error(item, _one_line(error))
+            return False
+        shown = False
+        tick = _LoopTick(self)
+        try:
+            with source:
+                for play in range(item.plays if source.is_video else 1):
+                    transition = item.transition.seconds / self.scale if play == 0 else 0.0
+                    result = self._player.play(
+                        source,
+                        seconds=self._item_seconds(item, source),
+                        stop=tick,
+                        transition=transition if item.transition.kind == "crossfade" else None,
+                    )
+                    if result.frames_presented and not shown:
+                        shown = True
+                        self._record(item).times_shown += 1
+                    if result.stop in ("SIGINT", "SIGTERM"):
+                        raise _Stop(result.stop)
+                    if tick.reason is not None:
+                        raise _Stop(tick.reason)
+                    if result.error is not None:
+                        self._set_error(item, f"the stream broke: {result.error}")
+                        return shown
+        except WindowLostError as error:
+            self._wait_for_monitor(f"{error}; waiting for it to return")
+            return shown
+        except (LfdError, OSError, ValueError) as error:
+            self._set_error(item, _one_line(error))
+            return shown
+        if shown:
+            self._set_error(item, None)
+        return shown
+
+    def _item_seconds(self, item: PlaylistItem, source: Any) -> float | None:
+        if not source.is_video:
+            return (item.seconds or DEFAULT_STILL_SECONDS) / self.scale
+        if item.seconds is not None:
+            return item.seconds / self.scale
+        if self.scale != 1.0 and source.duration_s:
+            return source.duration_s / self.scale
+        return None
+
+    # -- run
+
+    def _install_signals(self) -> dict[int, Any]:
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def handler(signum: int, frame: FrameType | None) -> None:
+            self._stop_requested = signal.Signals(signum).name
+
+        return {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Ask the loop to stop at its next iteration (thread-safe)."""
+        self._stop_requested = reason
+
+    def run(self) -> str:
+        """Play until stopped.
+
+        Returns
+        -------
+        str
+            Why it stopped: ``"SIGTERM"``, ``"SIGINT"``, ``"time limit"``, ``"end of
+            playlist"`` (one that does not loop) or the reason given to :meth:`request_stop`.
+
+        Raises
+        ------
+        LfdError
+            Only for problems at start: an unreadable playlist, no profile, no display.
+        """
+        from lfd.output.screens import require_graphical_session
+        from lfd.profiles import render_parameters
+
+        previous = self._install_signals()
+        try:
+            require_graphical_session()
+            self.playlist = load_playlist(self.options.playlist)
+            self._signature = playlist_signature(self.options.playlist, self.playlist)
+            self.log(
+                f"playlist {self.playlist.path} ({self.playlist.form}, "
+                f"{len(self.playlist.items)} items, loop {'on' if self.playlist.loop else 'off'})"
+            )
+            self.profile, panel = choose_profile(
+                self.options.profile,
+                ports=self.options.ports,
+                emulate=self.options.emulate,
+                log=self.log,
+            )
+            render_parameters(self.profile)  # refuse a profile that cannot render, now
+            self.panel_size = (self.profile.panel.width, self.profile.panel.height)
+            self._watch = _MonitorWatch(
+                self.options.display, self.panel_size, _panel_monitor_name(panel)
+            )
+            self._panels = _PanelWatch(self.options.ports, self.options.panel_poll_s, self.log)
+            initial = set()
+            if panel is not None:
+                initial.add(str(panel.reading.profile.identity.serial or panel.url))
+            self._panels.start(initial)
+            return self._run_loop()
+        finally:
+            self._restore_signals(previous)
+
+    def _run_loop(self) -> str:
+        reason = "end of playlist"
+        try:
+            monitor = self._watch.find()
+            if monitor is None:
+                self._wait_for_monitor("the panel's monitor is not on the desktop; waiting for it")
+            else:
+                self._open_window(monitor)
+                self.log(
+                    f"showing on monitor {monitor.describe()} ({self.stats.interlacer} "
+                    f"interlacer, {self.stats.renderer or 'unknown renderer'})"
+                )
+            assert self.playlist is not None
+            self.notifier.ready(f"playing {self.playlist.name}")
+            self._loop()
+        except _Stop as stop:
+            reason = str(stop)
+        finally:
+            self.stop_reason = reason
+            self.notifier.stopping(f"stopping: {reason}")
+            self.log(f"stopping: {reason}")
+            self._panels.stop()
+            self._close_window()
+            self.write_stats()
+            self.notifier.close()
+        return reason
+
+    def _loop(self) -> None:
+        index, shown_in_pass = 0, False
+        while True:
+            playlist = self.playlist
+            assert playlist is not None
+            if not playlist.items:
+                self._nothing_to_play("the playlist is empty")
+                index, shown_in_pass = 0, False
+                continue
+            if index >= len(playlist.items):
+                if not playlist.loop:
+                    return
+                if not shown_in_pass:
+                    self._nothing_to_play("no item of the playlist can be shown")
+                index, shown_in_pass = 0, False
+                continue
+            item = playlist.items[index]
+            if self._play_item(item):
+                shown_in_pass = True
+                self._nothing_playable_logged = False
+            self._tick()
+            self._apply_reload()
+            index = index + 1 if self.playlist is playlist else _next_index(self.playlist, item)
+
+    def _nothing_to_play(self, why: str) -> None:
+        if not self._nothing_playable_logged:
+            self.log(f"{why}; waiting for the playlist or its files to change")
+            self._nothing_playable_logged = True
+        # The last frame stays up; the loop keeps ticking (watchdog, signals) until an edit.
+        while self._pending_reload is None:
+            self._wait(self.options.reload_poll_s)
+        self._apply_reload()
+
+    @staticmethod
+    def _restore_signals(previous: dict[int, Any]) -> None:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _time_scale(requested: float) -> float:
+    text = os.environ.get(TIME_SCALE_ENV)
+    scale = requested
+    if text and requested == 1.0:
+        try:
+            scale = float(text)
+        except ValueError:
+            raise InputError(f"${TIME_SCALE_ENV}={text!r} is not a number") from None
+    if not math.isfinite(scale) or not 0 < scale <= MAX_TIME_SCALE:
+        raise InputError(f"the time scale must be in (0, {MAX_TIME_SCALE:g}], not {scale!r}")
+    return float(scale)
+
+
+def _newest_mtime(signature: Signature) -> float:
+    newest = max((key[3] for key in signature if key[3] >= 0), default=-1)
+    return newest / 1e9 if newest >= 0 else time.time()
+
+
+def _next_index(playlist: Playlist | None, played: PlaylistItem) -> int:
+    if playlist is None:
+        return 0
+    for position, item in enumerate(playlist.items):
+        if item.source == played.source:
+            return position + 1
+    return 0
+
+
+def _one_line(error: BaseException) -> str:
+    if isinstance(error, OSError) and not isinstance(error, LfdError):
+        where = f"{error.filename}: " if error.filename else ""
+        return f"{where}{error.strerror or error}"
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def _panel_monitor_name(panel: Any) -> str | None:
+    """The placement monitor (RandR) with the detected panel's output geometry, else its name."""
+    match = getattr(panel, "monitor", None)
+    output = getattr(match, "monitor", None)
+    if output is None:
+        return None
+    from lfd.output.screens import list_randr_monitors
+
+    geometry = getattr(output, "geometry", None)
+    for monitor in list_randr_monitors() or []:
+        if geometry is not None and (monitor.x, monitor.y, monitor.width, monitor.height) == (
+            geometry.x,
+            geometry.y,
+            geometry.width,
+            geometry.height,
+        ):
+            return str(monitor.name)
+    return getattr(output, "name", None)
