@@ -58,7 +58,8 @@ def read_panel(url: str | DeviceUrl, *, reply_timeout: float | None = None) -> P
         The URL is bad, nothing is there, access is denied (the message has the udev fix),
         or the backend library is missing.
     LfdTimeoutError, DeviceDisconnectedError, ProtocolError
-        The panel did not answer, went away, or answered garbage.
+        The panel did not answer, went away, or answered garbage (for a Gen1 unit also: a
+        value outside its model's plausible range, :mod:`lfd.device.plausible`).
     ProfileError
         The panel's calibration is not a valid profile (named field).
     """
@@ -85,6 +86,10 @@ def read_panel(url: str | DeviceUrl, *, reply_timeout: float | None = None) -> P
                 raise ProfileError(
                     error.problem, field=error.field, source=f"{address} (calibration)"
                 ) from None
+            from lfd.device.plausible import check_plausible_calibration
+
+            # The EEPROM has no checksum: a deterministic bit error passes the read checks.
+            check_plausible_calibration(profile, source=address)
             return PanelReading(address, "looking-glass-gen1-hid", profile)
         from lfd.device.serial_panel import SerialPanelClient, profile_from_lens_parameters
 
