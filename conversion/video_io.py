@@ -49,6 +49,7 @@ ITU-R BT.601 / BT.709 (Y'CbCr matrices, "tv" range 16-235 / 16-240).
 from __future__ import annotations
 
 import contextlib
+import io
 import math
 import os
 import secrets
@@ -132,6 +133,8 @@ _SWS_COLORSPACE: dict[str, str] = {
 # AVColorSpace codes tagged on written streams per matrix name.
 _MATRIX_CODES: dict[str, int] = {"bt709": 1, "bt601": 6, "bt2020": 9}
 _VFR_PROBE_FRAMES = 30
+# FFmpeg's default channel layout per channel count (libavutil/channel_layout.c).
+_DEFAULT_LAYOUTS = {1: "mono", 2: "stereo", 3: "2.1", 4: "4.0", 5: "5.0", 6: "5.1", 8: "7.1"}
 _HWACCEL_ORDER = ("cuda", "vaapi", "qsv", "videotoolbox", "d3d11va", "dxva2", "drm")
 
 
@@ -259,6 +262,10 @@ def _open_input(path: str | os.PathLike[str], **options: Any) -> tuple[Any, Any]
         raise InputError("is empty (0 bytes), not a video", path=str(file))
     try:
         container = av.open(str(file), mode="r", **options)
+    except av.error.EOFError as error:
+        raise InputError(
+            "ends before any video frame (an empty or cut-short video)", path=str(file)
+        ) from error
     except av.error.FFmpegError as error:
         raise InputError(
             f"not a readable video ({_ffmpeg_reason(error)})", path=str(file)
@@ -1331,6 +1338,29 @@ class VideoWriter:
             self.abort()
 
 
+def _muxer_accepts(format_name: str, source: str | os.PathLike[str]) -> bool:
+    """Whether a muxer takes the source's audio packets as they are (header to trailer).
+
+    FFmpeg's codec list for a muxer is lenient (MP4 lists big-endian PCM, then fails at
+    the trailer), so a few real packets go through an in-memory file of that format.
+    """
+    try:
+        with av.open(str(source), mode="r") as reader:
+            template = reader.streams.audio[0]
+            with av.open(io.BytesIO(), mode="w", format=format_name) as trial:
+                stream = trial.add_stream_from_template(template)
+                for count, packet in enumerate(reader.demux(template)):
+                    if packet.size == 0 or packet.pts is None:
+                        continue
+                    packet.stream = stream
+                    trial.mux(packet)
+                    if count >= 3:
+                        break
+    except (av.error.FFmpegError, ValueError, OSError):
+        return False
+    return True
+
+
 class _AudioCopier:
     """Copies (or re-encodes to AAC) a source's audio into an output container, in time."""
 
@@ -1368,15 +1398,19 @@ class _AudioCopier:
         self._origin = int(self._in.start_time or 0)
         codec = self._in.codec_context.name
         supported = output.supported_codecs
-        if codec in supported:
+        if codec in supported and _muxer_accepts(output.format.name, source):
             self._out = output.add_stream_from_template(self._in)
             self.mode = "copy"
         elif "aac" in supported:
             rate = self._in.codec_context.sample_rate or 48000
             self._out = output.add_stream("aac", rate=rate)
-            self._out.layout = (
-                self._in.codec_context.layout.name if self._in.codec_context.layout else "stereo"
-            )
+            # The default layout for the channel count: AAC refuses unordered layouts.
+            source_layout = self._in.codec_context.layout
+            channels = source_layout.nb_channels if source_layout else 2
+            self._out.layout = _DEFAULT_LAYOUTS.get(channels, "stereo")
+            channels = self._out.layout.nb_channels
+            # 64 kbit/s per channel, within AAC's ceiling of 6144 bits per 1024 samples.
+            self._out.bit_rate = min(64_000, 6 * rate) * channels
             self._resampler = av.AudioResampler(format="fltp", layout=self._out.layout, rate=rate)
             self.mode = "aac"
             warnings.warn(
@@ -1422,8 +1456,8 @@ class _AudioCopier:
                 if packet.pts is None or packet.size == 0:
                     continue
                 source_s = float((packet.pts - self._origin) * self._in_base)
-                if source_s < self.start_s - 1e-6:
-                    continue
+                if self.start_s > 0 and source_s < self.start_s - 1e-6:
+                    continue  # (from the very start, keep the codec's priming packets)
                 if self.end_s is not None and source_s >= self.end_s:
                     self._flush_encoder()
                     self._done = True
