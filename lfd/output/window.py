@@ -19,7 +19,12 @@ Public API
   until a key, a window close, SIGINT/SIGTERM or a time limit.
 - :class:`PanelWindow`: the window itself (context manager) for callers that present
   several frames.
-- :class:`FrameTexture`, :class:`PanelPass`, :class:`BlitPass`: the GPU side.
+- :class:`FrameTexture`, :class:`PanelPass`, :class:`BlitPass`: the GPU side;
+  :class:`InterlacePass`: a pass that interlaces a quilt on the GPU
+  (:mod:`conversion.interlace.gpu`) and owns its textures, so a redraw re-uploads nothing.
+- :meth:`PanelWindow.capture`: the framebuffer read back, exactly what the panel shows.
+- :meth:`PanelWindow.poll`, :meth:`PanelWindow.check_monitor`: stop requests, and whether
+  the monitor is still there (:class:`WindowLostError` when it is not).
 - :class:`GlInfo`, :class:`StopReason`, :func:`centred_copy`.
 
 Notes
@@ -54,16 +59,24 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from lfd.errors import BackendUnavailableError, InputError, LfdWarning, TransportError
-from lfd.output.screens import Monitor, glfw_session
+from lfd.errors import (
+    BackendUnavailableError,
+    DeviceDisconnectedError,
+    InputError,
+    LfdWarning,
+    TransportError,
+)
+from lfd.output.screens import Monitor, glfw_session, list_randr_monitors
 
 __all__ = [
     "BlitPass",
     "FrameTexture",
     "GlInfo",
+    "InterlacePass",
     "PanelPass",
     "PanelWindow",
     "StopReason",
+    "WindowLostError",
     "centred_copy",
     "check_native_size",
     "show_image",
@@ -75,6 +88,18 @@ _POLL_INTERVAL_S = 0.05
 _SETTLE_TIMEOUT_S = 3.0
 #: Context versions to try, newest first: (major, minor, core profile).
 _CONTEXT_VERSIONS = ((3, 3, True), (3, 0, False))
+
+
+class WindowLostError(DeviceDisconnectedError):
+    """The panel's window is gone: its monitor was unplugged or the window was destroyed.
+
+    Also a :class:`~lfd.errors.DeviceDisconnectedError` (a ``ConnectionError``). The window
+    that raised it is unusable; close it and open a new :class:`PanelWindow` once the
+    monitor is back (a kiosk polls :func:`lfd.output.screens.list_monitors`).
+    """
+
+    def __init__(self, message: str, *, address: str | None = None):
+        DeviceDisconnectedError.__init__(self, message, address=address)
 
 
 class StopReason(enum.Enum):
@@ -359,6 +384,89 @@ class BlitPass:
         """A blit owns no GL objects."""
 
 
+class InterlacePass:
+    """Interlace a quilt held in GPU textures straight into the window (a :class:`PanelPass`).
+
+    The pass owns a :class:`conversion.interlace.gpu.GpuInterlacer` with two quilt slots,
+    each with its own layout: :meth:`upload` (RGB), :meth:`upload_planes` (a decoder's YUV
+    planes, converted in the shader) or :meth:`attach` (a texture rendered on the GPU) fills
+    one, and :meth:`draw` interlaces ``slot 0 · (1 − mix) + slot 1 · mix`` per subpixel into
+    framebuffer 0 (``mix`` 0 or 1 shows one slot; in between is a crossfade). The frame
+    texture of :class:`PanelWindow` is not used: present with :meth:`PanelWindow.present_pass`,
+    and a redraw (an expose) re-uploads nothing.
+
+    Parameters
+    ----------
+    params
+        The panel's :class:`~lfd.profiles.render.RenderParameters`.
+    filter
+        ``"nearest"`` or ``"linear"``.
+    tone
+        The unit's :class:`~lfd.profiles.model.ToneResponse` to pre-compensate, or None.
+
+    Raises
+    ------
+    BackendUnavailableError
+        On first upload, when the GPU interlacer is not installed or the context is older
+        than OpenGL 3.3.
+    """
+
+    def __init__(self, params: Any, *, filter: str = "nearest", tone: Any = None) -> None:
+        self.params, self.filter, self.tone = params, filter, tone
+        self.mix = 0.0
+        self._interlacer: Any = None
+
+    def _for(self, layout: Any, slot: int) -> Any:
+        """The interlacer (made in the current context on first use) with ``slot`` set to ``layout``."""
+        if self._interlacer is None:
+            try:
+                from conversion.interlace.gpu import GpuInterlacer
+            except ImportError as error:
+                raise BackendUnavailableError(
+                    "gpu-interlacer", reason=f"cannot import it ({error})"
+                ) from error
+            self._interlacer = GpuInterlacer(
+                self.params, layout, filter=self.filter, tone=self.tone
+            )
+        self._interlacer.set_layout(layout, slot)
+        return self._interlacer
+
+    def upload(self, quilt: NDArray[np.uint8], layout: Any, slot: int = 0) -> None:
+        """Put an ``(layout.height, layout.width, 3)`` uint8 RGB quilt into ``slot`` (0 or 1)."""
+        self._for(layout, slot).upload_rgb(quilt, slot=slot)
+
+    def upload_planes(self, frame: Any, layout: Any, slot: int = 0) -> None:
+        """Put a :class:`~conversion.video_io.VideoFrame`'s Y, U, V planes into ``slot``.
+
+        The shader converts them with the frame's matrix and range.
+        """
+        y, u, v = frame.planes
+        self._for(layout, slot).upload_yuv(
+            y, u, v, slot=slot, matrix=frame.matrix, range="pc" if frame.full_range else "tv"
+        )
+
+    def attach(self, texture: int, layout: Any, slot: int = 0, *, bottom_up: bool = True) -> None:
+        """Sample a quilt texture someone else owns (rendered on the GPU) from ``slot``."""
+        self._for(layout, slot).attach_texture(texture, slot=slot, bottom_up=bottom_up)
+
+    def draw(self, frame: FrameTexture | None, target_size: tuple[int, int]) -> None:
+        """See :meth:`PanelPass.draw`; ``frame`` is ignored (the quilts are in the slots)."""
+        gl = _import_gl()
+        gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, 0)
+        gl.glViewport(0, 0, *target_size)
+        if self._interlacer is None:
+            gl.glClearColor(0.0, 0.0, 0.0, 1.0)
+            gl.glClear(gl.GL_COLOR_BUFFER_BIT)
+            return
+        self._interlacer.draw(target_size, mix=self.mix)
+
+    def release(self) -> None:
+        """Free the interlacer's GL objects (idempotent; the context is current)."""
+        interlacer, self._interlacer = self._interlacer, None
+        if interlacer is not None:
+            interlacer.release()
+
+
 # --------------------------------------------------------------------------- the window
 
 
@@ -405,6 +513,12 @@ class PanelWindow:
         self._frame: FrameTexture | None = None
         self._stop: StopReason | None = None
         self._needs_redraw = True
+        # True once the pass itself holds what is shown (InterlacePass), so redraws need
+        # no uploaded frame.
+        self._pass_has_content = False
+        # Set when the monitor went away: close() then swallows the GL failures that follow.
+        self._lost = False
+        self._next_monitor_check = 0.0
 
     # -- lifecycle
 
@@ -440,19 +554,39 @@ class PanelWindow:
             raise
 
     def close(self) -> None:
-        """Destroy the window and let GLFW go (idempotent)."""
+        """Destroy the window and let GLFW go (idempotent).
+
+        Each step runs even when an earlier one fails (a context lost with its monitor
+        makes GL calls raise): the window and the GLFW session are always released. The
+        first failure is re-raised afterwards unless the window was already lost.
+        """
+        failures: list[BaseException] = []
+
+        def attempt(step: Callable[[], object]) -> None:
+            try:
+                step()
+            except Exception as error:  # every step must run; the first failure is kept
+                failures.append(error)
+
         if self._window is not None:
-            glfw = self._glfw
-            glfw.make_context_current(self._window)
-            if self._frame is not None:
-                self._frame.release()
-                self._frame = None
-            self.panel_pass.release()
-            glfw.destroy_window(self._window)
+            glfw, window = self._glfw, self._window
+            attempt(lambda: glfw.make_context_current(window))
+            frame, self._frame = self._frame, None
+            if frame is not None:
+                attempt(frame.release)
+            attempt(self.panel_pass.release)
+            attempt(lambda: glfw.destroy_window(window))
             self._window = None
+            self._pass_has_content = False
         if self._session is not None:
             session, self._session = self._session, None
-            session.__exit__(None, None, None)
+            attempt(lambda: session.__exit__(None, None, None))
+        if failures and not self._lost:
+            raise TransportError(
+                f"closing the window on monitor {self.monitor.name} failed: "
+                f"{type(failures[0]).__name__}: {failures[0]}",
+                address=self.monitor.name,
+            ) from failures[0]
 
     # -- setup
 
@@ -645,14 +779,168 @@ class PanelWindow:
                 self._frame.release()
             self._frame = FrameTexture(width, height)
         self._frame.upload(frame)
+        self._pass_has_content = False
         self._redraw()
 
-    def _redraw(self) -> None:
-        if self._frame is None:
+    def present_pass(self) -> None:
+        """Show what the pass holds itself (an :class:`InterlacePass` with a quilt uploaded).
+
+        Draws and swaps without uploading anything; redraws on expose do the same.
+        """
+        self._glfw.make_context_current(self._window)
+        self._pass_has_content = True
+        self._redraw()
+
+    def set_pass(self, panel_pass: PanelPass) -> None:
+        """Replace the pass (the old one is released); the next present draws with it."""
+        if panel_pass is self.panel_pass:
             return
+        if self._window is not None:
+            self._glfw.make_context_current(self._window)
+        old, self.panel_pass = self.panel_pass, panel_pass
+        self._pass_has_content = False
+        old.release()
+
+    def make_current(self) -> None:
+        """Make the window's GL context current on this thread (before GL work of a pass)."""
+        self._glfw.make_context_current(self._window)
+
+    def redraw(self) -> None:
+        """Draw the current content again and swap (an expose; nothing is uploaded)."""
+        self._glfw.make_context_current(self._window)
+        self._redraw()
+
+    def _draw(self) -> bool:
+        if self._pass_has_content:
+            self.panel_pass.draw(None, self.framebuffer_size())  # type: ignore[arg-type]
+            return True
+        if self._frame is None:
+            return False
         self.panel_pass.draw(self._frame, self.framebuffer_size())
-        self._glfw.swap_buffers(self._window)
-        self._needs_redraw = False
+        return True
+
+    def _redraw(self) -> None:
+        if self._draw():
+            self._glfw.swap_buffers(self._window)
+            self._needs_redraw = False
+
+    def capture(self, *, swap: bool = True, from_pass: bool = False) -> NDArray[np.uint8]:
+        """Read back what the panel shows: the current content drawn, read, then swapped.
+
+        The frame is drawn into the back buffer, read with ``glReadPixels`` (pack alignment
+        1, rows flipped to top-first) and swapped, so the array is exactly the pixels of the
+        next front buffer.
+
+        Parameters
+        ----------
+        swap
+            Swap after reading (False: read off screen, the panel keeps showing what it showed).
+        from_pass
+            Draw what the pass holds itself (an :class:`InterlacePass` with a new quilt),
+            not the uploaded frame; it stays the content from then on.
+
+        Returns
+        -------
+        NDArray[np.uint8]
+            ``(height, width, 3)`` RGB of the window's framebuffer, row 0 at the top (black
+            before anything was presented).
+        """
+        gl = _import_gl()
+        self._glfw.make_context_current(self._window)
+        width, height = self.framebuffer_size()
+        if from_pass:
+            self._pass_has_content = True
+        if not self._draw():
+            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, 0)
+            gl.glViewport(0, 0, width, height)
+            gl.glClearColor(0.0, 0.0, 0.0, 1.0)
+            gl.glClear(gl.GL_COLOR_BUFFER_BIT)
+        gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, 0)
+        gl.glReadBuffer(gl.GL_BACK)
+        gl.glPixelStorei(gl.GL_PACK_ALIGNMENT, 1)
+        data = gl.glReadPixels(0, 0, width, height, gl.GL_RGB, gl.GL_UNSIGNED_BYTE)
+        pixels = np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3)
+        if swap:
+            self._glfw.swap_buffers(self._window)
+            self._needs_redraw = False
+        return np.ascontiguousarray(pixels[::-1])
+
+    def poll(self, timeout_s: float = 0.0) -> StopReason | None:
+        """Handle window events for up to ``timeout_s`` seconds; say whether to stop.
+
+        Sleeps in the event wait (no busy loop), redraws on an expose, and returns a
+        pending key press, close request or signal (see :meth:`run`), else None. Signals
+        are only caught inside :meth:`run` or :meth:`signals_caught`.
+        """
+        glfw = self._glfw
+        if timeout_s > 0:
+            glfw.wait_events_timeout(timeout_s)
+        else:
+            glfw.poll_events()
+        if self._stop is None and glfw.window_should_close(self._window):
+            self._stop = StopReason.CLOSE
+        if self._needs_redraw and self._stop is None:
+            self.redraw()
+        return self._stop
+
+    def clear_stop(self) -> None:
+        """Forget a pending stop request (after the caller acted on it)."""
+        self._stop = None
+        if self._window is not None:
+            self._glfw.set_window_should_close(self._window, False)
+
+    def request_stop(self, reason: StopReason) -> None:
+        """Ask the loop to stop (thread-safe: one attribute write)."""
+        self._stop = self._stop or reason
+
+    def check_monitor(self, *, every_s: float = 1.0) -> None:
+        """Raise :class:`WindowLostError` when the window's monitor is gone or has moved.
+
+        Asks RandR (a separate, short X connection) at most once per ``every_s`` seconds;
+        where RandR is unavailable (Wayland, Windows, macOS) only the window itself is checked.
+
+        Raises
+        ------
+        WindowLostError
+            The monitor left the RandR monitor list, changed its rectangle, or the window
+            was destroyed.
+        """
+        if self._window is None:
+            raise WindowLostError("the panel window is closed", address=self.monitor.name)
+        now = time.monotonic()
+        if now < self._next_monitor_check:
+            return
+        self._next_monitor_check = now + every_s
+        if self.monitor.source != "randr":
+            return
+        monitors = list_randr_monitors()
+        if monitors is None:
+            return
+        wanted = (self.monitor.x, self.monitor.y, self.monitor.width, self.monitor.height)
+        for monitor in monitors:
+            if (
+                monitor.name == self.monitor.name
+                and (
+                    monitor.x,
+                    monitor.y,
+                    monitor.width,
+                    monitor.height,
+                )
+                == wanted
+            ):
+                return
+        self._lost = True
+        listing = ", ".join(m.describe() for m in monitors) or "none"
+        raise WindowLostError(
+            f"monitor {self.monitor.name} ({self.monitor.width}x{self.monitor.height}"
+            f"{self.monitor.x:+d}{self.monitor.y:+d}) went away (unplugged or reconfigured; "
+            f"monitors now: {listing})",
+            address=self.monitor.name,
+        )
+
+    def signals_caught(self) -> _SignalScope:
+        """Context manager: SIGINT/SIGTERM become stop requests (main thread only)."""
+        return _SignalScope(self)
 
     def run(
         self, seconds: float | None = None, on_shown: Callable[[PanelWindow], None] | None = None
@@ -714,6 +1002,21 @@ class PanelWindow:
     def _restore_signal_handlers(previous: dict[int, Any]) -> None:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+class _SignalScope:
+    """SIGINT/SIGTERM as :class:`StopReason` requests on a window, restored on exit."""
+
+    def __init__(self, window: PanelWindow) -> None:
+        self.window = window
+        self.previous: dict[int, Any] = {}
+
+    def __enter__(self) -> PanelWindow:
+        self.previous = self.window._install_signal_handlers()
+        return self.window
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.window._restore_signal_handlers(self.previous)
 
 
 def show_image(

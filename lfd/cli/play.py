@@ -1,0 +1,318 @@
+"""``lfd play``: a quilt, RGB-D or panel image or video (or a folder of them) on the panel, live.
+
+The profile and the monitor are found as ``lfd show`` finds them (:mod:`lfd.cli.show`):
+``--profile`` names one (file, serial, model id, or ``detected``); without it the attached
+panel is read. ``--display auto`` takes the detected panel's monitor, else the one monitor of
+the panel's size.
+
+Exit status: 0 when everything played (or ``--seconds``/``--frames`` ended it, a key, a
+window close, SIGTERM); 130 after SIGINT; 2 for a user-facing error (bad input, no display,
+no such monitor, a monitor of another size than the panel), and 2 when a stream broke
+mid-way: then one line says which file, how many frames and seconds were shown, and why;
+``--capture``/``--stats`` are still written.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import click
+
+__all__ = ["play"]
+
+#: How long each still of a folder is shown without --seconds, seconds.
+FOLDER_STILL_S = 5.0
+
+
+@click.command()
+@click.argument("input_path", metavar="INPUT", type=click.Path(path_type=Path))
+@click.option(
+    "--profile",
+    "profile_name",
+    default=None,
+    metavar="PROFILE",
+    help="Panel profile: a file, a serial, a model id or 'detected' (default: the attached panel).",
+)
+@click.option(
+    "--display",
+    default="auto",
+    show_default=True,
+    metavar="auto|NAME|INDEX",
+    help="Monitor: 'auto' (the panel's monitor, else the one of the panel's size), a name or "
+    "an index.",
+)
+@click.option(
+    "--seconds",
+    type=click.FloatRange(min=0),
+    default=None,
+    help="Stop after this long (per item of a folder; default: a still until a key, a video "
+    f"to its end, a folder's stills {FOLDER_STILL_S:g} s each).",
+)
+@click.option(
+    "--frames", type=click.IntRange(min=1), default=None, help="Present this many frames per item."
+)
+@click.option("--loop", is_flag=True, help="Start again at the end (until a key or a limit).")
+@click.option(
+    "--capture",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the last presented frame, read back from the framebuffer, to this PNG.",
+)
+@click.option(
+    "--stats",
+    "stats_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write playback statistics (frames, drops, fps, frame-time percentiles) as JSON.",
+)
+@click.option("--cpu", is_flag=True, help="Interlace on the CPU (numba) instead of the GPU.")
+@click.option(
+    "--filter",
+    "filter_name",
+    type=click.Choice(["nearest", "linear"]),
+    default="nearest",
+    show_default=True,
+)
+@click.option(
+    "--quilt",
+    "quilt_layout",
+    default=None,
+    metavar="CxR[aASPECT]",
+    help="INPUT is a quilt of this layout (e.g. 8x6a0.75).",
+)
+@click.option(
+    "--rgbd-side",
+    type=click.Choice(["left", "right"]),
+    default=None,
+    help="INPUT is RGB-D with the depth on this side (white = near).",
+)
+@click.option(
+    "--transition",
+    type=click.FloatRange(min=0),
+    default=0.0,
+    show_default=True,
+    help="Crossfade between the items of a folder over this many seconds.",
+)
+@click.option(
+    "--emulate",
+    multiple=True,
+    metavar="SPEC",
+    help="Attach an emulated panel first (see lfd detect --help).",
+)
+def play(
+    input_path: Path,
+    profile_name: str | None,
+    display: str,
+    seconds: float | None,
+    frames: int | None,
+    loop: bool,
+    capture: Path | None,
+    stats_path: Path | None,
+    cpu: bool,
+    filter_name: str,
+    quilt_layout: str | None,
+    rgbd_side: str | None,
+    transition: float,
+    emulate: tuple[str, ...],
+) -> int:
+    """Play INPUT on the panel: a quilt (name *_qsCxR*, a .json sidecar, or --quilt), an RGB-D
+    picture (colour left, depth right), a native panel image, a video of any of these, or a
+    folder of them in name order.
+
+    Videos are decoded on their own thread and paced by their timestamps; late frames are
+    dropped and counted. Without OpenGL 3.3 it interlaces on the CPU, with a note.
+    """
+    from lfd.errors import InputError
+
+    if seconds is not None and frames is not None:
+        raise InputError("give either --seconds or --frames, not both")
+    from lfd.output.screens import list_monitors, require_graphical_session, select_monitor
+    from lfd.playback.sources import media_items, parse_quilt_option
+
+    if quilt_layout is not None:
+        parse_quilt_option(quilt_layout)  # a bad value fails before any window opens
+    items = media_items(input_path)
+    for output in (capture, stats_path):
+        _refuse_overwriting_inputs(output, input_path, items)
+    require_graphical_session()
+    profile, panel = _resolve_profile(profile_name, emulate)
+    panel_size = (profile.panel.width, profile.panel.height)
+    monitors = list_monitors()
+    chosen = None
+    if display == "auto" and panel is not None:
+        from lfd.cli.show import _panel_monitor_name
+
+        chosen = _panel_monitor_name(panel, monitors)
+    monitor = select_monitor(monitors, chosen or display, image_size=panel_size)
+    if monitor.size != panel_size:
+        raise InputError(
+            f"monitor {monitor.name} is {monitor.width}x{monitor.height} but the panel "
+            f"({profile.identity.model}) is {panel_size[0]}x{panel_size[1]}: choose the panel's "
+            "monitor with --display"
+        )
+    still_seconds = seconds if seconds is not None else (FOLDER_STILL_S if len(items) > 1 else None)
+    return _play_items(
+        items,
+        monitor=monitor,
+        profile=profile,
+        panel_size=panel_size,
+        options={
+            "seconds": seconds,
+            "still_seconds": still_seconds,
+            "frames": frames,
+            "loop": loop,
+            "transition": transition,
+            "interlacer": "cpu" if cpu else "auto",
+            "filter": filter_name,
+            "quilt": quilt_layout,
+            "rgbd_side": rgbd_side,
+            "is_folder": input_path.is_dir(),
+        },
+        capture=capture,
+        stats_path=stats_path,
+    )
+
+
+def _refuse_overwriting_inputs(output: Path | None, input_path: Path, items: list[Path]) -> None:
+    from lfd.errors import InputError
+
+    if output is None:
+        return
+    resolved = output.resolve()
+    sidecars = [item.with_name(item.name + ".json") for item in items]
+    if resolved == input_path.resolve() or any(
+        resolved == other.resolve() for other in [*items, *sidecars]
+    ):
+        raise InputError("is an input: an output may not overwrite it", path=str(output))
+
+
+def _resolve_profile(profile_name: str | None, emulate: tuple[str, ...]) -> tuple[Any, Any]:
+    """The profile to play for and the detected panel (None when --profile names one)."""
+    from lfd.cli.show import _detected_panel
+    from lfd.profiles import resolve_profile
+
+    if profile_name is not None and profile_name != "detected":
+        if emulate:
+            from lfd.emulation.spec import attach_emulated_panels
+
+            attach_emulated_panels(emulate)
+        return resolve_profile(profile_name), None
+    panel = _detected_panel(emulate, required=True)
+    assert panel is not None
+    return panel.reading.profile, panel
+
+
+def _audio_note(path: Path) -> str:
+    """Why the file's sound is not played (one line)."""
+    cards = Path("/proc/asound/cards")
+    try:
+        has_device = cards.is_file() and "no soundcards" not in cards.read_text()
+    except OSError:
+        has_device = False
+    if not has_device:
+        return f"audio skipped: {path.name} has sound but this machine has no sound device"
+    return f"audio skipped: {path.name} has sound; lfd play does not play audio yet"
+
+
+def _play_items(
+    items: list[Path],
+    *,
+    monitor: Any,
+    profile: Any,
+    panel_size: tuple[int, int],
+    options: dict[str, Any],
+    capture: Path | None,
+    stats_path: Path | None,
+) -> int:
+    from lfd.output.window import PanelWindow
+    from lfd.playback.player import Player
+    from lfd.playback.sources import open_media
+
+    def note(text: str) -> None:
+        click.echo(f"lfd: note: {text}", err=True)
+
+    broken: str | None = None
+    stop = "end"
+    audio_noted = False
+    with PanelWindow(monitor, title="lfd play") as window:
+        player = Player(window, profile, interlacer=options["interlacer"], filter=options["filter"])
+        for line in player.notes:
+            note(line)
+        info = window.gl_info
+        renderer = f"{info.renderer} (OpenGL {info.version})" if info else "unknown renderer"
+        try:
+            first = True
+            while True:
+                for path in items:
+                    source = open_media(
+                        path,
+                        quilt=options["quilt"],
+                        rgbd_side=options["rgbd_side"],
+                        panel_size=panel_size,
+                    )
+                    with source:
+                        if source.has_audio and not audio_noted:
+                            note(_audio_note(path))
+                            audio_noted = True
+                        what = "video" if source.is_video else "still"
+                        layout = f" {source.layout}" if source.layout is not None else ""
+                        click.echo(
+                            f"lfd: playing {path.name} ({source.kind} {what}{layout}) on monitor "
+                            f"{monitor.describe()}, interlacer {player.interlacer}, "
+                            f"renderer {renderer}",
+                            err=True,
+                        )
+                        result = player.play(
+                            source,
+                            seconds=options["seconds"]
+                            if source.is_video
+                            else options["still_seconds"],
+                            frames=options["frames"],
+                            loop=options["loop"] and not options["is_folder"],
+                            transition=None if first else options["transition"] or None,
+                        )
+                    first = False
+                    stop = result.stop
+                    if result.error is not None:
+                        broken = (
+                            f"{path}: the stream broke after {result.frames_presented} frames "
+                            f"({result.shown_s:.2f} s shown): {result.error}"
+                        )
+                        break
+                    if stop not in ("end", "seconds", "frames"):
+                        break
+                if broken or stop not in ("end", "seconds", "frames") or not options["loop"]:
+                    break
+                if not options["is_folder"]:
+                    break
+            if capture is not None:
+                from conversion.imageio import write_image
+
+                write_image(capture, player.capture())
+        finally:
+            player.release()
+    if stats_path is not None:
+        _write_text_atomically(stats_path, player.stats.to_json())
+    if broken is not None:
+        click.echo(f"lfd: error: {broken}", err=True)
+        return 2
+    return 130 if stop == "SIGINT" else 0
+
+
+def _write_text_atomically(path: Path, text: str) -> None:
+    """Write to a temporary name in the same folder, then rename (never a half-written file)."""
+    import tempfile
+
+    folder = path.parent if str(path.parent) else Path(".")
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise

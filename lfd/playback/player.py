@@ -1,0 +1,597 @@
+"""The frame loop: media items onto a :class:`~lfd.output.window.PanelWindow`, paced, counted.
+
+Per item kind (:mod:`lfd.playback.sources`):
+
+- ``panel``: the frame is the panel image; uploaded and blitted 1:1 (:class:`BlitPass`).
+- ``quilt``: interlaced for the panel. ``interlacer="gpu"``: the quilt (RGB, or a video's
+  YUV planes, converted in the shader) goes into a texture slot of an
+  :class:`~lfd.output.window.InterlacePass` and is interlaced straight into the window.
+  ``"cpu"``: :func:`conversion.interlace.fast.interlace_fast` (numba) into a reused buffer,
+  then the blit.
+- ``rgbd``: each frame is split (colour, depth; :func:`conversion.inputs.split_rgbd`) and its
+  views rendered by the EYE3 converter (:func:`conversion.pipeline.convert`, the same
+  camera geometry and hole filling as ``lfd convert``) into a quilt, then interlaced as above.
+
+Timing: a still is presented once and then only redrawn on an expose; the loop sleeps in
+the window's event wait (no busy loop). A video is paced by its presentation timestamps
+against :func:`time.monotonic`: a frame is shown when its time comes (with vsync, swap
+interval 1); a frame already late by more than one frame interval is dropped and counted,
+unless nothing was shown for :data:`MAX_FROZEN_S` (then it is shown anyway, so a source
+slower than real time still moves). The decoder thread's own drops (its queue was full)
+are counted too.
+
+A crossfade (``transition=seconds``) blends the previous item's last panel image into the new
+item's first one, ``(1 − m)·A + m·B`` per subpixel (rounded), ``m`` rising linearly over the
+transition; the blended frames are presented with the blit on both interlacers (on the GPU
+path A and B are read back from the framebuffer first).
+
+Window loss: every loop asks :meth:`PanelWindow.check_monitor` (at most once a second); when
+the panel's monitor is unplugged the player raises :class:`~lfd.output.window.WindowLostError`
+(an :class:`lfd.errors.DeviceDisconnectedError`). Close that window; a new
+:class:`~lfd.output.window.PanelWindow` can be given to a new :class:`Player` later.
+
+Public API
+----------
+- :class:`Player` ``(window, profile, *, interlacer="auto"|"gpu"|"cpu", filter="nearest",
+  tone=True)``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
+  stop=None, transition=None) -> ItemResult``; :meth:`Player.capture` ``-> (H, W, 3) uint8``;
+  :attr:`Player.stats` (:class:`~lfd.playback.stats.PlaybackStats`); :attr:`Player.notes`;
+  :meth:`Player.release`.
+- :class:`ItemResult`: ``frames_presented, frames_dropped, stop, error, shown_s``.
+- :func:`gl_version` ``(version_string) -> (major, minor)``; :data:`STOP_REASONS`.
+
+Example (the kiosk's use)::
+
+    with PanelWindow(monitor, title="lfd play") as window:
+        player = Player(window, profile)
+        for path in media_items(folder):
+            with open_media(path, panel_size=window.monitor.size) as source:
+                result = player.play(source, seconds=10, stop=stop_event, transition=0.5)
+        player.release()
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lfd.errors import BackendUnavailableError, InputError
+from lfd.output.window import BlitPass, InterlacePass, PanelWindow, StopReason
+from lfd.playback.sources import MediaFrame, MediaSource
+from lfd.playback.stats import PlaybackStats
+
+if TYPE_CHECKING:
+    from lfd.profiles.model import DisplayProfile
+
+__all__ = ["MAX_FROZEN_S", "STOP_REASONS", "ItemResult", "Player", "gl_version"]
+
+#: Longest a video may stand still because every frame arrives late, seconds.
+MAX_FROZEN_S = 0.25
+#: Longest wait for the decoder's next frame before the stream counts as broken, seconds.
+STALL_S = 10.0
+#: How long one event wait lasts at most, seconds (bounds the reaction to a stop request).
+POLL_S = 0.05
+#: Why an item ended.
+STOP_REASONS = (
+    "end",
+    "seconds",
+    "frames",
+    "stop",
+    "key",
+    "close",
+    "SIGINT",
+    "SIGTERM",
+    "error",
+)
+#: Smallest OpenGL version the GPU interlacer runs on.
+GPU_GL_VERSION = (3, 3)
+
+Interlacer = Literal["auto", "gpu", "cpu"]
+
+
+def gl_version(version: str) -> tuple[int, int]:
+    """``(major, minor)`` from a ``GL_VERSION`` string (``"4.5 (Core Profile) Mesa 24.2"``).
+
+    ``OpenGL ES 3.0 ...`` reads as ``(3, 3)``: GLES 3.0 has what the interlacer needs.
+    Unparsable strings give ``(0, 0)``.
+    """
+    if version.startswith("OpenGL ES"):
+        match = re.search(r"(\d+)\.(\d+)", version)
+        return (3, 3) if match and int(match[1]) >= 3 else (0, 0)
+    match = re.match(r"\s*(\d+)\.(\d+)", version)
+    return (int(match[1]), int(match[2])) if match else (0, 0)
+
+
+@dataclass(frozen=True, slots=True)
+class ItemResult:
+    """How one :meth:`Player.play` went.
+
+    Attributes
+    ----------
+    frames_presented, frames_dropped : int
+        This item's counts (the totals are in :attr:`Player.stats`).
+    stop : str
+        One of :data:`STOP_REASONS`.
+    error : str | None
+        Why the stream broke mid-way (one line), else None.
+    shown_s : float
+        Seconds from the first presentation to the end.
+    last_pts_s : float | None
+        Timestamp of the last frame presented (videos), seconds.
+    """
+
+    frames_presented: int
+    frames_dropped: int
+    stop: str
+    error: str | None = None
+    shown_s: float = 0.0
+    last_pts_s: float | None = None
+
+
+_WINDOW_STOPS = {
+    StopReason.KEY: "key",
+    StopReason.CLOSE: "close",
+    StopReason.SIGINT: "SIGINT",
+    StopReason.SIGTERM: "SIGTERM",
+}
+
+
+class Player:
+    """Plays media items on a panel window, one after another.
+
+    Parameters
+    ----------
+    window
+        An open :class:`~lfd.output.window.PanelWindow` on the panel's monitor (the caller
+        owns it and closes it).
+    profile
+        The panel's :class:`~lfd.profiles.model.DisplayProfile` (render parameters, quilt
+        preset and view cone for RGB-D, tone response).
+    interlacer
+        ``"gpu"`` (the shader; :class:`~lfd.errors.BackendUnavailableError` when the
+        context is older than OpenGL 3.3 or the GPU interlacer is missing), ``"cpu"`` (numba),
+        or ``"auto"``: the GPU when it can, else the CPU with one line in :attr:`notes`.
+    filter
+        ``"nearest"`` or ``"linear"`` (see :mod:`conversion.interlace`).
+    tone
+        Pre-compensate the unit's measured tone response (``profile.colour``) when it has one.
+
+    Raises
+    ------
+    BackendUnavailableError
+        ``interlacer="gpu"`` where it cannot run.
+    InputError
+        Unknown interlacer or filter name.
+    """
+
+    def __init__(
+        self,
+        window: PanelWindow,
+        profile: DisplayProfile,
+        *,
+        interlacer: Interlacer = "auto",
+        filter: str = "nearest",
+        tone: bool = True,
+    ) -> None:
+        from conversion.interlace import FILTERS
+        from lfd.profiles import render_parameters
+
+        if interlacer not in ("auto", "gpu", "cpu"):
+            raise InputError(f"interlacer must be auto, gpu or cpu, not {interlacer!r}")
+        if filter not in FILTERS:
+            raise InputError(f"unknown filter {filter!r} (valid: {', '.join(FILTERS)})")
+        self.window = window
+        self.profile = profile
+        self.params = render_parameters(profile)
+        self.filter = filter
+        self.tone = profile.colour if tone else None
+        #: One-line remarks for the user (the CPU fallback, audio skipped, ...).
+        self.notes: list[str] = []
+        self.interlacer = self._choose_interlacer(interlacer)
+        info = window.gl_info
+        self.stats = PlaybackStats(
+            interlacer=self.interlacer, renderer=info.renderer if info else ""
+        )
+        self._blit = BlitPass()
+        self._gpu_pass = InterlacePass(self.params, filter=self.filter, tone=self.tone)
+        #: The GPU slot shown now (the other one receives the next item of a crossfade).
+        self._slot = 0
+        #: What drew the frame on screen: "blit" (a panel image) or "gpu" (a slot).
+        self._showing = "blit"
+        self._panel_buffer: NDArray[np.uint8] | None = None
+        self._last_panel: NDArray[np.uint8] | None = None
+        self._shown_anything = False
+
+    # -- setup
+
+    def _choose_interlacer(self, wanted: Interlacer) -> str:
+        if wanted == "cpu":
+            return "cpu"
+        info = self.window.gl_info
+        version = gl_version(info.version) if info else (0, 0)
+        problem = None
+        if version < GPU_GL_VERSION:
+            got = f"{version[0]}.{version[1]}" if version != (0, 0) else "unknown"
+            problem = f"no OpenGL 3.3 context (the window has OpenGL {got})"
+        else:
+            try:
+                import conversion.interlace.gpu  # noqa: F401
+            except ImportError as error:
+                problem = f"the GPU interlacer cannot be imported ({error})"
+        if problem is None:
+            return "gpu"
+        if wanted == "gpu":
+            raise BackendUnavailableError("gpu-interlacer", reason=problem, hint="use --cpu")
+        self.notes.append(f"{problem}: interlacing on the CPU (numba) instead")
+        return "cpu"
+
+    # -- frame preparation
+
+    def _rgbd_quilt(self, source: MediaSource, rgb: NDArray[np.uint8]) -> tuple[Any, Any]:
+        from conversion.inputs import split_rgbd
+        from conversion.pipeline import convert
+
+        colour, depth = split_rgbd(
+            rgb,
+            depth_side=source.rgbd_side or "right",  # type: ignore[arg-type]
+            near=source.rgbd_near,  # type: ignore[arg-type]
+        )
+        conversion = convert(colour, profile=self.profile, depth=depth, tone=False)
+        return conversion.quilt, conversion.layout
+
+    def _cpu_panel(self, quilt: NDArray[np.uint8], layout: Any) -> NDArray[np.uint8]:
+        from conversion.interlace import interlace
+
+        shape = (self.params.height, self.params.width, 3)
+        if self._panel_buffer is None or self._panel_buffer.shape != shape:
+            self._panel_buffer = np.empty(shape, np.uint8)
+        panel = interlace(quilt, self.params, layout, filter=self.filter, out=self._panel_buffer)
+        if self.tone is not None:
+            from conversion.tone import apply_tone_response
+
+            panel = apply_tone_response(panel, self.tone)
+        return np.asarray(panel, dtype=np.uint8)
+
+    def _prepare(
+        self, source: MediaSource, frame: MediaFrame, *, other_slot: bool = False
+    ) -> _Prepared:
+        """Everything up to the draw: interlace on the CPU, or upload into a GPU slot.
+
+        ``other_slot``: upload into the slot not shown now (the GPU crossfade's target).
+        """
+        rgb = frame.rgb
+        if source.kind == "panel":
+            image = _rgb_of(frame)
+            return _Prepared(lambda: self._present_image(image), image)
+        if source.kind == "rgbd":
+            quilt, layout = self._rgbd_quilt(source, _rgb_of(frame))
+            planes = None
+        else:
+            quilt, layout, planes = rgb, source.layout, frame.video if rgb is None else None
+        if self.interlacer == "cpu":
+            panel = self._cpu_panel(_rgb_of(frame) if quilt is None else quilt, layout)
+            return _Prepared(lambda: self._present_image(panel), panel)
+        slot = 1 - self._slot if other_slot else self._slot
+        self.window.make_current()
+        if planes is not None:
+            self._gpu_pass.upload_planes(planes, layout, slot)
+        else:
+            self._gpu_pass.upload(np.ascontiguousarray(quilt), layout, slot)
+        return _Prepared(lambda: self._present_slot(slot), None, slot)
+
+    def _present_image(self, image: NDArray[np.uint8]) -> None:
+        self.window.set_pass(self._blit)
+        self.window.present(image)
+        self._last_panel, self._showing = image, "blit"
+
+    def _present_slot(self, slot: int, mix: float | None = None) -> None:
+        self.window.set_pass(self._gpu_pass)
+        self._gpu_pass.mix = float(slot) if mix is None else mix
+        self.window.present_pass()
+        self._slot, self._last_panel, self._showing = slot, None, "gpu"
+
+    def _current_panel(self) -> NDArray[np.uint8] | None:
+        """The panel image on screen now, as an array (read back when the GPU drew it)."""
+        if not self._shown_anything:
+            return None
+        if self._last_panel is not None:
+            return self._last_panel.copy()
+        return self.window.capture()
+
+    def _crossfade(
+        self, prepared: _Prepared, seconds: float, stop: threading.Event | None
+    ) -> str | None:
+        """Blend what is shown into the prepared frame over ``seconds``; a stop reason or None.
+
+        GPU slot to GPU slot: the interlacer's ``mix`` (both interlaced, blended per
+        subpixel in the shader). Otherwise both panel images as arrays (the GPU one read
+        back), blended here and blitted.
+        """
+        start = time.monotonic()
+        if prepared.slot is not None and self._showing == "gpu" and prepared.slot != self._slot:
+            source_slot = self._slot
+            while (mix := min(1.0, (time.monotonic() - start) / seconds)) < 1.0:
+                weight = mix if prepared.slot == 1 else 1.0 - mix
+                self._present_slot(source_slot, mix=weight)
+                self.stats.presented()
+                if (reason := self._stop_reason(stop, 0.0)) is not None:
+                    return reason
+            return None
+        before = self._current_panel()
+        after = prepared.panel
+        if after is None:  # drawn by the GPU pass: render it off screen and read it
+            assert prepared.slot is not None
+            self.window.set_pass(self._gpu_pass)
+            self._gpu_pass.mix = float(prepared.slot)
+            after = self.window.capture(swap=False, from_pass=True)
+        if before is None or after.shape != before.shape:
+            return None
+        a, b = before.astype(np.float32), after.astype(np.float32)
+        while (mix := min(1.0, (time.monotonic() - start) / seconds)) < 1.0:
+            self._present_image(np.clip(a + (b - a) * mix + 0.5, 0, 255).astype(np.uint8))
+            self.stats.presented()
+            if (reason := self._stop_reason(stop, 0.0)) is not None:
+                return reason
+        return None
+
+    # -- the loop
+
+    def _stop_reason(self, stop: threading.Event | None, wait_s: float) -> str | None:
+        self.window.check_monitor()
+        reason = self.window.poll(wait_s)
+        if reason is not None:
+            return _WINDOW_STOPS[reason]
+        if stop is not None and stop.is_set():
+            return "stop"
+        return None
+
+    def play(
+        self,
+        source: MediaSource,
+        *,
+        seconds: float | None = None,
+        frames: int | None = None,
+        loop: bool = False,
+        stop: threading.Event | None = None,
+        transition: float | None = None,
+    ) -> ItemResult:
+        """Show one media item until it ends, a limit is reached or a stop is asked for.
+
+        Parameters
+        ----------
+        source
+            An opened item (:func:`lfd.playback.sources.open_media`).
+        seconds
+            Stop after this long (from the first presentation). A still with no limit stays
+            until a key, a window close, a signal or ``stop``.
+        frames
+            Stop after presenting this many frames (a still is presented that many times).
+        loop
+            Restart a video at its end (until ``seconds``, ``frames`` or a stop).
+        stop
+            Set from another thread to end the item (the kiosk's next/quit).
+        transition
+            Crossfade from the previous item over this many seconds (None or 0: a cut).
+
+        Returns
+        -------
+        ItemResult
+
+        Raises
+        ------
+        WindowLostError
+            The panel's monitor went away.
+        InputError
+            A frame cannot be used (an RGB-D frame too small to split, a quilt of another
+            size than the first frame).
+        """
+        if frames is not None and frames < 1:
+            raise InputError(f"frames must be at least 1, not {frames}")
+        if source.is_video and source.decoder:
+            self.stats.decoder = source.decoder
+        self.stats.start_item()
+        self._item_error: str | None = None
+        presented_before, dropped_before = self.stats.frames_presented, self.stats.frames_dropped
+        with self.window.signals_caught():
+            if source.is_video:
+                stop_reason, last_pts, shown_from = self._play_video(
+                    source, seconds, frames, loop, stop, transition
+                )
+            else:
+                stop_reason, shown_from = self._play_still(
+                    source, seconds, frames, stop, transition
+                )
+                last_pts = None
+        self.window.clear_stop()
+        error = self._item_error or (source.error if source.is_video else None)
+        if source.is_video:
+            reader_drops = source.frames_dropped
+            self.stats.dropped(reader_drops)
+            self.stats.decoder = source.decoder
+            if error is None and stop_reason == "end":
+                error = _ended_early(source, last_pts)
+        if error is not None:
+            stop_reason = "error"
+        self.stats.last_pts_s = last_pts
+        return ItemResult(
+            frames_presented=self.stats.frames_presented - presented_before,
+            frames_dropped=self.stats.frames_dropped - dropped_before,
+            stop=stop_reason,
+            error=error,
+            shown_s=0.0 if shown_from is None else time.monotonic() - shown_from,
+            last_pts_s=last_pts,
+        )
+
+    def _begin(
+        self, prepared: _Prepared, transition: float | None, stop: threading.Event | None
+    ) -> str | None:
+        """Show an item's first frame, crossfading when asked; a stop reason or None."""
+        if transition and self._shown_anything:
+            reason = self._crossfade(prepared, transition, stop)
+            if reason is not None:
+                return reason
+        prepared.draw()
+        self._shown_anything = True
+        self.stats.presented()
+        return None
+
+    def _fades_on_gpu(self, transition: float | None) -> bool:
+        return bool(transition) and self._shown_anything and self._showing == "gpu"
+
+    def _play_still(
+        self,
+        source: MediaSource,
+        seconds: float | None,
+        frames: int | None,
+        stop: threading.Event | None,
+        transition: float | None,
+    ) -> tuple[str, float | None]:
+        frame = next(iter(source.frames()))
+        assert frame is not None
+        prepared = self._prepare(source, frame, other_slot=self._fades_on_gpu(transition))
+        reason = self._begin(prepared, transition, stop)
+        shown_from = time.monotonic()
+        if reason is not None:
+            return reason, shown_from
+        if frames is not None:
+            for _ in range(frames - 1):
+                prepared.draw()
+                self.stats.presented()
+                if (reason := self._stop_reason(stop, 0.0)) is not None:
+                    return reason, shown_from
+            return "frames", shown_from
+        deadline = None if seconds is None else shown_from + seconds
+        while True:
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                return "seconds", shown_from
+            wait = POLL_S if remaining is None else max(0.0, min(POLL_S, remaining))
+            if (reason := self._stop_reason(stop, wait)) is not None:
+                return reason, shown_from
+
+    def _play_video(
+        self,
+        source: MediaSource,
+        seconds: float | None,
+        frames: int | None,
+        loop: bool,
+        stop: threading.Event | None,
+        transition: float | None,
+    ) -> tuple[str, float | None, float | None]:
+        interval = 1.0 / source.frame_rate if source.frame_rate else 1.0 / 30.0
+        wants_planes = self.interlacer == "gpu" and source.kind == "quilt" and source.planes_upright
+        origin: float | None = None  # monotonic time of pts 0
+        shown_from: float | None = None
+        last_shown = time.monotonic()
+        pts_offset, previous_pts = 0.0, -1.0
+        last_pts: float | None = None
+        count = 0
+        frames_iter = source.frames(output="planes" if wants_planes else "rgb", loop=loop)
+        try:
+            for frame in frames_iter:
+                if frame is None:  # the decoder is late: keep the window alive meanwhile
+                    if time.monotonic() - last_shown > STALL_S:
+                        self._item_error = (
+                            f"no frame decoded for {STALL_S:g} s (the decoder stalled)"
+                        )
+                        return "error", last_pts, shown_from
+                    if (reason := self._stop_reason(stop, 0.0)) is not None:
+                        return reason, last_pts, shown_from
+                    continue
+                pts = frame.pts_s + pts_offset
+                if pts <= previous_pts:  # the video started again (loop)
+                    pts_offset = previous_pts + interval - frame.pts_s
+                    pts = frame.pts_s + pts_offset
+                previous_pts = pts
+                now = time.monotonic()
+                if origin is not None:
+                    due = origin + pts
+                    late = now - due
+                    if late > interval and now - last_shown < MAX_FROZEN_S:
+                        self.stats.dropped()
+                        if (reason := self._stop_reason(stop, 0.0)) is not None:
+                            return reason, last_pts, shown_from
+                        continue
+                first = origin is None
+                prepared = self._prepare(
+                    source, frame, other_slot=first and self._fades_on_gpu(transition)
+                )
+                if origin is None:
+                    if (reason := self._begin(prepared, transition, stop)) is not None:
+                        return reason, pts, time.monotonic()
+                    origin = time.monotonic() - pts
+                    shown_from = time.monotonic()
+                else:
+                    while (wait := origin + pts - time.monotonic()) > 0:
+                        if (reason := self._stop_reason(stop, min(POLL_S, wait))) is not None:
+                            return reason, last_pts, shown_from
+                    prepared.draw()
+                    self.stats.presented()
+                last_shown = time.monotonic()
+                last_pts = pts
+                count += 1
+                if frames is not None and count >= frames:
+                    return "frames", last_pts, shown_from
+                elapsed = 0.0 if shown_from is None else time.monotonic() - shown_from
+                if seconds is not None and elapsed >= seconds:
+                    return "seconds", last_pts, shown_from
+                if (reason := self._stop_reason(stop, 0.0)) is not None:
+                    return reason, last_pts, shown_from
+        finally:
+            source.close()
+        return "end", last_pts, shown_from
+
+    # -- results
+
+    def capture(self) -> NDArray[np.uint8]:
+        """The last presented frame read back from the framebuffer: exactly what the panel shows.
+
+        Returns
+        -------
+        NDArray[np.uint8]
+            ``(H, W, 3)`` RGB, the window's size, row 0 at the top.
+        """
+        return self.window.capture()
+
+    def release(self) -> None:
+        """Free the GPU interlacer passes (the window stays open; idempotent)."""
+        self.window.set_pass(self._blit)
+        self._gpu_pass.release()
+
+
+@dataclass(frozen=True, slots=True)
+class _Prepared:
+    """A frame ready to show: ``draw()`` presents it; ``panel`` is its CPU image, if any;
+    ``slot`` the GPU slot holding it, if any."""
+
+    draw: Callable[[], None]
+    panel: NDArray[np.uint8] | None
+    slot: int | None = None
+
+
+def _rgb_of(frame: MediaFrame) -> NDArray[np.uint8]:
+    if frame.rgb is not None:
+        return frame.rgb
+    to_rgb = getattr(frame.video, "to_rgb", None)
+    if to_rgb is None:
+        raise InputError("a frame came without RGB pixels")
+    return np.asarray(to_rgb())
+
+
+def _ended_early(source: MediaSource, last_pts: float | None) -> str | None:
+    """A one-line note when a video stopped well before its declared duration."""
+    duration, rate = source.duration_s, source.frame_rate
+    if duration is None or duration <= 0:
+        return None
+    slack = 3.0 / rate if rate else 0.2
+    shown = 0.0 if last_pts is None else last_pts
+    if shown + slack < duration:
+        return f"the stream ended at {shown:.2f} s of its {duration:.2f} s (truncated or corrupt)"
+    return None

@@ -1,0 +1,118 @@
+"""Playback statistics: frames presented and dropped, achieved rate, frame-time percentiles.
+
+A frame time is the interval between two consecutive presentations (buffer swaps),
+milliseconds, measured with :func:`time.perf_counter`; the first presentation of each item
+starts a new series, so the pause between items (opening the next file) is not a frame time.
+
+Public API
+----------
+- :class:`PlaybackStats`: the running totals (``frames_presented``, ``frames_dropped``,
+  ``fps``, ``frame_ms_p50``, ``frame_ms_p99``, ``decoder``, ``interlacer``), with
+  :meth:`PlaybackStats.to_json` / :meth:`PlaybackStats.as_dict`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["PlaybackStats"]
+
+
+@dataclass
+class PlaybackStats:
+    """What a :class:`~lfd.playback.player.Player` has shown so far.
+
+    Attributes
+    ----------
+    frames_presented : int
+        Frames drawn and swapped onto the panel (a still counts once; redraws on expose
+        do not count).
+    frames_dropped : int
+        Decoded frames not shown: late by more than a frame interval at presentation
+        time, plus those the decoder thread dropped from its full queue.
+    decoder : str
+        ``"software"``, the hardware decoder's name, or ``"image"`` when only stills played.
+    interlacer : str
+        ``"gpu"`` or ``"cpu"``.
+    renderer : str
+        The OpenGL renderer (``llvmpipe (LLVM ...)`` under Mesa's software rasteriser).
+    items : int
+        Media items played.
+    last_pts_s : float | None
+        Timestamp of the last video frame presented, seconds (None after a still).
+    """
+
+    frames_presented: int = 0
+    frames_dropped: int = 0
+    decoder: str = "image"
+    interlacer: str = "cpu"
+    renderer: str = ""
+    items: int = 0
+    last_pts_s: float | None = None
+    _intervals_ms: list[float] = field(default_factory=list, repr=False)
+    _presenting_s: float = field(default=0.0, repr=False)
+    _last_present: float | None = field(default=None, repr=False)
+
+    def start_item(self) -> None:
+        """A new item begins: the next presentation starts a new interval series."""
+        self.items += 1
+        self._last_present = None
+
+    def presented(self, now: float | None = None) -> None:
+        """Count one presentation at ``now`` (``time.perf_counter()`` seconds)."""
+        now = time.perf_counter() if now is None else now
+        if self._last_present is not None:
+            interval = now - self._last_present
+            self._intervals_ms.append(interval * 1000.0)
+            self._presenting_s += interval
+        self._last_present = now
+        self.frames_presented += 1
+
+    def dropped(self, count: int = 1) -> None:
+        """Count frames that were decoded but not shown."""
+        self.frames_dropped += count
+
+    @property
+    def fps(self) -> float:
+        """Achieved presentation rate over the intervals measured, frames per second (0 if none)."""
+        if not self._intervals_ms or self._presenting_s <= 0:
+            return 0.0
+        return len(self._intervals_ms) / self._presenting_s
+
+    def _percentile(self, q: float) -> float:
+        if not self._intervals_ms:
+            return 0.0
+        return float(np.percentile(np.asarray(self._intervals_ms), q))
+
+    @property
+    def frame_ms_p50(self) -> float:
+        """Median frame time, ms (0 when fewer than two frames were presented)."""
+        return self._percentile(50)
+
+    @property
+    def frame_ms_p99(self) -> float:
+        """99th-percentile frame time, ms (0 when fewer than two frames were presented)."""
+        return self._percentile(99)
+
+    def as_dict(self) -> dict[str, object]:
+        """The figures as plain JSON values (rounded to 0.01)."""
+        return {
+            "frames_presented": self.frames_presented,
+            "frames_dropped": self.frames_dropped,
+            "fps": round(self.fps, 2),
+            "frame_ms_p50": round(self.frame_ms_p50, 2),
+            "frame_ms_p99": round(self.frame_ms_p99, 2),
+            "decoder": self.decoder,
+            "interlacer": self.interlacer,
+            "renderer": self.renderer,
+            "items": self.items,
+            "last_pts_s": None if self.last_pts_s is None else round(self.last_pts_s, 6),
+        }
+
+    def to_json(self) -> str:
+        """:meth:`as_dict` as one indented JSON object."""
+        return json.dumps(self.as_dict(), indent=2) + "\n"
