@@ -1,0 +1,382 @@
+"""The streaming video converter: frames (and their depth) in, views out, with bounded state.
+
+:class:`VideoConverter` takes frames in order (:meth:`~VideoConverter.push`) and returns
+converted frames ``lookahead`` frames later (the range EMA looks ahead); :meth:`flush`
+returns the rest. Its state is a window of ``lookahead + 1`` frames at view resolution
+and one background memory, so memory does not grow with the video's length.
+
+Per frame, on arrival: fit to the view aspect and resize to the tile (as
+:func:`conversion.pipeline.convert`), depth (given, or a backend run on the tile-sized
+frame), inverse depth, scene-cut test (:mod:`~conversion.video.scene_cuts`), DIS flow
+from the previous frame, scale/shift alignment and the raw normalisation range
+(:mod:`~conversion.video.temporal_depth`), and the background's motion. On emission:
+the smoothed range, the display's depth range (EYE3 eq. 3), the clean-up of the still
+converter, and the temporal fill (:mod:`~conversion.video.temporal_fill`).
+
+**Model no more than the scene needs.** A frame that is the same picture as the one
+before (a held frame) reuses the previous depth, and when its smoothed range has not
+moved either, the previous views themselves (bit for bit). A pan or moving objects use
+the flow (alignment, carried memory); only the first frame after a cut starts afresh.
+
+``temporal=False`` is the per-frame baseline: every frame converted on its own exactly
+as a still (percentile range, ``layered`` fill).
+
+Public API
+----------
+- :class:`VideoConverter`, :class:`ConvertedFrame`
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from lfd.errors import InputError
+
+if TYPE_CHECKING:
+    from conversion.geometry import DepthBudget
+    from conversion.quilt import QuiltLayout
+    from conversion.video.temporal_fill import FillStats
+    from lfd.profiles import DisplayProfile
+
+__all__ = ["ConvertedFrame", "VideoConverter"]
+
+
+@dataclass(frozen=True, slots=True)
+class ConvertedFrame:
+    """One converted frame.
+
+    Attributes
+    ----------
+    index
+        Position in the stream pushed, from 0.
+    pts_s
+        Presentation time, seconds (as pushed).
+    views
+        ``(N, tile_height, tile_width, 3)`` uint8, leftmost camera first.
+    picture
+        ``(tile_height, tile_width, 3)`` uint8: the frame as fitted to a view.
+    normalised_depth
+        ``(tile_height, tile_width)`` float32 in ``[0, 1]`` (1 = near).
+    cut
+        True for the first frame of a shot.
+    reused
+        True when the views are the previous frame's (a held frame).
+    fill
+        What the temporal fill drew on (None for the per-frame baseline or a reuse).
+    """
+
+    index: int
+    pts_s: float
+    views: NDArray[np.uint8]
+    picture: NDArray[np.uint8]
+    normalised_depth: NDArray[np.float32]
+    cut: bool
+    reused: bool = False
+    fill: FillStats | None = None
+
+
+@dataclass(slots=True)
+class _Pending:
+    index: int
+    pts_s: float
+    picture: NDArray[np.uint8]
+    inverse: NDArray[np.float32]
+    cut: bool
+    static: bool
+    motion: NDArray[np.float64] | None
+    raw_range: tuple[float, float]
+    notes: list[str] = field(default_factory=list)
+
+
+class VideoConverter:
+    """Streaming, temporally consistent conversion of frames into views.
+
+    Parameters
+    ----------
+    profile
+        A display profile or anything :func:`lfd.profiles.resolve_profile` accepts.
+    views
+        Number of views (default: the profile's quilt preset).
+    depthiness
+        Scales the depth range (``K``).
+    fit
+        ``"cover"`` or ``"contain"`` (as :func:`conversion.pipeline.convert`).
+    depth_model
+        Depth backend for frames pushed without depth (a key of
+        :data:`conversion.depth.DEPTH_BACKENDS`, or ``"auto"``).
+    temporal
+        False: the per-frame baseline (no alignment, per-frame range, per-frame fill).
+    exact_depth
+        Depth is measured: no alignment or blending (the range is still smoothed).
+    lookahead, decay
+        The range EMA's look-ahead buffer (frames) and decay per frame.
+    blend
+        Weight of the current frame's depth on tracked pixels (1 = no filtering).
+    flow_preset
+        DIS preset (:class:`~conversion.video.temporal_depth.FlowTracker`).
+    fill_window
+        Frames the background memory keeps a pixel unseen.
+    """
+
+    def __init__(
+        self,
+        *,
+        profile: str | DisplayProfile = "lkg-portrait",
+        views: int | None = None,
+        depthiness: float = 1.0,
+        fit: Literal["cover", "contain"] = "cover",
+        depth_model: str = "heuristic",
+        temporal: bool = True,
+        exact_depth: bool = False,
+        lookahead: int | None = None,
+        decay: float | None = None,
+        blend: float = 0.5,
+        flow_preset: str = "fast",
+        fill_window: int = 30,
+    ) -> None:
+        from conversion.geometry import camera_rig, depth_budget
+        from conversion.pipeline import MAX_VIEWS, _quilt_layout
+        from conversion.video.scene_cuts import SceneCutDetector
+        from conversion.video.temporal_depth import (
+            EMA_DECAY,
+            LOOKAHEAD,
+            DepthAligner,
+            FlowTracker,
+            RangeSmoother,
+        )
+        from conversion.video.temporal_fill import TemporalFill
+        from lfd.profiles import resolve_profile
+
+        if fit not in ("cover", "contain"):
+            raise InputError(f"fit must be 'cover' or 'contain', not {fit!r}")
+        if not (math.isfinite(depthiness) and depthiness >= 0):
+            raise InputError(f"depthiness must be a finite number ≥ 0, not {depthiness!r}")
+        display = resolve_profile(profile) if isinstance(profile, str) else profile
+        preset = display.viewing.quilt
+        count = preset.columns * preset.rows if views is None else int(views)
+        if not 2 <= count <= MAX_VIEWS:
+            raise InputError(f"view count must be 2..{MAX_VIEWS} for video, not {views!r}")
+        self.display = display
+        self.tile_width = preset.width // preset.columns
+        self.tile_height = preset.height // preset.rows
+        self.layout: QuiltLayout = _quilt_layout(count, self.tile_width, self.tile_height, preset)
+        self.aspect = float(preset.aspect)
+        self.fit = fit
+        self.depth_model = depth_model
+        self.temporal = bool(temporal)
+        self.exact_depth = bool(exact_depth)
+        panel_width_in = display.panel.width / display.panel.dpi
+        self.budget: DepthBudget = depth_budget(
+            display.viewing.view_cone, count, panel_width_in, self.tile_width, depthiness=depthiness
+        )
+        cameras = camera_rig(count, display.viewing.view_cone, self.tile_width, self.tile_height)
+        self.cameras = cameras
+        self.positions = np.array([camera.x for camera in cameras], dtype=np.float64)
+        self.fx = cameras[0].fx
+        self.lookahead = LOOKAHEAD if lookahead is None else int(lookahead)
+        if self.lookahead < 0:
+            raise InputError(f"look-ahead must be ≥ 0 frames, not {lookahead!r}")
+        self._detector = SceneCutDetector()
+        self._tracker = FlowTracker(flow_preset)
+        self._aligner = DepthAligner(exact=exact_depth, blend=blend)
+        self._smoother = RangeSmoother(EMA_DECAY if decay is None else decay, self.lookahead)
+        self._fill = TemporalFill(window=fill_window)
+        self._pending: deque[_Pending] = deque()
+        self._previous_picture: NDArray[np.uint8] | None = None
+        self._last: tuple[ConvertedFrame, tuple[float, float]] | None = None
+        self._count = 0
+        #: One-line notes collected on the way (each once).
+        self.warnings: list[str] = []
+
+    # ------------------------------------------------------------------ arrival
+    def _fit_picture(self, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], Any]:
+        from conversion.pipeline import _fit
+
+        fitted, box = _fit(rgb, self.aspect, self.fit)
+        if self.fit == "contain" and box != (0, 0, 0, 0):
+            top, left, bottom, right = box
+            fitted = np.pad(fitted, ((top, bottom), (left, right), (0, 0)))
+        size = (self.tile_width, self.tile_height)
+        interpolation = cv2.INTER_AREA if fitted.shape[1] > self.tile_width else cv2.INTER_LINEAR
+        return np.ascontiguousarray(cv2.resize(fitted, size, interpolation=interpolation)), box
+
+    def _fit_depth(
+        self, values: NDArray[np.float32], kind: str, box: Any, picture_shape: tuple[int, int]
+    ) -> NDArray[np.float32]:
+        from conversion.depth.cleanup import resize_depth
+        from conversion.pipeline import _fit_depth
+
+        height, width = picture_shape
+        if values.shape != (height, width):
+            aspect, depth_aspect = width / height, values.shape[1] / values.shape[0]
+            if abs(depth_aspect / aspect - 1.0) > 0.02:
+                raise InputError(
+                    f"depth frames are {values.shape[1]}x{values.shape[0]} but the video is "
+                    f"{width}x{height}: different aspect ratios, so not the same view"
+                )
+            values = resize_depth(
+                values, (height, width), nearer="smaller" if kind == "metric" else "larger"
+            )
+        fitted = _fit_depth(values, box, picture_shape, self.fit)
+        return resize_depth(
+            fitted,
+            (self.tile_height, self.tile_width),
+            nearer="smaller" if kind == "metric" else "larger",
+        )
+
+    def push(
+        self,
+        rgb: NDArray[np.uint8],
+        *,
+        pts_s: float | None = None,
+        depth: NDArray[np.floating] | None = None,
+        depth_kind: str = "inverse",
+    ) -> list[ConvertedFrame]:
+        """Add the next frame; returns the frames that are now converted (oldest first).
+
+        Parameters
+        ----------
+        rgb
+            ``(H, W, 3)`` uint8 frame.
+        pts_s
+            Its presentation time, seconds (default: its index / 25).
+        depth
+            ``(H', W')`` depth of the frame (same aspect); None: :attr:`depth_model`.
+        depth_kind
+            What ``depth`` holds: ``"inverse"``, ``"metric"`` or ``"disparity"``.
+
+        Returns
+        -------
+        list[ConvertedFrame]
+        """
+        from conversion.depth import estimate_depth
+        from conversion.video.temporal_depth import depth_range, to_inverse
+        from conversion.video.temporal_fill import background_motion
+
+        frame = np.asarray(rgb)
+        if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+            raise InputError(f"frames must be (H, W, 3) uint8, not {frame.dtype} {frame.shape}")
+        index = self._count
+        self._count += 1
+        picture, box = self._fit_picture(frame)
+        if depth is not None:
+            values = self._fit_depth(
+                np.asarray(depth, dtype=np.float32), depth_kind, box, frame.shape[:2]
+            )
+            kind = depth_kind
+        else:
+            estimate = estimate_depth(picture, self.depth_model)
+            values, kind = estimate.values, estimate.kind
+            for note in estimate.warnings:
+                if note not in self.warnings:
+                    self.warnings.append(note)
+        inverse = to_inverse(values, kind)
+        cut = self._detector.update(picture).cut or index == 0
+        tracking = None
+        if self.temporal and not cut and self._previous_picture is not None:
+            tracking = self._tracker.track(self._previous_picture, picture)
+        self._previous_picture = picture
+        static = tracking is not None and tracking.static
+        motion = None
+        if self.temporal:
+            if cut:
+                self._aligner.reset()
+            inverse = self._aligner.align(inverse, tracking)
+            if tracking is not None:
+                motion = background_motion(tracking, inverse)
+        raw = depth_range(inverse)
+        self._smoother.push(*raw, cut)
+        self._pending.append(
+            _Pending(
+                index,
+                index / 25.0 if pts_s is None else float(pts_s),
+                picture,
+                inverse,
+                cut,
+                static,
+                motion,
+                raw,
+            )
+        )
+        out = []
+        while len(self._pending) > (self.lookahead if self.temporal else 0):
+            out.append(self._emit(self._pending.popleft()))
+        return out
+
+    def flush(self) -> list[ConvertedFrame]:
+        """Convert and return every frame still waiting for its look-ahead."""
+        out = []
+        while self._pending:
+            out.append(self._emit(self._pending.popleft()))
+        return out
+
+    # ------------------------------------------------------------------ emission
+    def _disparity(
+        self, picture: NDArray[np.uint8], inverse: NDArray[np.float32], low: float, high: float
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        from conversion.geometry import disparity_from_normalised
+        from conversion.pipeline import _clean
+
+        known = np.isfinite(inverse)
+        if high > low:
+            normalised = np.clip((inverse - low) / (high - low), 0.0, 1.0)
+        else:
+            budget = self.budget
+            focal_n = (budget.z_near + budget.z_max - budget.focal_distance) / budget.z_max
+            normalised = np.full(inverse.shape, focal_n, np.float32)
+        normalised = np.where(known, normalised, np.nan).astype(np.float32)
+        disparity = disparity_from_normalised(normalised, self.budget, self.fx)
+        disparity[~known] = np.nan
+        max_position = float(np.max(np.abs(self.positions)))
+        disparity, notes = _clean(disparity, picture, max_position, 1.0, smooth=3, grow=2)
+        if notes and "unknown depth filled from the background side" not in self.warnings:
+            # Per frame the count differs; one note for the video says the same.
+            self.warnings.append("unknown depth filled from the background side")
+        return disparity, np.nan_to_num(normalised, nan=0.0).astype(np.float32)
+
+    def _emit(self, item: _Pending) -> ConvertedFrame:
+        from conversion.inpaint.layered import render_layered
+
+        if self.temporal:
+            low, high = self._smoother.smoothed(item.index)
+        else:
+            low, high = item.raw_range
+        last = self._last
+        if (
+            self.temporal
+            and item.static
+            and last is not None
+            and abs(low - last[1][0]) + abs(high - last[1][1]) <= 1e-4 * max(abs(high - low), 1e-9)
+        ):
+            previous = last[0]
+            result = ConvertedFrame(
+                item.index,
+                item.pts_s,
+                previous.views,
+                item.picture,
+                previous.normalised_depth,
+                item.cut,
+                reused=True,
+            )
+            self._last = (result, last[1])
+            return result
+        disparity, normalised = self._disparity(item.picture, item.inverse, low, high)
+        stats = None
+        if self.temporal:
+            rendered, stats = self._fill.fill(
+                item.picture, disparity, self.positions, None if item.cut else item.motion
+            )
+        else:
+            rendered = render_layered(item.picture, disparity, self.positions, gap=1.0)
+        result = ConvertedFrame(
+            item.index, item.pts_s, rendered.views, item.picture, normalised, item.cut, fill=stats
+        )
+        self._last = (result, (low, high))
+        return result

@@ -1,0 +1,397 @@
+"""Temporally consistent depth for video: flow tracking, scale/shift alignment, range EMA.
+
+Per-frame depth (a monocular model, the heuristic, or a depth video that is itself
+per-frame model output) is *affine-invariant inverse depth*: every frame has its own
+unknown scale and shift, and the converter's normalisation range jumps whenever an
+object enters or leaves. Both make the views breathe. Three steps remove that:
+
+1. **Tracking** (:class:`FlowTracker`): OpenCV DIS optical flow both ways between the
+   previous and the current frame at view resolution; the forward–backward test
+   (:func:`conversion.metrics.occlusion_mask`, Lai et al. 2018) keeps the pixels that are
+   static or tracked.
+2. **Alignment** (:class:`DepthAligner`): the previous frame's aligned inverse depth is
+   warped into the current frame along the flow, and the current frame's inverse depth is
+   mapped onto it by a robust least-squares scale and shift on the tracked pixels
+   (Huber IRLS, :func:`fit_scale_shift`), as Video Depth Anything aligns its overlapping
+   windows (Chen et al. 2025, §3.3: scale and shift by least squares on the overlap).
+   Tracked pixels are then blended with the warped previous value (``blend``), a
+   recursive filter along the motion that removes per-pixel noise. Cuts start afresh;
+   ``exact=True`` (``--exact-depth``, measured depth) turns all of this off.
+3. **Range** (:class:`RangeSmoother`): the normalisation range (0.5/99.5 percentiles of
+   the aligned inverse depth) is smoothed by an exponential moving average with decay
+   0.75 and, over a look-ahead buffer of 30 frames, the same EMA run backwards from the
+   newest frame (a zero-phase forward–backward filter, so a range change is anticipated
+   instead of lagging). The decay and the buffer follow iw3's ``--ema-normalize``
+   defaults (nagadomi/nunif, ``iw3``: ``--ema-decay 0.75``, ``--ema-buffer 30``); the
+   forward–backward form is ours. It resets at scene cuts.
+
+All maps are ``(H, W)`` float32 at the view (quilt tile) resolution; inverse depth is
+unitless, larger = nearer, NaN unknown.
+
+Public API
+----------
+- :func:`to_inverse` ``(values, kind) -> NDArray``
+- :class:`Tracking`, :class:`FlowTracker` (``track(previous_rgb, rgb) -> Tracking``),
+  :func:`warp_backward` ``(values, flow) -> NDArray``
+- :func:`fit_scale_shift` ``(source, target, mask) -> (scale, shift, inliers)``
+- :class:`DepthAligner` (``align(inverse, tracking) -> NDArray``, ``reset()``)
+- :func:`depth_range` ``(inverse) -> (low, high)``
+- :class:`RangeSmoother` (``push(low, high, cut)``, ``smoothed(index)``)
+- :data:`EMA_DECAY`, :data:`LOOKAHEAD`
+
+References
+----------
+S. Chen et al., "Video Depth Anything: Consistent Depth Estimation for Super-Long
+Videos", CVPR 2025 (windowed scale/shift alignment). T. Kroeger et al., "Fast Optical Flow
+using Dense Inverse Search", ECCV 2016. W.-S. Lai et al., "Learning Blind Video Temporal
+Consistency", ECCV 2018 (forward–backward occlusion test). P. J. Huber, "Robust
+Estimation of a Location Parameter", Ann. Math. Statist. 35(1), 1964 (Huber weights,
+``k = 1.345``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from lfd.errors import InputError
+
+__all__ = [
+    "EMA_DECAY",
+    "FLOW_PRESETS",
+    "LOOKAHEAD",
+    "DepthAligner",
+    "FlowTracker",
+    "RangeSmoother",
+    "Tracking",
+    "depth_range",
+    "fit_scale_shift",
+    "to_inverse",
+    "warp_backward",
+]
+
+#: EMA decay of the normalisation range, per frame (iw3's default).
+EMA_DECAY = 0.75
+
+#: Look-ahead buffer, frames (iw3's default EMA buffer).
+LOOKAHEAD = 30
+
+#: Huber's tuning constant (95 % efficiency under Gaussian noise).
+HUBER_K = 1.345
+
+#: Fewest tracked pixels an alignment is fitted on.
+MIN_TRACKED = 64
+
+
+def to_inverse(values: NDArray[np.floating], kind: str) -> NDArray[np.float32]:
+    """Depth of any kind as inverse depth (larger = nearer, NaN unknown).
+
+    ``metric`` becomes ``1/Z`` (non-positive Z unknown); ``inverse`` and ``disparity``
+    already are (disparity is ``f·b/Z``, inverse depth up to scale).
+    """
+    array = np.asarray(values, dtype=np.float32)
+    if kind == "metric":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(array > 0, 1.0 / array, np.nan).astype(np.float32)
+    if kind in ("inverse", "disparity"):
+        return np.where(np.isfinite(array), array, np.nan).astype(np.float32)
+    raise InputError(f"unknown depth kind {kind!r} (valid: inverse, metric, disparity)")
+
+
+@dataclass(frozen=True, slots=True)
+class Tracking:
+    """Motion between the previous frame and the current one.
+
+    Attributes
+    ----------
+    backward
+        ``(H, W, 2)`` float32 flow from the current frame to the previous one: the
+        current pixel ``x`` was at ``x + backward(x)``.
+    trusted
+        ``(H, W)`` bool: pixels of the current frame that pass the forward–backward test
+        (static or tracked).
+    static
+        True when the two frames are the same picture (no flow was computed).
+    """
+
+    backward: NDArray[np.float32]
+    trusted: NDArray[np.bool_]
+    static: bool = False
+
+
+#: A frame is the same picture as the previous one when the mean absolute difference is
+#: below this (levels of 255) and the 99th percentile below :data:`STATIC_P99`.
+STATIC_MEAN = 0.5
+STATIC_P99 = 3.0
+
+
+#: DIS presets by name (OpenCV).
+FLOW_PRESETS: dict[str, int] = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+
+class FlowTracker:
+    """DIS optical flow (OpenCV, ``preset``) with the forward–backward trust test.
+
+    Parameters
+    ----------
+    preset
+        ``"ultrafast"``, ``"fast"`` (default; ~4 ms for 420×560 on one core) or
+        ``"medium"``.
+    """
+
+    def __init__(self, preset: str = "fast") -> None:
+        if preset not in FLOW_PRESETS:
+            raise InputError(f"unknown flow preset {preset!r} (valid: {', '.join(FLOW_PRESETS)})")
+        self._dis = cv2.DISOpticalFlow_create(FLOW_PRESETS[preset])
+
+    def track(self, previous: NDArray[np.uint8], current: NDArray[np.uint8]) -> Tracking:
+        """Flow from ``current`` back to ``previous`` and the pixels it can be trusted on.
+
+        Parameters
+        ----------
+        previous, current
+            ``(H, W, 3)`` uint8 RGB frames of the same size.
+
+        Returns
+        -------
+        Tracking
+        """
+        from conversion.metrics import occlusion_mask
+
+        if previous.shape != current.shape:
+            raise InputError(f"frames differ in size: {previous.shape} and {current.shape}")
+        difference = cv2.absdiff(previous, current)
+        if (
+            float(difference.mean()) < STATIC_MEAN
+            and float(np.percentile(difference, 99)) <= STATIC_P99
+        ):
+            height, width = current.shape[:2]
+            return Tracking(
+                np.zeros((height, width, 2), np.float32), np.ones((height, width), bool), True
+            )
+        grey_previous = cv2.cvtColor(previous, cv2.COLOR_RGB2GRAY)
+        grey_current = cv2.cvtColor(current, cv2.COLOR_RGB2GRAY)
+        backward = self._dis.calc(grey_current, grey_previous, None)
+        forward = self._dis.calc(grey_previous, grey_current, None)
+        return Tracking(backward, ~occlusion_mask(backward, forward))
+
+
+def warp_backward(values: NDArray[np.floating], flow: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Sample ``values`` (previous frame) at ``x + flow(x)``: the previous map in the current frame.
+
+    Bilinear, borders replicated; ``values`` may be ``(H, W)`` or ``(H, W, C)``.
+    """
+    height, width = flow.shape[:2]
+    grid_x, grid_y = np.meshgrid(
+        np.arange(width, dtype=np.float32), np.arange(height, dtype=np.float32)
+    )
+    return cv2.remap(
+        np.asarray(values, dtype=np.float32),
+        grid_x + flow[..., 0],
+        grid_y + flow[..., 1],
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+
+
+def fit_scale_shift(
+    source: NDArray[np.floating],
+    target: NDArray[np.floating],
+    mask: NDArray[np.bool_],
+    *,
+    iterations: int = 6,
+    max_samples: int = 20000,
+) -> tuple[float, float, float]:
+    """Robust least-squares ``scale, shift`` with ``scale·source + shift ≈ target``.
+
+    Iteratively reweighted least squares with Huber weights (``k = 1.345·σ``, ``σ`` from
+    the median absolute residual, Huber 1964) on the masked, finite pixels (a regular
+    subsample of at most ``max_samples``).
+
+    Parameters
+    ----------
+    source, target
+        ``(H, W)`` maps.
+    mask
+        ``(H, W)`` bool: the pixels to fit on.
+    iterations
+        IRLS rounds.
+    max_samples
+        Pixels used at most.
+
+    Returns
+    -------
+    tuple
+        ``(scale, shift, inlier_fraction)``; ``(1, 0, 0)`` when there are fewer than
+        :data:`MIN_TRACKED` usable pixels or the source is constant there.
+    """
+    a = np.asarray(source, dtype=np.float64)
+    b = np.asarray(target, dtype=np.float64)
+    keep = mask & np.isfinite(a) & np.isfinite(b)
+    a, b = a[keep], b[keep]
+    if a.size > max_samples:
+        step = int(np.ceil(a.size / max_samples))
+        a, b = a[::step], b[::step]
+    if a.size < MIN_TRACKED or float(np.ptp(a)) <= 1e-9 * max(1.0, float(np.abs(a).max())):
+        return 1.0, 0.0, 0.0
+    weights = np.ones_like(a)
+    scale, shift = 1.0, 0.0
+    inliers = np.ones(a.shape, bool)
+    for _ in range(iterations):
+        w_sum = weights.sum()
+        mean_a, mean_b = (weights * a).sum() / w_sum, (weights * b).sum() / w_sum
+        da = a - mean_a
+        variance = (weights * da * da).sum()
+        if variance <= 0:
+            break
+        scale = float((weights * da * (b - mean_b)).sum() / variance)
+        shift = float(mean_b - scale * mean_a)
+        residual = np.abs(scale * a + shift - b)
+        sigma = 1.4826 * float(np.median(residual))
+        if sigma <= 0:
+            inliers = residual <= 1e-12
+            break
+        threshold = HUBER_K * sigma
+        inliers = residual <= threshold
+        weights = np.where(inliers, 1.0, threshold / np.maximum(residual, 1e-300))
+    return scale, shift, float(inliers.mean())
+
+
+class DepthAligner:
+    """Aligns each frame's inverse depth to the previous aligned one (streaming).
+
+    Parameters
+    ----------
+    exact
+        Measured depth: pass it through unchanged (``--exact-depth``).
+    blend
+        Weight of the current frame on tracked pixels (1 = no recursive filtering).
+    min_inliers
+        Below this inlier fraction the fit is not trusted and the frame starts afresh.
+    """
+
+    def __init__(self, *, exact: bool = False, blend: float = 0.5, min_inliers: float = 0.3):
+        if not 0 < blend <= 1:
+            raise InputError(f"blend must be in (0, 1], not {blend!r}")
+        self.exact = bool(exact)
+        self.blend = float(blend)
+        self.min_inliers = float(min_inliers)
+        self._previous: NDArray[np.float32] | None = None
+        #: ``(scale, shift, inliers)`` of the last fit (``None`` after a reset).
+        self.last_fit: tuple[float, float, float] | None = None
+
+    def reset(self) -> None:
+        """Forget the previous frame (at a scene cut)."""
+        self._previous = None
+        self.last_fit = None
+
+    def align(self, inverse: NDArray[np.float32], tracking: Tracking | None) -> NDArray[np.float32]:
+        """The current frame's inverse depth in the previous frames' scale.
+
+        Parameters
+        ----------
+        inverse
+            ``(H, W)`` float32 inverse depth of the current frame (NaN unknown).
+        tracking
+            Motion from the previous frame (None: first frame of a shot).
+
+        Returns
+        -------
+        NDArray[np.float32]
+            ``(H, W)``.
+        """
+        current = np.asarray(inverse, dtype=np.float32)
+        if self.exact:
+            return current
+        previous = self._previous
+        if tracking is None or previous is None or previous.shape != current.shape:
+            self.last_fit = None
+            self._previous = current
+            return current
+        if tracking.static:
+            # The same picture: its depth is the previous one (estimation noise dropped).
+            self.last_fit = (1.0, 0.0, 1.0)
+            return previous
+        warped = warp_backward(previous, tracking.backward)
+        scale, shift, inliers = fit_scale_shift(current, warped, tracking.trusted)
+        if inliers < self.min_inliers or not scale > 0:
+            self.last_fit = None
+            self._previous = current
+            return current
+        self.last_fit = (scale, shift, inliers)
+        aligned = (scale * current + shift).astype(np.float32)
+        if self.blend < 1.0:
+            both = tracking.trusted & np.isfinite(warped) & np.isfinite(aligned)
+            aligned[both] = self.blend * aligned[both] + (1.0 - self.blend) * warped[both]
+        self._previous = aligned
+        return aligned
+
+
+def depth_range(inverse: NDArray[np.float32]) -> tuple[float, float]:
+    """The 0.5 and 99.5 percentiles of the known values (the still converter's range)."""
+    known = inverse[np.isfinite(inverse)]
+    if known.size == 0:
+        raise InputError("the depth map has no known value")
+    low, high = np.percentile(known, [0.5, 99.5])
+    return float(low), float(high)
+
+
+class RangeSmoother:
+    """Forward–backward EMA of the normalisation range over a look-ahead buffer.
+
+    Frames are pushed in order with :meth:`push` (their raw range and whether they start
+    a shot); :meth:`smoothed` gives the range for a pushed frame, using every later frame
+    of the same shot that has been pushed (at most ``lookahead``). Only the last
+    ``lookahead + 1`` frames are kept.
+
+    Parameters
+    ----------
+    decay
+        EMA decay per frame.
+    lookahead
+        Look-ahead buffer, frames.
+    """
+
+    def __init__(self, decay: float = EMA_DECAY, lookahead: int = LOOKAHEAD) -> None:
+        if not 0 <= decay < 1 or lookahead < 0:
+            raise InputError("decay must be in [0, 1) and the look-ahead ≥ 0")
+        self.decay = float(decay)
+        self.lookahead = int(lookahead)
+        self._first = 0
+        self._forward: list[tuple[float, float]] = []
+        self._starts: list[bool] = []
+
+    def push(self, low: float, high: float, cut: bool) -> int:
+        """Add the next frame's raw range; returns its index."""
+        if self._forward and not cut:
+            previous_low, previous_high = self._forward[-1]
+            low = self.decay * previous_low + (1.0 - self.decay) * low
+            high = self.decay * previous_high + (1.0 - self.decay) * high
+        self._forward.append((low, high))
+        self._starts.append(bool(cut) or len(self._starts) + self._first == 0)
+        excess = len(self._forward) - (self.lookahead + 1)
+        if excess > 0:
+            del self._forward[:excess], self._starts[:excess]
+            self._first += excess
+        return self._first + len(self._forward) - 1
+
+    def smoothed(self, index: int) -> tuple[float, float]:
+        """The range for frame ``index`` (pushed, and among the last ``lookahead + 1``)."""
+        position = index - self._first
+        if not 0 <= position < len(self._forward):
+            raise InputError(f"frame {index} is not in the look-ahead buffer")
+        end = position
+        while end + 1 < len(self._forward) and not self._starts[end + 1]:
+            end += 1
+        low, high = self._forward[end]
+        for k in range(end - 1, position - 1, -1):
+            low = self.decay * low + (1.0 - self.decay) * self._forward[k][0]
+            high = self.decay * high + (1.0 - self.decay) * self._forward[k][1]
+        return low, high
