@@ -25,3 +25,9 @@ One module per step (imports are explicit; nothing heavy loads on ``import calib
 The arrow points one way: ``calibration`` uses :mod:`conversion` and :mod:`lfd.profiles`,
 never the reverse. Background: ``calibration-notes.md`` §2 (moiré), §2.4 (distance).
 """
+
+from conversion._numba_cache import configure_numba_cache
+
+# Before any kernel module imports numba: a read-only install needs a writable cache folder.
+configure_numba_cache()
+

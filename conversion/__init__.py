@@ -18,6 +18,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from conversion._numba_cache import configure_numba_cache
+
+# Before any kernel module imports numba: a read-only install needs a writable cache folder.
+configure_numba_cache()
+
 __all__ = ["convert", "render_views"]
 
 
