@@ -45,23 +45,25 @@ CONTROL = (
 
 
 def _can_unshare() -> bool:
-    probe = subprocess.run(
-        ["unshare", "-m", "true"], capture_output=True, timeout=30, check=False
-    ) if shutil.which("unshare") else None
+    probe = (
+        subprocess.run(["unshare", "-m", "true"], capture_output=True, timeout=30, check=False)
+        if shutil.which("unshare")
+        else None
+    )
     return probe is not None and probe.returncode == 0
 
 
 def _read_only_runner(read_only: Path) -> list[str]:
     """A command prefix that runs its argument with ``read_only`` read-only, or skip."""
     if os.geteuid() != 0:
-        for path in sorted(read_only.rglob("*"), reverse=True) + [read_only]:
+        for path in [*sorted(read_only.rglob("*"), reverse=True), read_only]:
             mode = path.stat().st_mode
             path.chmod(mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
         return ["sh", "-c"]
     if not _can_unshare():
         pytest.skip("root here, and no mount namespace (unshare -m) to make a read-only mount")
     remount = f"mount --bind {read_only} {read_only} && mount -o remount,ro,bind {read_only}"
-    return ["unshare", "-m", "sh", "-c", f"{remount} && exec sh -c \"$0\""]
+    return ["unshare", "-m", "sh", "-c", f'{remount} && exec sh -c "$0"']
 
 
 @pytest.mark.needs_kernel("mount namespaces (unshare -m) when the tests run as root")
@@ -70,9 +72,7 @@ def test_read_only_install_and_home_compile_into_a_private_temp_cache(tmp_path: 
     home, packages = read_only / "home", read_only / "site"
     home.mkdir(parents=True)
     for name in PACKAGES:
-        shutil.copytree(
-            REPO / name, packages / name, ignore=shutil.ignore_patterns("__pycache__")
-        )
+        shutil.copytree(REPO / name, packages / name, ignore=shutil.ignore_patterns("__pycache__"))
     (read_only / "probe.py").write_text(PROBE)
     scratch = tmp_path / "scratch"
     scratch.mkdir()
