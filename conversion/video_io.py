@@ -890,7 +890,10 @@ class ThreadedVideoReader:
                 with container:
                     frame = next(container.decode(stream), None)
                     used = bool(stream.codec_context.is_hwaccel)
-            except (InputError, av.error.FFmpegError, OSError) as error:
+            except InputError as error:
+                reasons.append(f"{name}: {error.problem}")
+                continue
+            except (av.error.FFmpegError, OSError) as error:
                 reasons.append(f"{name}: {_ffmpeg_reason(error)}")
                 continue
             if frame is not None and used:
