@@ -9,8 +9,8 @@ memory** is kept, in the current frame's coordinates:
 1. **Carry.** The memory (colour, disparity, age, real-or-inpainted) is moved into the
    current frame by the background's motion, a similarity transform fitted with RANSAC
    (OpenCV ``estimateAffinePartial2D``) to the tracked flow of the farther 40 % of the
-   pixels (:func:`background_motion`; identity when the camera is still, so a static
-   background is carried exactly). Entries older than ``window`` frames expire.
+   pixels (:func:`background_motion`; the identity when most of them move less than
+   half a pixel, so a static background is carried exactly). Entries older than ``window`` frames expire.
 2. **Remember.** Every pixel of the current frame that is as far as or farther than what
    the memory holds there (within ``tolerance_px`` at the extreme view) is written, so
    the memory keeps the farthest surface seen: the background, once the foreground has
@@ -62,6 +62,9 @@ DEFAULT_WINDOW = 30
 #: Fraction of the pixels (the farthest) whose flow defines the background motion.
 BACKGROUND_FRACTION = 0.4
 
+#: Background flow below this (px) is standing still.
+STILL_FLOW_PX = 0.5
+
 #: A fitted background motion that moves no pixel more than this (px) is the identity.
 STILL_PX = 0.05
 
@@ -100,6 +103,10 @@ def background_motion(
         pick = np.linspace(0, ys.size - 1, samples).astype(np.intp)
         ys, xs = ys[pick], xs[pick]
     flow = tracking.backward[ys, xs]
+    if float(np.mean(np.abs(flow).max(axis=1) < STILL_FLOW_PX)) >= 0.5:
+        # Most of the background stands still: a still camera (the common case), carried
+        # exactly instead of resampled by a fitted near-identity.
+        return identity
     source = np.stack([xs, ys], axis=1).astype(np.float32)
     target = source + flow
     matrix, _ = cv2.estimateAffinePartial2D(
