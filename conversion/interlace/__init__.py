@@ -11,6 +11,12 @@ Methods (:data:`INTERLACE_METHODS`, one module each):
   ``nearest``; within 1 LSB on ``linear``.
 - ``"reference"``: :func:`conversion.interlace.reference.interlace_reference`, float64
   numpy that reads like the formula. The oracle; about 100× slower.
+- ``"gpu"``: :func:`conversion.interlace.gpu.interlace_gpu`, an OpenGL 3.3 fragment
+  shader in a hidden offscreen context (needs ``$DISPLAY``; uint8 quilts). Equal to the
+  reference but for ties at view boundaries (phase within ~3e-7 of one) and, on
+  ``linear``, blends within ~1e-5 of a rounding boundary. Imported only when called, so
+  importing this package loads no OpenGL. Real-time callers with their own GL context use
+  :class:`conversion.interlace.gpu.GpuInterlacer`.
 
 Filters: ``"nearest"`` (one view per subpixel, as the Unity SDK and holoplaycore.js
 mode 0) and ``"linear"`` (blend of the two nearest views in encoded space, as
@@ -63,10 +69,19 @@ __all__ = [
 
 InterlaceFunction = Callable[..., NDArray[Any]]
 
+
+def _interlace_gpu(*args: Any, **kwargs: Any) -> NDArray[Any]:
+    """:func:`conversion.interlace.gpu.interlace_gpu`, imported on the first call."""
+    from conversion.interlace.gpu import interlace_gpu
+
+    return interlace_gpu(*args, **kwargs)
+
+
 #: Method name -> function ``(quilt, params, layout, *, filter, out) -> image``.
 INTERLACE_METHODS: dict[str, InterlaceFunction] = {
     "fast": interlace_fast,
     "reference": interlace_reference,
+    "gpu": _interlace_gpu,
 }
 
 
@@ -91,7 +106,7 @@ def interlace(
     layout
         How views are tiled in ``quilt``.
     method
-        A key of :data:`INTERLACE_METHODS`: ``"fast"`` or ``"reference"``.
+        A key of :data:`INTERLACE_METHODS`: ``"fast"``, ``"reference"`` or ``"gpu"``.
     filter
         ``"nearest"`` or ``"linear"``.
     out
@@ -110,6 +125,8 @@ def interlace(
         that is not ``(H, W, 3)`` uint8/uint16 matching ``layout``.
     ProfileError
         Non-finite or out-of-range render parameters.
+    BackendUnavailableError
+        ``"gpu"`` without an OpenGL 3.3 context (no display, no driver).
     """
     function = INTERLACE_METHODS.get(method)
     if function is None:

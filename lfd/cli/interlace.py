@@ -3,7 +3,7 @@
 ::
 
     lfd interlace INPUT --profile P -o OUT.png [--filter nearest|linear]
-                  [--cols C --rows R] [--method fast|reference]
+                  [--cols C --rows R] [--method fast|reference|gpu]
 
 INPUT is a quilt image or a folder of views (``view_00.png``, … sorted naturally,
 leftmost camera first). The quilt layout comes from, in order:
@@ -42,7 +42,7 @@ __all__ = ["FILTER_NAMES", "METHOD_NAMES", "interlace", "load_profile"]
 
 # Spelled out (not read from conversion.interlace) so `lfd interlace --help` imports
 # no numpy; tests check they match INTERLACE_METHODS and FILTERS.
-METHOD_NAMES: tuple[str, ...] = ("fast", "reference")
+METHOD_NAMES: tuple[str, ...] = ("fast", "reference", "gpu")
 FILTER_NAMES: tuple[str, ...] = ("nearest", "linear")
 
 #: A progress display appears only for work that has already taken this long (s).
@@ -219,7 +219,8 @@ def _read_input(
     type=click.Choice(METHOD_NAMES),
     default="fast",
     show_default=True,
-    help="fast: cached plan + numba; reference: the float64 formula (slow, for checking).",
+    help="fast: cached plan + numba; reference: the float64 formula (slow, for checking); "
+    "gpu: the OpenGL shader (needs a display).",
 )
 def interlace(
     input_path: Path,

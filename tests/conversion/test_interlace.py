@@ -35,6 +35,8 @@ PORTRAIT = CALIBRATIONS / "ShinghoiXu__Processing2Hologram__LKG_calibration__vis
 GEN3_16 = CALIBRATIONS / "mistergiantmedia__QuiltConverter__visual.json"
 
 BACKENDS = ["numpy", "numba"] if numba_available() else ["numpy"]
+# The CPU methods; "gpu" needs an X display and a GL context: tests/conversion/test_interlace_gpu.py.
+CPU_METHODS = [method for method in INTERLACE_METHODS if method != "gpu"]
 
 
 # --- the scalar oracle ------------------------------------------------------------------
@@ -227,7 +229,7 @@ PORTRAIT_VIEWS = {
 }
 
 
-@pytest.mark.parametrize("method", list(INTERLACE_METHODS))
+@pytest.mark.parametrize("method", CPU_METHODS)
 def test_portrait_known_answers(shared_data: Path, method: str) -> None:
     params = portrait_params(shared_data)
     layout = QuiltLayout(8, 6, 3360, 3360, 0.75)
@@ -289,7 +291,7 @@ def _fields(params: RenderParameters) -> dict:
 
 
 @pytest.mark.parametrize("filter", FILTERS)
-@pytest.mark.parametrize("method", list(INTERLACE_METHODS))
+@pytest.mark.parametrize("method", CPU_METHODS)
 def test_one_view_of_panel_size_comes_out_unchanged(method: str, filter: str) -> None:
     # One view: every subpixel shows view 0 at its own texel, whatever the lens does.
     params = make_params(13, 9, pitch=47.0, slope=-7.3, center=0.3, dpi=20, inv_view=True)
@@ -312,7 +314,7 @@ def test_tile_is_scaled_by_nearest_texel_with_view_zero_bottom_left() -> None:
 
 
 @pytest.mark.parametrize("filter", FILTERS)
-@pytest.mark.parametrize("method", list(INTERLACE_METHODS))
+@pytest.mark.parametrize("method", CPU_METHODS)
 def test_phase_one_is_clamped_to_the_last_view(method: str, filter: str) -> None:
     # z = 0 everywhere; with inv_view f = 1 − 0 = 1 and floor(1·N) = N is clamped to N − 1.
     layout = QuiltLayout(3, 2, 6, 4)
@@ -452,7 +454,7 @@ def test_out_is_filled_in_place_and_checked() -> None:
     params = make_params(16, 12, pitch=30.0, slope=-7.0, center=0.2, dpi=50, inv_view=True)
     layout = QuiltLayout(4, 3, 16, 12)
     quilt = view_number_quilt(layout)
-    for method in INTERLACE_METHODS:
+    for method in CPU_METHODS:
         out = np.zeros((12, 16, 3), np.uint8)
         assert interlace(quilt, params, layout, method=method, out=out) is out
         np.testing.assert_array_equal(out, interlace(quilt, params, layout, method=method))
@@ -488,15 +490,15 @@ def small() -> tuple[RenderParameters, QuiltLayout, np.ndarray]:
 
 def test_unknown_method_and_filter_list_the_valid_names(small) -> None:
     params, layout, quilt = small
-    with pytest.raises(InputError, match=r"'gpu' \(valid: fast, reference\)"):
-        interlace(quilt, params, layout, method="gpu")
+    with pytest.raises(InputError, match=r"'cuda' \(valid: fast, reference, gpu\)"):
+        interlace(quilt, params, layout, method="cuda")
     with pytest.raises(InputError, match=r"'cubic' \(valid: nearest, linear\)"):
         interlace(quilt, params, layout, filter="cubic")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="valid: auto, numba, numpy"):
         interlace_fast(quilt, params, layout, backend="cuda")  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("method", list(INTERLACE_METHODS))
+@pytest.mark.parametrize("method", CPU_METHODS)
 def test_bad_quilts(small, method: str) -> None:
     params, layout, quilt = small
     with pytest.raises(InputError, match="uint8 or uint16"):
