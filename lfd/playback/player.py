@@ -74,6 +74,8 @@ __all__ = ["MAX_FROZEN_S", "STOP_REASONS", "ItemResult", "Player", "gl_version"]
 
 #: Longest a video may stand still because every frame arrives late, seconds.
 MAX_FROZEN_S = 0.25
+#: Frames per second of a crossfade (a Looking Glass panel refreshes at 60 Hz).
+FADE_FPS = 60.0
 #: Longest wait for the decoder's next frame before the stream counts as broken, seconds.
 STALL_S = 10.0
 #: How long one event wait lasts at most, seconds (bounds the reaction to a stop request).
@@ -205,7 +207,7 @@ class Player:
         self._slot = 0
         #: What drew the frame on screen: "blit" (a panel image) or "gpu" (a slot).
         self._showing = "blit"
-        self._panel_buffer: NDArray[np.uint8] | None = None
+        self._panel_buffers: list[NDArray[np.uint8]] = [np.empty((0, 0, 3), np.uint8)] * 2
         self._last_panel: NDArray[np.uint8] | None = None
         self._shown_anything = False
 
@@ -249,10 +251,13 @@ class Player:
     def _cpu_panel(self, quilt: NDArray[np.uint8], layout: Any) -> NDArray[np.uint8]:
         from conversion.interlace import interlace
 
+        # Two buffers in turn: the one on screen (the crossfade's start) is never overwritten.
         shape = (self.params.height, self.params.width, 3)
-        if self._panel_buffer is None or self._panel_buffer.shape != shape:
-            self._panel_buffer = np.empty(shape, np.uint8)
-        panel = interlace(quilt, self.params, layout, filter=self.filter, out=self._panel_buffer)
+        if self._panel_buffers[0].shape != shape:
+            self._panel_buffers = [np.empty(shape, np.uint8), np.empty(shape, np.uint8)]
+        buffer = self._panel_buffers[1] if self._last_panel is self._panel_buffers[0] else None
+        buffer = self._panel_buffers[0] if buffer is None else buffer
+        panel = interlace(quilt, self.params, layout, filter=self.filter, out=buffer)
         if self.tone is not None:
             from conversion.tone import apply_tone_response
 
@@ -314,14 +319,14 @@ class Player:
         subpixel in the shader). Otherwise both panel images as arrays (the GPU one read
         back), blended here and blitted.
         """
-        start = time.monotonic()
+        start = self._last_fade = time.monotonic()
         if prepared.slot is not None and self._showing == "gpu" and prepared.slot != self._slot:
             source_slot = self._slot
             while (mix := min(1.0, (time.monotonic() - start) / seconds)) < 1.0:
                 weight = mix if prepared.slot == 1 else 1.0 - mix
                 self._present_slot(source_slot, mix=weight)
                 self.stats.presented()
-                if (reason := self._stop_reason(stop, 0.0)) is not None:
+                if (reason := self._fade_tick(stop)) is not None:
                     return reason
             return None
         before = self._current_panel()
@@ -337,9 +342,16 @@ class Player:
         while (mix := min(1.0, (time.monotonic() - start) / seconds)) < 1.0:
             self._present_image(np.clip(a + (b - a) * mix + 0.5, 0, 255).astype(np.uint8))
             self.stats.presented()
-            if (reason := self._stop_reason(stop, 0.0)) is not None:
+            if (reason := self._fade_tick(stop)) is not None:
                 return reason
         return None
+
+    def _fade_tick(self, stop: threading.Event | None) -> str | None:
+        """Wait for the next crossfade frame (:data:`FADE_FPS`; vsync may already have
+        waited) while handling events; a stop reason or None."""
+        due = self._last_fade + 1.0 / FADE_FPS
+        self._last_fade = max(due, time.monotonic())
+        return self._stop_reason(stop, max(0.0, due - time.monotonic()))
 
     # -- the loop
 

@@ -1,0 +1,225 @@
+"""The Player under a real Xvfb with Mesa's llvmpipe: what reaches the framebuffer, pacing,
+crossfades, stop requests, idling, and a monitor that goes away."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from conversion.imageio import write_image
+from conversion.interlace import interlace
+from conversion.interlace.reference import interlace_reference
+from conversion.quilt import QuiltLayout
+from lfd.output.screens import list_monitors, select_monitor
+from lfd.output.window import PanelWindow, WindowLostError
+from lfd.playback import Player, open_media
+from lfd.profiles import render_parameters
+from tests.lfd.playback.media import (
+    LAYOUT,
+    PANEL_SIZE,
+    noise,
+    rgbd_frame,
+    small_profile,
+    write_video,
+)
+from tests.xvfb import VirtualMonitor, XvfbServer, grab_root, start_xvfb
+
+#: Two panel-sized monitors side by side; the player uses RIGHT, a test unplugs it.
+LEFT = VirtualMonitor("LEFT", 0, 0, *PANEL_SIZE)
+RIGHT = VirtualMonitor("RIGHT", PANEL_SIZE[0], 0, *PANEL_SIZE)
+#: At most this share of subpixels may differ between the GPU and the float64 reference
+#: (ties at view boundaries in fp32; issue 9).
+GPU_TOLERANCE = 0.001
+
+
+@pytest.fixture
+def server() -> Iterator[XvfbServer]:
+    with start_xvfb(2 * PANEL_SIZE[0], PANEL_SIZE[1], monitors=(LEFT, RIGHT)) as running:
+        saved = {key: os.environ.get(key) for key in running.env}
+        os.environ.update(running.env)
+        try:
+            yield running
+        finally:
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+
+
+def open_window() -> PanelWindow:
+    return PanelWindow(select_monitor(list_monitors(), "RIGHT"), title="lfd play test")
+
+
+def share_differing(a: NDArray[np.uint8], b: NDArray[np.uint8]) -> float:
+    assert a.shape == b.shape
+    return float(np.count_nonzero(a != b)) / a.size
+
+
+@pytest.mark.parametrize("filter_name", ["nearest", "linear"])
+def test_capture_equals_the_reference_interlacer(
+    server: XvfbServer, tmp_path: Path, filter_name: str
+) -> None:
+    profile = small_profile()
+    quilt = noise(64, 48, seed=9)
+    path = write_image(tmp_path / "scene_qs4x3a0.75.png", quilt)
+    expected = interlace_reference(quilt, render_parameters(profile), LAYOUT, filter=filter_name)
+    with open_window() as window:
+        for interlacer in ("gpu", "cpu"):
+            player = Player(window, profile, interlacer=interlacer, filter=filter_name)
+            result = player.play(open_media(path, panel_size=PANEL_SIZE), frames=1)
+            captured = player.capture()
+            on_screen = RIGHT.crop(grab_root(server))
+            player.release()
+            assert (result.frames_presented, result.stop, result.error) == (1, "frames", None)
+            assert np.array_equal(captured, on_screen)  # the read-back is what is shown
+            if interlacer == "cpu" and filter_name == "nearest":
+                assert np.array_equal(captured, expected)
+            elif interlacer == "cpu":  # the fast path: within 1 LSB of the reference
+                assert np.abs(captured.astype(int) - expected).max() <= 1
+                assert share_differing(captured, expected) <= GPU_TOLERANCE
+            else:
+                assert share_differing(captured, expected) <= GPU_TOLERANCE
+    assert player.stats.interlacer == "gpu" or interlacer == "cpu"
+
+
+def test_video_is_paced_by_timestamps(server: XvfbServer, tmp_path: Path) -> None:
+    frames = [noise(64, 48, seed, block=4) for seed in range(10)]
+    clip = write_video(tmp_path / "clip_qs4x3a0.75.mp4", frames, fps=25)
+    with open_window() as window:
+        player = Player(window, small_profile(), interlacer="cpu")
+        started = time.monotonic()
+        result = player.play(open_media(clip, panel_size=PANEL_SIZE))
+        elapsed = time.monotonic() - started
+        player.release()
+    # Ten frames at 25 fps: 0.36 s from the first to the last, none dropped on a quiet
+    # machine; all of them accounted for either way.
+    assert result.stop == "end" and result.error is None
+    assert result.frames_presented + result.frames_dropped == 10
+    assert result.frames_dropped <= 2
+    assert 0.3 <= elapsed < 10
+    assert result.last_pts_s == pytest.approx(0.36)
+    stats = player.stats.as_dict()
+    assert stats["frame_ms_p50"] == pytest.approx(40, abs=15)
+    assert 15 < stats["fps"] < 40
+
+
+@pytest.mark.parametrize("interlacer", ["gpu", "cpu"])
+def test_crossfade_blends_into_the_next_item(
+    server: XvfbServer, tmp_path: Path, interlacer: str
+) -> None:
+    profile = small_profile()
+    params = render_parameters(profile)
+    first, second = noise(64, 48, 21), noise(64, 48, 22)
+    paths = [write_image(tmp_path / f"{n}_qs4x3a0.75.png", q) for n, q in ((1, first), (2, second))]
+    a = interlace(first, params, LAYOUT).astype(int)
+    b = interlace(second, params, LAYOUT).astype(int)
+    stop = threading.Event()
+    with open_window() as window:
+        player = Player(window, profile, interlacer=interlacer)
+        player.play(open_media(paths[0], panel_size=PANEL_SIZE), frames=1)
+        # Stopped half-way through a 2 s crossfade: what is shown is a blend.
+        threading.Timer(1.0, stop.set).start()
+        halfway = player.play(
+            open_media(paths[1], panel_size=PANEL_SIZE), transition=2.0, stop=stop
+        )
+        middle = player.capture().astype(int)
+        result = player.play(open_media(paths[1], panel_size=PANEL_SIZE), frames=1, transition=0.2)
+        final = player.capture()
+        player.release()
+    assert halfway.stop == "stop" and halfway.frames_presented > 2
+    low, high = np.minimum(a, b) - 1, np.maximum(a, b) + 1
+    assert np.mean((middle >= low) & (middle <= high)) > 0.999
+    assert np.mean(middle != b) > 0.2 and np.mean(middle != a) > 0.2
+    assert result.frames_presented > 2  # blended frames, then the item itself
+    assert share_differing(final, b.astype(np.uint8)) <= GPU_TOLERANCE
+
+
+def test_a_still_idles_and_stops_on_request(server: XvfbServer, tmp_path: Path) -> None:
+    path = write_image(tmp_path / "panel.png", noise(*PANEL_SIZE, 30))
+    stop = threading.Event()
+    with open_window() as window:
+        player = Player(window, small_profile(), interlacer="cpu")
+        threading.Timer(1.0, stop.set).start()
+        cpu_before, started = time.process_time(), time.monotonic()
+        result = player.play(open_media(path, panel_size=PANEL_SIZE), stop=stop)
+        cpu_used, elapsed = time.process_time() - cpu_before, time.monotonic() - started
+        assert np.array_equal(player.capture(), noise(*PANEL_SIZE, 30))
+    assert result.stop == "stop" and result.frames_presented == 1
+    assert 0.9 <= elapsed < 5
+    assert cpu_used < 0.3 * elapsed, f"a still used {cpu_used:.2f} s of CPU in {elapsed:.2f} s"
+
+
+def test_rgbd_input_shows_the_converters_views(server: XvfbServer, tmp_path: Path) -> None:
+    from conversion.inputs import split_rgbd
+    from conversion.pipeline import convert
+
+    profile = small_profile()
+    frame = rgbd_frame(32, 24, 40)
+    path = write_image(tmp_path / "photo.png", frame)
+    colour, depth = split_rgbd(frame)
+    conversion = convert(colour, profile=profile, depth=depth, tone=False)
+    expected = interlace_reference(conversion.quilt, render_parameters(profile), conversion.layout)
+    with open_window() as window:
+        player = Player(window, profile, interlacer="cpu")
+        source = open_media(path, panel_size=PANEL_SIZE)
+        assert source.kind == "rgbd"
+        player.play(source, frames=1)
+        captured = player.capture()
+        player.release()
+    assert np.array_equal(captured, expected)
+
+
+def test_an_unplugged_monitor_raises_and_a_new_window_works(
+    server: XvfbServer, tmp_path: Path
+) -> None:
+    path = write_image(tmp_path / "panel.png", noise(*PANEL_SIZE, 50))
+    unplug = threading.Timer(
+        0.5,
+        lambda: subprocess.run(
+            ["xrandr", "--delmonitor", "RIGHT"], env=server.env, check=True, timeout=30
+        ),
+    )
+    window = open_window()
+    window.open()
+    player = Player(window, small_profile(), interlacer="cpu")
+    unplug.start()
+    started = time.monotonic()
+    with pytest.raises(WindowLostError, match=r"monitor RIGHT .* went away") as caught:
+        player.play(open_media(path, panel_size=PANEL_SIZE), seconds=30)
+    unplug.join()
+    assert time.monotonic() - started < 5
+    assert isinstance(caught.value, ConnectionError)
+    player.release()
+    window.close()
+    assert not window.is_open
+    # The kiosk's recovery: a new window on a monitor that exists, a new player.
+    with PanelWindow(select_monitor(list_monitors(), "LEFT")) as again:
+        replacement = Player(again, small_profile(), interlacer="cpu")
+        replacement.play(open_media(path, panel_size=PANEL_SIZE), frames=1)
+        assert np.array_equal(replacement.capture(), noise(*PANEL_SIZE, 50))
+
+
+def test_quilt_layouts_of_the_gpu_slots_may_differ(server: XvfbServer, tmp_path: Path) -> None:
+    # Two quilts of different layouts, crossfaded on the GPU, then each shown alone.
+    profile = small_profile()
+    params = render_parameters(profile)
+    wide = noise(96, 48, 60)
+    path_a = write_image(tmp_path / "a_qs4x3a0.75.png", noise(64, 48, 61))
+    path_b = write_image(tmp_path / "b_qs6x2a0.75.png", wide)
+    with open_window() as window:
+        player = Player(window, profile, interlacer="gpu")
+        player.play(open_media(path_a, panel_size=PANEL_SIZE), frames=1)
+        player.play(open_media(path_b, panel_size=PANEL_SIZE), frames=1, transition=0.1)
+        captured = player.capture()
+        player.release()
+    expected = interlace_reference(wide, params, QuiltLayout(6, 2, 96, 48, 0.75))
+    assert share_differing(captured, expected) <= GPU_TOLERANCE
