@@ -384,7 +384,9 @@ def draw_chart(rows: Sequence[Row], path: Path, title: str) -> None:
         psnr = min(row.psnr_db, 70.0)  # lossless (infinite PSNR) drawn at the top
         marker = "s" if "panel" in row.case else "o"
         axis.scatter(row.ratio, psnr, marker=marker, s=50)
-        label = row.case.removeprefix("encode ") + (" (lossless)" if row.psnr_db > 70 else "")
+        label = row.case.removeprefix("encode ")
+        if row.psnr_db > 70 and "lossless" not in label:
+            label += " (lossless)"
         axis.annotate(
             label, (row.ratio, psnr), textcoords="offset points", xytext=(6, 4), fontsize=8
         )

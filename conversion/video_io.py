@@ -492,36 +492,67 @@ def _decode_timed(
     def describe_last() -> str:
         if pending is None:
             return "before the first frame"
-        return f"after frame {decoded} at {pending.pts_s:.3f} s"
+        return f"after frame {decoded - 1} at {pending.pts_s:.3f} s"
 
+    def flush_decoder() -> Iterator[_Decoded]:
+        # Frames still inside the decoder (reordering delay) are good: take them.
+        with contextlib.suppress(av.error.FFmpegError):
+            for frame in stream.decode(None):
+                item = timed(frame)
+                if item is not None:
+                    yield item
+
+    packet_ticks: set[int] = set()
+    frame_ticks: set[int] = set()
+    corrupt_ticks: set[int] = set()
     try:
         for packet in container.demux(stream):
+            if packet.size and packet.pts is not None and not packet.is_discard:
+                packet_ticks.add(packet.pts)
             for frame in packet.decode():
                 item = timed(frame)
                 if item is None:
                     continue
+                if frame.is_corrupt:  # concealed errors: a damaged picture, not a frame
+                    corrupt_ticks.add(last_ticks)  # type: ignore[arg-type]
+                frame_ticks.add(last_ticks)  # type: ignore[arg-type]
                 if pending is not None:
                     pending.duration_s = item.pts_s - pending.pts_s
                     yield pending
                     decoded += 1
                 pending = item
     except av.error.FFmpegError as error:
+        for item in flush_decoder():
+            if pending is not None:
+                pending.duration_s = item.pts_s - pending.pts_s
+                yield pending
+                decoded += 1
+            pending = item
         if pending is not None:
             yield pending
             decoded += 1
         raise _StreamBroken(f"stream broken {describe_last()} ({_ffmpeg_reason(error)})") from error
-    if pending is not None:
-        yield pending
-        decoded += 1
-        end = pending.pts_s + pending.duration_s
-        if expected_end is not None and end < expected_end - max(1.5 * nominal, 0.1):
-            raise _StreamBroken(
-                f"stream ends early: last good frame {decoded - 1 if start_s is None else 'read'}"
-                f" at {pending.pts_s:.3f} s, the container says {expected_end:.3f} s "
-                "(truncated file?)"
-            )
-    elif start_s is None:
-        raise _StreamBroken("has no decodable video frame")
+    if pending is None:
+        if start_s is None:
+            raise _StreamBroken("has no decodable video frame")
+        return
+    yield pending
+    decoded += 1
+    end = pending.pts_s + pending.duration_s
+    if expected_end is not None and end < expected_end - max(1.5 * nominal, 0.1):
+        raise _StreamBroken(
+            f"stream ends early: last good frame {decoded - 1} at {pending.pts_s:.3f} s, "
+            f"the container says {expected_end:.3f} s (truncated file?)"
+        )
+    # Packets the decoder returned no picture for: corrupt data it dropped. (The
+    # decoder's own frames carry their packets' pts, so the sets match on good files.)
+    missing = sorted((packet_ticks - frame_ticks) | corrupt_ticks)
+    if missing:
+        first = float((missing[0] - origin) * time_base)
+        raise _StreamBroken(
+            f"corrupt video data: {len(missing)} of {len(packet_ticks)} frames could not be "
+            f"decoded cleanly, the first at {first:.3f} s"
+        )
 
 
 def _expected_end_s(container: Any, stream: Any, time_base: Fraction, origin: int) -> float | None:

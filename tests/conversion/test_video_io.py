@@ -341,6 +341,29 @@ def test_truncated_file_reads_what_is_there_then_says_where_it_broke(tmp_path: P
         assert f"{frames[-1].pts_s:.3f} s" in reader.error
 
 
+def test_corrupt_bytes_mid_file_stop_with_the_last_good_frame(tmp_path: Path) -> None:
+    path = make_video(tmp_path / "good.mkv", codec="ffv1", frames=50)
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 200] = np.random.default_rng(0).integers(0, 256, 200, np.uint8).tobytes()
+    broken = tmp_path / "broken.mkv"
+    broken.write_bytes(bytes(data))
+    frames = []
+    with pytest.raises(InputError, match=r"broken after frame|could not be decoded") as caught:
+        for frame in read_frames(broken):
+            frames.append(frame)
+    assert 0 < len(frames) < 50 and "\n" not in str(caught.value)
+    for frame in frames:
+        # What was returned is the real picture of its timestamp, not garbage (the
+        # demuxer may skip damaged packets, so the picture is found by pts, not index).
+        number = round(frame.pts_s * 25)
+        assert np.abs(frame.rgb.astype(int) - _frame_colour(number)).max() <= 4
+    started = time.monotonic()
+    with ThreadedVideoReader(broken, drop="none", hwaccel="none") as reader:
+        assert len(list(reader)) == len(frames) and reader.error is not None
+    assert time.monotonic() - started < 5
+
+
 def test_intact_file_ends_without_error(tmp_path: Path) -> None:
     path = make_video(tmp_path / "ok.mkv", frames=12)
     with ThreadedVideoReader(path, drop="none", hwaccel="none") as reader:
