@@ -14,7 +14,8 @@ memory** is kept, in the current frame's coordinates:
 2. **Remember.** Every pixel of the current frame that is as far as or farther than what
    the memory holds there (within ``tolerance_px`` at the extreme view) is written, so
    the memory keeps the farthest surface seen: the background, once the foreground has
-   moved off it.
+   moved off it. The hidden part follows the frame's change of brightness (the median
+   gain on pixels seen in both), so a fade darkens it too.
 3. **Fill.** The layered band (:func:`conversion.inpaint.layered.background_layer`)
    takes the memory's colour and disparity wherever the memory holds background there
    (no nearer than the band's background level); the rest keeps the layered method's
@@ -211,6 +212,27 @@ class TemporalFill:
         expired = self._age > self.window
         self._disparity[expired] = np.nan
 
+    def _follow_exposure(self, image: NDArray[np.uint8], seen: NDArray[np.bool_]) -> None:
+        """Scale the hidden memory by the frame's change of brightness (fades).
+
+        The gain is the median ratio of the current frame to the memory on pixels seen in
+        both with some light (luma sum > 48); the hidden pixels are then scaled by it, so a
+        fade to black does not leave remembered background glowing behind the foreground.
+        """
+        assert self._colour is not None and self._disparity is not None
+        known = seen & np.isfinite(self._disparity)
+        before = self._colour[known].astype(np.float32).sum(axis=1)
+        after = image[known].astype(np.float32).sum(axis=1)
+        lit = before > 48
+        if int(lit.sum()) < 16:
+            gain = 0.0 if float(after.mean() if after.size else 0.0) < 16 else 1.0
+        else:
+            gain = float(np.median(after[lit] / before[lit]))
+        if abs(gain - 1.0) > 0.02:
+            hidden = ~seen
+            scaled = self._colour[hidden].astype(np.float32) * gain
+            self._colour[hidden] = np.clip(scaled + 0.5, 0, 255).astype(np.uint8)
+
     def fill(
         self,
         image: NDArray[np.uint8],
@@ -262,6 +284,7 @@ class TemporalFill:
             assert self._real is not None
             with np.errstate(invalid="ignore"):
                 seen = ~np.isfinite(self._disparity) | (d <= self._disparity + tolerance)
+            self._follow_exposure(image, seen)
             self._colour[seen] = image[seen]
             self._disparity[seen] = d[seen]
             self._age[seen] = 0
