@@ -267,8 +267,12 @@ def _open_input(path: str | os.PathLike[str], **options: Any) -> tuple[Any, Any]
             "ends before any video frame (an empty or cut-short video)", path=str(file)
         ) from error
     except av.error.FFmpegError as error:
+        hint = ""
+        if file.suffix.lower() in (".mp4", ".mov", ".m4v") and file.stat().st_size > 1024:
+            # MP4's index (the moov box) is usually written last: a cut file loses it.
+            hint = "; an MP4 cut short before its index cannot be read"
         raise InputError(
-            f"not a readable video ({_ffmpeg_reason(error)})", path=str(file)
+            f"not a readable video ({_ffmpeg_reason(error)}{hint})", path=str(file)
         ) from error
     if not container.streams.video:
         container.close()

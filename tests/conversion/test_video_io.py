@@ -364,6 +364,14 @@ def test_corrupt_bytes_mid_file_stop_with_the_last_good_frame(tmp_path: Path) ->
     assert time.monotonic() - started < 5
 
 
+def test_truncated_mp4_without_its_index_says_so(tmp_path: Path) -> None:
+    path = make_video(tmp_path / "full.mp4", frames=30)
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(InputError, match="cut short before its index"):
+        probe_video(cut)
+
+
 def test_intact_file_ends_without_error(tmp_path: Path) -> None:
     path = make_video(tmp_path / "ok.mkv", frames=12)
     with ThreadedVideoReader(path, drop="none", hwaccel="none") as reader:
