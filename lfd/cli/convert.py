@@ -25,6 +25,8 @@ from typing import Any
 
 import click
 
+from lfd.cli.convert_video import RoutesVideo
+
 __all__ = ["convert", "progress_display"]
 
 DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
@@ -66,7 +68,7 @@ def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
         bar.stop()
 
 
-@click.command()
+@click.command(cls=RoutesVideo)  # a video INPUT goes to lfd/cli/convert_video.py
 @click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
     "--profile",
