@@ -15,7 +15,7 @@ Classification of one file (first rule that applies wins):
    the wrong type, or ``depth_loc`` 0/1 (top/bottom, which the sources disagree on), is refused.
 5. A frame exactly the panel's size: a native panel image, shown 1:1.
 6. A frame one of whose halves is grey (R = G = B within :data:`GREY_TOLERANCE` on
-   :data:`GREY_FRACTION` of its pixels) while the other is not: an RGB-D frame, the grey
+   :data:`GREY_FRACTION` of its pixels away from the seam) while the other is not: an RGB-D frame, the grey
    half being the depth (white = near, the Looking Glass convention).
 
 Anything else is refused with one line saying what it is and what was expected.
@@ -77,10 +77,11 @@ VIDEO_EXTENSIONS: frozenset[str] = frozenset(
 )
 
 #: Largest per-channel difference (8-bit codes) at which a pixel still counts as grey; video
-#: compression moves chroma by a few codes.
-GREY_TOLERANCE = 8
-#: Share of a half's pixels that must be grey for it to be a depth map.
-GREY_FRACTION = 0.99
+#: compression moves chroma by a few codes (up to 15 measured on H.264 4:2:0 noise).
+GREY_TOLERANCE = 16
+#: Share of a half's pixels that must be grey for it to be a depth map. Each half is judged
+#: without the eighth of its width nearest the seam or the edge, where 4:2:0 chroma bleeds.
+GREY_FRACTION = 0.98
 
 #: ``depth_loc`` of a Looking Glass playlist item -> our depth side (§5.5: 2 right, 3 left).
 _DEPTH_LOC_SIDES = {2: "right", 3: "left"}
@@ -232,7 +233,10 @@ def _read_sidecar(media: Path) -> _Sidecar | None:
 
 
 def _grey_share(half: NDArray[np.uint8]) -> float:
-    sample = half[:: max(1, half.shape[0] // 256), :: max(1, half.shape[1] // 256)].astype(np.int16)
+    margin = half.shape[1] // 8
+    inner = half[:, margin : half.shape[1] - margin] if half.shape[1] > 2 * margin else half
+    sample = inner[:: max(1, inner.shape[0] // 256), :: max(1, inner.shape[1] // 256)]
+    sample = sample.astype(np.int16)
     spread = sample.max(axis=2) - sample.min(axis=2)
     return float(np.mean(spread <= GREY_TOLERANCE))
 
