@@ -23,7 +23,23 @@ from conversion._numba_cache import configure_numba_cache
 # Before any kernel module imports numba: a read-only install needs a writable cache folder.
 configure_numba_cache()
 
-__all__ = ["convert", "render_views"]
+__all__ = ["convert", "release_models", "render_views"]
+
+
+def release_models() -> int:
+    """Drop every loaded model (depth, inpainting) and return how many; loads nothing.
+
+    For long-lived processes (a kiosk): the models stay loaded between conversions until
+    this is called.
+    """
+    import sys
+
+    released = 0
+    for name in ("conversion.depth.depth_anything", "conversion.inpaint.diffusion"):
+        module = sys.modules.get(name)
+        if module is not None:
+            released += module.release_models()
+    return released
 
 
 def __getattr__(name: str) -> Any:

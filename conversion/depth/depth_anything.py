@@ -19,9 +19,12 @@ Where the weights come from (never the network; see :func:`find_depth_anything_m
 3. the Hugging Face cache (``$HF_HUB_CACHE``, else ``$HF_HOME/hub``, else
    ``~/.cache/huggingface/hub``): Small first, then Base, then Large.
 
-Loading passes ``local_files_only=True`` and sets ``HF_HUB_OFFLINE=1`` (unless the
-user set it) before transformers is first imported, so nothing is downloaded at run
-time. Download once with ``hf download depth-anything/Depth-Anything-V2-Small-hf``.
+Loading passes ``local_files_only=True``, so nothing is downloaded at run time; the
+process environment is left as it is. Download once with
+``hf download depth-anything/Depth-Anything-V2-Small-hf``.
+
+Loaded models stay in an explicit :class:`ModelCache` until :func:`release_models` (a
+long-lived process such as a kiosk gives their memory back that way).
 
 Preprocessing follows the authors' ``infer_image`` (``depth_anything_v2/dpt.py``,
 ``image2tensor``) rather than the transformers image processor, as the DA-V2 README
@@ -41,19 +44,22 @@ with a one-line hint. Loaded models are cached per (folder, device) for the proc
 
 from __future__ import annotations
 
-import functools
+import gc
 import importlib
 import json
 import math
 import os
 import re
+import sys
+import threading
 import warnings
-from collections.abc import Callable, Iterator
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from conversion.depth.estimate import DepthEstimate
 from lfd.errors import BackendUnavailableError, InputError, LfdWarning
@@ -66,12 +72,16 @@ __all__ = [
     "BACKEND",
     "ENV_VAR",
     "KNOWN_MODELS",
+    "ModelCache",
     "clear_model_cache",
     "estimate",
     "estimate_depth_anything_v2",
     "find_depth_anything_model",
     "is_available",
+    "release_models",
 ]
+
+_Value = TypeVar("_Value")
 
 BACKEND = "depth-anything-v2"
 """Registry name of this backend (``DepthEstimate.backend``)."""
@@ -348,8 +358,8 @@ def import_ml(backend: str, *names: str) -> list[ModuleType]:
         If one is not installed (or is blocked: ``sys.modules[name] = None``) or fails
         to import; the hint says ``pip install "lfd[ml]"``.
     """
-    # Offline semantics: huggingface_hub reads this once, at its first import.
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    # No network: every from_pretrained passes local_files_only=True. The environment is
+    # the host program's and is left alone (no HF_HUB_OFFLINE set here).
     modules = []
     for name in names:
         try:
@@ -467,9 +477,64 @@ class _Loaded:
     licence: str
 
 
-def clear_model_cache() -> None:
-    """Drop the loaded models (frees their memory once no estimate refers to them)."""
-    _load_model.cache_clear()
+class ModelCache(Generic[_Value]):
+    """Loaded models by key, kept until released; the least recently used goes past ``maxsize``.
+
+    An explicit owner instead of ``functools.lru_cache`` on the loader: the memory a model
+    holds (hundreds of MB to GB) can be given back with :meth:`release`, and a model is
+    loaded once even when two threads ask for it together.
+
+    Parameters
+    ----------
+    maxsize
+        Most models kept, >= 1.
+    """
+
+    def __init__(self, maxsize: int) -> None:
+        if maxsize < 1:
+            raise ValueError(f"maxsize must be >= 1, got {maxsize}")
+        self.maxsize = maxsize
+        self._items: OrderedDict[Hashable, _Value] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get_or_load(self, key: Hashable, load: Callable[[], _Value]) -> _Value:
+        """The model under ``key``, loaded by ``load()`` the first time (errors not kept)."""
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+            value = load()
+            self._items[key] = value
+            while len(self._items) > self.maxsize:
+                self._items.popitem(last=False)
+            return value
+
+    def release(self) -> int:
+        """Drop every model; returns how many. Memory is freed once no caller holds one."""
+        with self._lock:
+            count = len(self._items)
+            self._items.clear()
+        if count:
+            gc.collect()  # torch modules hold reference cycles
+            torch = sys.modules.get("torch")
+            if torch is not None and torch.cuda.is_available() and torch.cuda.is_initialized():
+                torch.cuda.empty_cache()
+        return count
+
+
+_MODELS: ModelCache[_Loaded] = ModelCache(maxsize=4)
+
+
+def release_models() -> int:
+    """Drop the loaded depth models; returns how many (see :meth:`ModelCache.release`)."""
+    return _MODELS.release()
+
+
+clear_model_cache = release_models
+"""Former name of :func:`release_models`."""
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -521,8 +586,13 @@ def _identify(repo_id: str | None, config: dict[str, Any]) -> tuple[str, str]:
     return f"Depth Anything V2 {size}-sized ({where})", f"{licence} if official weights"
 
 
-@functools.lru_cache(maxsize=4)
 def _load_model(folder: str, device: str, repo_id: str | None) -> _Loaded:
+    return _MODELS.get_or_load(
+        (folder, device, repo_id), lambda: _read_model(folder, device, repo_id)
+    )
+
+
+def _read_model(folder: str, device: str, repo_id: str | None) -> _Loaded:
     torch, transformers = import_ml(BACKEND, "torch", "transformers")
     path = Path(folder)
     config = _check_model_folder(path)

@@ -48,7 +48,6 @@ in float16).
 
 from __future__ import annotations
 
-import functools
 import importlib
 import math
 import os
@@ -58,6 +57,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from conversion.depth.depth_anything import (
+    ModelCache,
     check_rgb_image,
     import_ml,
     lookup_local_model,
@@ -80,6 +80,7 @@ __all__ = [
     "inpaint",
     "inpaint_diffusion",
     "plan_regions",
+    "release_models",
 ]
 
 BACKEND = "diffusion"
@@ -164,13 +165,23 @@ class _Pipeline:
     multiple: int  # run sizes are multiples of this, px
 
 
-def clear_model_cache() -> None:
-    """Drop the loaded pipelines (frees their memory)."""
-    _load_pipeline.cache_clear()
+_PIPELINES: ModelCache[_Pipeline] = ModelCache(maxsize=2)
 
 
-@functools.lru_cache(maxsize=2)
+def release_models() -> int:
+    """Drop the loaded inpainting pipelines; returns how many (frees their memory)."""
+    return _PIPELINES.release()
+
+
+clear_model_cache = release_models
+"""Former name of :func:`release_models`."""
+
+
 def _load_pipeline(folder: str, device: str) -> _Pipeline:
+    return _PIPELINES.get_or_load((folder, device), lambda: _read_pipeline(folder, device))
+
+
+def _read_pipeline(folder: str, device: str) -> _Pipeline:
     torch, _transformers, diffusers = import_ml(BACKEND, "torch", "transformers", "diffusers")
     path = Path(folder)
     if not path.is_dir():

@@ -141,11 +141,13 @@ def test_explicit_folder_gives_inverse_depth_at_image_size(tiny_model: Path, rgb
 
 
 @needs_ml
-def test_deterministic_and_model_cached(tiny_model: Path, rgb: np.ndarray):
+def test_deterministic_and_model_cached(tiny_model: Path, rgb: np.ndarray, monkeypatch):
+    reads = []
+    read_model = da._read_model
+    monkeypatch.setattr(da, "_read_model", lambda *key: reads.append(key) or read_model(*key))
     first = da.estimate_depth_anything_v2(rgb, model=tiny_model, input_size=28)
-    hits = da._load_model.cache_info().hits
     second = da.estimate_depth_anything_v2(rgb, model=str(tiny_model), input_size=28)
-    assert da._load_model.cache_info().hits == hits + 1
+    assert len(reads) == 1  # the second estimate used the loaded model
     np.testing.assert_array_equal(first.values, second.values)
     other = da.estimate_depth_anything_v2(rgb[::-1].copy(), model=tiny_model, input_size=28)
     assert not np.array_equal(other.values, first.values)
@@ -171,10 +173,28 @@ def test_odd_sizes_and_extreme_aspect(tiny_model: Path, shape: tuple[int, int]):
 def test_env_var_names_the_model(tiny_model: Path, rgb: np.ndarray, monkeypatch):
     monkeypatch.setenv(da.ENV_VAR, str(tiny_model))
     monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    before = dict(os.environ)
     assert da.find_depth_anything_model() == tiny_model
     estimate = da.estimate_depth_anything_v2(rgb, input_size=28)
     assert estimate.values.shape == rgb.shape[:2]
-    assert os.environ["HF_HUB_OFFLINE"] == "1"  # offline semantics for the hub client
+    # Offline by local_files_only=True, not by changing the host program's environment.
+    assert dict(os.environ) == before and "HF_HUB_OFFLINE" not in os.environ
+
+
+@needs_ml
+def test_loaded_models_stay_until_released(tiny_model: Path, rgb: np.ndarray):
+    import weakref
+
+    import conversion
+
+    da.estimate_depth_anything_v2(rgb, model=tiny_model, input_size=28)
+    loaded = da._load_model(str(tiny_model.resolve()), "cpu", None)
+    da.estimate_depth_anything_v2(rgb, model=tiny_model, input_size=28)
+    assert da._load_model(str(tiny_model.resolve()), "cpu", None) is loaded  # kept, not reloaded
+    model = weakref.ref(loaded.model)
+    del loaded
+    assert conversion.release_models() == 1 and conversion.release_models() == 0
+    assert model() is None  # the memory is really given back
 
 
 @needs_ml
@@ -244,10 +264,10 @@ def test_registry_hooks(tiny_model: Path, rgb: np.ndarray, monkeypatch):
     assert result.values.shape == rgb.shape[:2] and result.values.dtype == np.float32
     assert result.kind == "inverse" and result.backend == "depth-anything-v2"
     assert result.valid.all()
-    registry = pytest.importorskip("conversion.depth")
-    if hasattr(registry, "estimate_depth"):
-        via = registry.estimate_depth(rgb, backend="depth-anything-v2", input_size=28)
-        np.testing.assert_array_equal(via.values, result.values)
+    from conversion import depth as registry
+
+    via = registry.estimate_depth(rgb, backend="depth-anything-v2", input_size=28)
+    np.testing.assert_array_equal(via.values, result.values)
 
 
 # ----------------------------------------------------------------- failures

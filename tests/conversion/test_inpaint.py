@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import sys
 
 import numpy as np
 import pytest
@@ -127,11 +127,9 @@ def test_missing_diffusion_backend_is_a_clear_error(monkeypatch: pytest.MonkeyPa
     assert not method_available("diffusion")
 
 
-def test_diffusion_needs_its_libraries() -> None:
-    if (
-        importlib.util.find_spec("diffusers") is not None
-        and importlib.util.find_spec("torch") is not None
-    ):
-        pytest.skip("diffusers and torch are installed here")
+def test_diffusion_needs_its_libraries(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Installed or not here, the libraries are made absent (a None entry blocks an import).
+    for library in ("diffusers", "torch"):
+        monkeypatch.setitem(sys.modules, library, None)
     with pytest.raises(BackendUnavailableError, match="not installed"):
         inpaint_module._load("diffusion")

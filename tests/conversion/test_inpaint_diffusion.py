@@ -227,10 +227,10 @@ def test_registry_hook_fills_each_view(tiny_pipeline: Path):
     assert out.shape == views.shape and out.dtype == np.uint8
     np.testing.assert_array_equal(out[~holes], views[~holes])
     assert (out[holes] != views[holes]).any()
-    registry = pytest.importorskip("conversion.inpaint")
-    if hasattr(registry, "inpaint"):
-        via = registry.inpaint(request, "diffusion", model=tiny_pipeline, steps=1)
-        np.testing.assert_array_equal(via, out)
+    from conversion import inpaint as registry
+
+    via = registry.inpaint(request, "diffusion", model=tiny_pipeline, steps=1)
+    np.testing.assert_array_equal(via, out)
     with pytest.raises(InputError, match="uint8 RGB views"):
         dif.inpaint(SimpleNamespace(rendered=SimpleNamespace(views=views[..., 0], holes=holes)))
 

@@ -197,9 +197,7 @@ def test_errors_are_one_line_with_exit_2(tmp_path: Path, profile, capsys) -> Non
 
 
 def test_with_a_real_model_profile(tmp_path: Path) -> None:
-    profiles = pytest.importorskip("lfd.profiles")
-    if not hasattr(profiles, "resolve_profile"):
-        pytest.skip("lfd.profiles.resolve_profile is not there yet")
+    from lfd import profiles
     from lfd.profiles.render import render_parameters
 
     profile = profiles.resolve_profile("lkg-portrait")
