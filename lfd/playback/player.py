@@ -62,6 +62,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from conversion.quilt import QuiltLayout
 from lfd.errors import BackendUnavailableError, InputError
 from lfd.output.window import BlitPass, InterlacePass, PanelWindow, StopReason
 from lfd.playback.sources import MediaFrame, MediaSource
@@ -164,6 +165,11 @@ class Player:
         ``"nearest"`` or ``"linear"`` (see :mod:`conversion.interlace`).
     tone
         Pre-compensate the unit's measured tone response (``profile.colour``) when it has one.
+    rgbd_renderer
+        With the GPU interlacer, RGB-D views come from the GPU mesh renderer (``"gpu"``,
+        :mod:`conversion.render.gpu_mesh`: the converter's splat rule and rig, background
+        stretched into holes) or the CPU converter (``"cpu"``: inpainted, about a second per
+        Portrait frame). The CPU interlacer always uses the CPU converter.
 
     Raises
     ------
@@ -181,12 +187,17 @@ class Player:
         interlacer: Interlacer = "auto",
         filter: str = "nearest",
         tone: bool = True,
+        rgbd_renderer: Literal["gpu", "cpu"] = "gpu",
     ) -> None:
         from conversion.interlace import FILTERS
         from lfd.profiles import render_parameters
 
         if interlacer not in ("auto", "gpu", "cpu"):
             raise InputError(f"interlacer must be auto, gpu or cpu, not {interlacer!r}")
+        if rgbd_renderer not in ("gpu", "cpu"):
+            raise InputError(f"rgbd_renderer must be gpu or cpu, not {rgbd_renderer!r}")
+        #: Who renders RGB-D views with the GPU interlacer: the GPU mesh or the CPU converter.
+        self.rgbd_renderer = rgbd_renderer
         if filter not in FILTERS:
             raise InputError(f"unknown filter {filter!r} (valid: {', '.join(FILTERS)})")
         self.window = window
@@ -203,6 +214,8 @@ class Player:
         )
         self._blit = BlitPass()
         self._gpu_pass = InterlacePass(self.params, filter=self.filter, tone=self.tone)
+        self._rgbd_renderers: dict[int, Any] = {}
+        self._rgbd_geometry: Any = None
         #: The GPU slot shown now (the other one receives the next item of a crossfade).
         self._slot = 0
         #: What drew the frame on screen: "blit" (a panel image) or "gpu" (a slot).
@@ -248,6 +261,45 @@ class Player:
         conversion = convert(colour, profile=self.profile, depth=depth, tone=False)
         return conversion.quilt, conversion.layout
 
+    def _gpu_rgbd(self, source: MediaSource, rgb: NDArray[np.uint8], slot: int) -> None:
+        """Render an RGB-D frame's views on the GPU into a quilt texture; attach it to ``slot``.
+
+        The frame is split (depth = the grey half's green channel, inverted when black is
+        near), cropped to the tile aspect about its centre (the converter's ``cover`` fit)
+        and resized to the profile's tile size (area filter shrinking, bilinear enlarging;
+        depth codes nearest, so no new depths appear at edges), then
+        :class:`conversion.render.gpu_mesh.GpuRgbdRenderer` draws the converter's camera rig
+        (:func:`conversion.render.gpu_mesh.rgbd_geometry`).
+        """
+        import cv2
+
+        from conversion.render.gpu_mesh import GpuRgbdRenderer, rgbd_geometry
+
+        if self._rgbd_geometry is None:
+            self._rgbd_geometry = rgbd_geometry(self.profile)
+        geometry = self._rgbd_geometry
+        preset = self.profile.viewing.quilt
+        layout = QuiltLayout.from_tiles(
+            preset.columns, preset.rows, geometry.tile_width, geometry.tile_height, preset.aspect
+        )
+        colour, codes = _split_rgbd_codes(rgb, source.rgbd_side or "right", source.rgbd_near)
+        tile = (geometry.tile_width, geometry.tile_height)
+        colour, codes = _cover(colour, preset.aspect), _cover(codes, preset.aspect)
+        shrink = colour.shape[1] > tile[0]
+        colour = cv2.resize(
+            colour, tile, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+        )
+        codes = cv2.resize(codes, tile, interpolation=cv2.INTER_NEAREST)
+        renderer = self._rgbd_renderers.get(slot)
+        if renderer is None or renderer.layout != layout:
+            if renderer is not None:
+                renderer.release()
+            renderer = self._rgbd_renderers[slot] = GpuRgbdRenderer(layout)
+        renderer.render(
+            np.ascontiguousarray(colour), np.ascontiguousarray(codes), geometry=geometry
+        )
+        self._gpu_pass.attach(renderer.quilt_texture, layout, slot, bottom_up=False)
+
     def _cpu_panel(self, quilt: NDArray[np.uint8], layout: Any) -> NDArray[np.uint8]:
         from conversion.interlace import interlace
 
@@ -275,6 +327,11 @@ class Player:
         if source.kind == "panel":
             image = _rgb_of(frame)
             return _Prepared(lambda: self._present_image(image), image)
+        slot = 1 - self._slot if other_slot else self._slot
+        if source.kind == "rgbd" and self.interlacer == "gpu" and self.rgbd_renderer == "gpu":
+            self.window.make_current()
+            self._gpu_rgbd(source, _rgb_of(frame), slot)
+            return _Prepared(lambda: self._present_slot(slot), None, slot)
         if source.kind == "rgbd":
             quilt, layout = self._rgbd_quilt(source, _rgb_of(frame))
             planes = None
@@ -283,7 +340,6 @@ class Player:
         if self.interlacer == "cpu":
             panel = self._cpu_panel(_rgb_of(frame) if quilt is None else quilt, layout)
             return _Prepared(lambda: self._present_image(panel), panel)
-        slot = 1 - self._slot if other_slot else self._slot
         self.window.make_current()
         if planes is not None:
             self._gpu_pass.upload_planes(planes, layout, slot)
@@ -576,6 +632,9 @@ class Player:
         """Free the GPU interlacer passes (the window stays open; idempotent)."""
         self.window.set_pass(self._blit)
         self._gpu_pass.release()
+        renderers, self._rgbd_renderers = self._rgbd_renderers, {}
+        for renderer in renderers.values():
+            renderer.release()
 
 
 @dataclass(frozen=True, slots=True)
@@ -586,6 +645,33 @@ class _Prepared:
     draw: Callable[[], None]
     panel: NDArray[np.uint8] | None
     slot: int | None = None
+
+
+def _split_rgbd_codes(
+    frame: NDArray[np.uint8], depth_side: str, near: str
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """Colour and 8-bit nearness codes (white = near) of a side-by-side RGB-D frame."""
+    half = frame.shape[1] // 2
+    if half < 1:
+        raise InputError(f"a {frame.shape[1]}x{frame.shape[0]} frame is too small to split")
+    first, second = frame[:, :half], frame[:, half : 2 * half]
+    colour, depth = (second, first) if depth_side == "left" else (first, second)
+    codes = depth[:, :, 1]  # grey: every channel holds the code (green has most bits in YUV)
+    return colour, (255 - codes if near == "black" else codes)
+
+
+def _cover(image: NDArray[np.uint8], aspect: float) -> NDArray[np.uint8]:
+    """Crop about the centre to a view aspect (width / height; the converter's ``cover`` fit)."""
+    height, width = image.shape[:2]
+    if abs(width / height / aspect - 1.0) < 1e-3:
+        return image
+    if width / height > aspect:
+        new_width = max(1, round(height * aspect))
+        left = (width - new_width) // 2
+        return image[:, left : left + new_width]
+    new_height = max(1, round(width / aspect))
+    top = (height - new_height) // 2
+    return image[top : top + new_height]
 
 
 def _rgb_of(frame: MediaFrame) -> NDArray[np.uint8]:
