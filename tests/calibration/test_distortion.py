@@ -8,9 +8,9 @@ what the solver reports); the simulated camera takes OpenCV's, over its focal le
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 import re
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -105,15 +105,21 @@ def test_camera_settings_take_distortion() -> None:
 
 # --------------------------------------------------------------------------- the simulator
 
-#: SHA-256 of two photos simulated before distortion existed (commit 649a9f9; numpy 2.4.6,
-#: OpenCV 5.1.0): with k1 = k2 = 0 the simulator must give them bit for bit.
-_BEFORE = {
-    "default": "b295c9e0ed98c632fca1e228858f07b835e768f64595b145ddc818fa35eeac34",
-    "point-sampled": "3e1e219f4d4b2bd5bfef2b18af1431d859b90233788d1ac56098b72ca1358c4d",
-}
+#: Two photos simulated before distortion existed (commit 649a9f9, numpy 2.4.6, OpenCV
+#: 5.1.0; SHA-256 b295c9e0... and 3e1e219f...): with k1 = k2 = 0 the simulator must still
+#: give them. Compared with tolerances, not hashes, so other numpy/OpenCV builds (a rounding
+#: of 1 code here and there) pass while a real change (a fraction of a pixel) fails.
+_BEFORE = Path(__file__).parent / "fixtures" / "undistorted_photos.npz"
+_MEAN_ABS_TOLERANCE = 0.25  # codes
+_P999_TOLERANCE = 1  # codes, 99.9th percentile of |difference|
 
 
-def test_no_distortion_keeps_the_photographs_bit_identical(
+def _differs(photo: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
+    difference = np.abs(photo.astype(np.int16) - reference.astype(np.int16))
+    return float(difference.mean()), float(np.percentile(difference, 99.9))
+
+
+def test_no_distortion_keeps_the_photographs(
     manifest: PatternManifest, small_true: DisplayProfile, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     def never(*args: object, **kwargs: object) -> None:
@@ -122,16 +128,23 @@ def test_no_distortion_keeps_the_photographs_bit_identical(
     monkeypatch.setattr(simulate_module, "_warp_distorted", never)
     cameras = {
         "default": CameraConfig(width=320, height=240),
-        "point-sampled": CameraConfig(
+        "point_sampled": CameraConfig(
             width=320, height=240, oversample=1, roll_deg=7.0, focal_px=2000.0
         ),
     }
     pattern = render_pattern(manifest, "fine-1")
+    with np.load(_BEFORE, allow_pickle=False) as stored:
+        references = {key: stored[key] for key in cameras}
     for key, camera in cameras.items():
         photo = simulate_capture(pattern, small_true, camera, PanelOptics(), name="fine-1")
-        if (np.__version__, cv2.__version__) != ("2.4.6", "5.1.0"):
-            pytest.skip("the reference hashes are of numpy 2.4.6 and OpenCV 5.1.0")
-        assert hashlib.sha256(photo.tobytes()).hexdigest() == _BEFORE[key], key
+        assert photo.shape == references[key].shape and photo.dtype == np.uint8, key
+        mean, p999 = _differs(photo, references[key])
+        assert mean <= _MEAN_ABS_TOLERANCE and p999 <= _P999_TOLERANCE, (key, mean, p999)
+    # The tolerance is tight enough to see a camera rolled by 0.05 degrees more.
+    rolled = dataclasses.replace(cameras["point_sampled"], roll_deg=7.05)
+    photo = simulate_capture(pattern, small_true, rolled, PanelOptics(), name="fine-1")
+    mean, p999 = _differs(photo, references["point_sampled"])
+    assert mean > _MEAN_ABS_TOLERANCE or p999 > _P999_TOLERANCE, (mean, p999)
 
 
 def test_distorted_photo_puts_points_where_opencv_projects_them(
