@@ -12,6 +12,7 @@ Public API
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lfd.errors import InputError
+from lfd.files import atomic_output, make_folder
 
 __all__ = ["PREVIEW_EXTENSIONS", "preview_frames", "write_preview"]
 
@@ -103,29 +105,35 @@ def write_preview(
             f"a preview is {', '.join(PREVIEW_EXTENSIONS)}, not {extension or 'no extension'}",
             path=str(file),
         )
-    if not fps > 0:
-        raise InputError(f"frame rate must be positive, not {fps!r}")
+    if not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"frame rate must be a positive finite number, not {fps!r}")
     frames = preview_frames(views, bounce=bounce, max_side=max_side)
-    file.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(file.parent)
     bgr = [np.ascontiguousarray(frame[:, :, ::-1]) for frame in frames]
-    if extension == ".mp4":
-        height, width = bgr[0].shape[:2]
-        # mp4v wants even sizes.
-        even = (width - width % 2 or 2, height - height % 2 or 2)
-        writer = cv2.VideoWriter(str(file), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), even)
-        if not writer.isOpened():
-            raise InputError("OpenCV cannot write MP4 here (no encoder)", path=str(file))
-        try:
-            for frame in bgr:
-                writer.write(cv2.resize(frame, even) if frame.shape[1::-1] != even else frame)
-        finally:
-            writer.release()
-    else:
-        animation = cv2.Animation()
-        animation.frames = bgr
-        animation.durations = [max(1, round(1000.0 / fps))] * len(bgr)
-        if not cv2.imwriteanimation(str(file), animation):
-            raise InputError(f"OpenCV could not encode a {extension} animation", path=str(file))
-    if not file.exists() or file.stat().st_size == 0:
-        raise InputError("the preview was not written", path=str(file))
+    # OpenCV's writers write in place: they get a temporary name (same extension, so the
+    # same encoder) that is renamed over the final name only once complete, so Ctrl-C or
+    # a crash never leaves a truncated preview under the final name.
+    with atomic_output(file) as temporary:
+        if extension == ".mp4":
+            _write_mp4(temporary, bgr, fps, shown=file)
+        else:
+            animation = cv2.Animation()
+            animation.frames = bgr
+            animation.durations = [max(1, round(1000.0 / fps))] * len(bgr)
+            if not cv2.imwriteanimation(str(temporary), animation):
+                raise InputError(f"OpenCV could not encode a {extension} animation", path=str(file))
     return file
+
+
+def _write_mp4(path: Path, bgr: list[NDArray[np.uint8]], fps: float, *, shown: Path) -> None:
+    height, width = bgr[0].shape[:2]
+    # mp4v wants even sizes.
+    even = (width - width % 2 or 2, height - height % 2 or 2)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), even)
+    if not writer.isOpened():
+        raise InputError("OpenCV cannot write MP4 here (no encoder)", path=str(shown))
+    try:
+        for frame in bgr:
+            writer.write(cv2.resize(frame, even) if frame.shape[1::-1] != even else frame)
+    finally:
+        writer.release()

@@ -181,8 +181,13 @@ def parse_quilt_name(name: str | os.PathLike[str]) -> QuiltName | None:
     QuiltName | None
         ``columns, rows`` and ``aspect`` (None when the name has no ``a…`` part), and
         the stem before the ``qs`` tag (separator stripped); None when the name has no
-        ``qs{cols}x{rows}`` tag, or a tag with a zero count. The last tag wins when
-        there are several.
+        ``qs{cols}x{rows}`` tag. The last tag wins when there are several.
+
+    Raises
+    ------
+    InputError
+        The tag is impossible: a zero column or row count, or a zero aspect
+        (``_qs0x0a0``).
 
     Examples
     --------
@@ -197,11 +202,22 @@ def parse_quilt_name(name: str | os.PathLike[str]) -> QuiltName | None:
         return None
     match = matches[-1]
     columns, rows = int(match["columns"]), int(match["rows"])
+    tag = match.group(0)
+    # An impossible tag is a broken name, not a missing one: falling back to another
+    # layout (a profile's preset) would cut the image into the wrong views silently.
     if columns < 1 or rows < 1:
-        return None
+        raise InputError(
+            f"the quilt name tag '{tag}' is impossible: {columns}x{rows} tiles "
+            "(columns and rows must be at least 1)",
+            path=str(name),
+        )
     aspect = float(match["aspect"]) if match["aspect"] else None
     if aspect is not None and aspect <= 0:
-        aspect = None
+        raise InputError(
+            f"the quilt name tag '{tag}' is impossible: view aspect {aspect:g} "
+            "(it must be positive, e.g. a0.75)",
+            path=str(name),
+        )
     stem = base[: match.start()].rstrip("_-. ")
     return QuiltName(stem=stem, columns=columns, rows=rows, aspect=aspect)
 
@@ -528,8 +544,9 @@ def write_view_folder(
 
     if len(views) == 0:
         raise InputError("no views to write", path=str(folder))
-    directory = Path(folder)
-    directory.mkdir(parents=True, exist_ok=True)
+    from lfd.files import make_folder
+
+    directory = make_folder(folder)
     digits = max(2, len(str(len(views) - 1)))
     suffix = extension if extension.startswith(".") else f".{extension}"
     return [

@@ -23,6 +23,7 @@ Public API
 - :func:`check_not_input` ``(outputs, inputs, *, output_folders=()) -> None``
 - :func:`atomic_write_bytes` ``(path, data) -> Path``
 - :func:`atomic_output` ``(path) -> ContextManager[Path]``
+- :func:`make_folder` ``(folder) -> Path``
 - :func:`describe_os_error` ``(error) -> str``
 """
 
@@ -45,6 +46,7 @@ __all__ = [
     "atomic_write_bytes",
     "check_not_input",
     "describe_os_error",
+    "make_folder",
     "read_regular_file",
 ]
 
@@ -229,6 +231,28 @@ def check_not_input(
                     "refusing to overwrite it (choose another output folder)",
                     path=str(file),
                 )
+
+
+def make_folder(folder: PathLike) -> Path:
+    """Create a folder and its parents (an existing folder is fine).
+
+    Raises
+    ------
+    InputError
+        A part of the path is a file, or the folder cannot be created (read-only,
+        immutable, permission, name too long): one line naming the folder and why.
+    """
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        existing = next((part for part in (path, *path.parents) if part.exists()), None)
+        if existing is not None and not existing.is_dir():
+            problem = f"a part of the path is a file, not a folder ({existing})"
+        else:
+            problem = describe_os_error(error)
+        raise InputError(f"cannot create the folder: {problem}", path=str(path)) from None
+    return path
 
 
 def _temporary_name(final: Path) -> Path:

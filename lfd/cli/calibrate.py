@@ -45,6 +45,8 @@ from pathlib import Path
 
 import click
 
+from lfd.cli.options import FiniteFloat
+
 __all__ = ["calibrate"]
 
 
@@ -68,9 +70,21 @@ __all__ = ["calibrate"]
     is_flag=True,
     help="Live, simulated camera only: no window (the simulated camera is told the frames).",
 )
-@click.option("--passes", default=2, show_default=True, help="Live: most lens passes (1-5).")
+@click.option(
+    "--passes",
+    type=click.IntRange(1, 5),
+    default=2,
+    show_default=True,
+    help="Live: most lens passes (1-5).",
+)
 @click.option("--tone/--no-tone", default=True, show_default=True, help="Live: measure tone.")
-@click.option("--tone-levels", default=16, show_default=True, help="Live: codes per tone ramp.")
+@click.option(
+    "--tone-levels",
+    type=click.IntRange(3, 256),
+    default=16,
+    show_default=True,
+    help="Live: codes per tone ramp (3-256).",
+)
 @click.option(
     "--camera-curve",
     "live_curve",
@@ -84,7 +98,13 @@ __all__ = ["calibrate"]
 @click.option(
     "--report", "live_report", type=click.Path(dir_okay=False, path_type=Path), help="Live: JSON."
 )
-@click.option("--settle", default=0.3, show_default=True, help="Live: seconds per frame on screen.")
+@click.option(
+    "--settle",
+    type=FiniteFloat(0, 60),
+    default=0.3,
+    show_default=True,
+    help="Live: seconds per frame on screen (0-60).",
+)
 @click.option("--sim-set", "sim_camera", multiple=True, metavar="KEY=VALUE")
 @click.option("--sim-optic", "sim_optics", multiple=True, metavar="KEY=VALUE")
 @click.pass_context
@@ -133,6 +153,13 @@ def calibrate(
     )  # fmt: skip
 
 
+def _check_outputs(outputs: list[Path | None], inputs: list[str | Path | None]) -> None:
+    """Refuse, before any work, an output that is an input (a profile, a pattern, a photo)."""
+    from lfd.files import check_not_input
+
+    check_not_input(outputs, inputs)
+
+
 def _live(
     camera_source: str,
     profile_name: str,
@@ -164,6 +191,7 @@ def _live(
     from lfd.profiles import ProfileStore, resolve_profile, save_profile_file
     from lfd.profiles.io import atomic_write_text
 
+    _check_outputs([out_file, cube_file, report_file], [profile_name])
     profile = resolve_profile(profile_name)
     serial = serial or profile.identity.serial
     if store and not serial:
@@ -257,7 +285,13 @@ def _live(
     "--profile", "profile_name", required=True, help="Assumed profile (path, serial, model)."
 )
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
-@click.option("--steps", default=4, show_default=True, help="Phase shifts per fringe set (3-16).")
+@click.option(
+    "--steps",
+    type=click.IntRange(3, 16),
+    default=4,
+    show_default=True,
+    help="Phase shifts per fringe set (3-16).",
+)
 @click.option(
     "--encoding", default="gamma:2.2", show_default=True, help="Assumed panel tone curve."
 )
@@ -363,17 +397,17 @@ def simulate_command(
 @click.option(
     "--camera-offset",
     nargs=2,
-    type=float,
+    type=FiniteFloat(-1e4, 1e4),
     default=None,
     metavar="X Y",
-    help="Camera offset from the panel's normal, mm.",
+    help="Camera offset from the panel's normal, mm (each within ±1e4).",
 )
 @click.option(
     "--camera-distance",
-    type=float,
+    type=FiniteFloat(0, 1e5, min_open=True),
     default=None,
     metavar="MM",
-    help="Camera distance, mm (default nominal).",
+    help="Camera distance, mm, 0 < MM <= 1e5 (default nominal).",
 )
 @click.option("--serial", default=None, help="Serial of the unit (a template has none).")
 @click.option(
@@ -395,6 +429,7 @@ def solve_command(
     report_file: Path | None,
 ) -> None:
     """Solve pitch, slope and center from CAPTURES of the PATTERNS; write a new profile."""
+    _check_outputs([out_file, report_file], [profile_name, patterns_dir, captures_dir])
     from calibration.solve import solve_lens_from_folders
     from calibration.viewpoint import Viewpoint
     from lfd.errors import InputError
@@ -451,7 +486,13 @@ def tone_group() -> None:
 @tone_group.command("patterns")
 @click.option("--profile", "profile_name", required=True, help="The panel's profile.")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
-@click.option("--levels", default=16, show_default=True, help="Codes per ramp (3-256).")
+@click.option(
+    "--levels",
+    type=click.IntRange(3, 256),
+    default=16,
+    show_default=True,
+    help="Codes per ramp (3-256).",
+)
 @click.option("--no-brackets", is_flag=True, help="No bracketing frames (camera curve known).")
 @click.option(
     "--compensate",
@@ -565,6 +606,7 @@ def tone_solve_command(
     report_file: Path | None,
 ) -> None:
     """Solve each channel's tone response; write PROFILE with it (and a .cube LUT)."""
+    _check_outputs([out_file, cube_file, report_file], [profile_name, patterns_dir, captures_dir])
     from calibration.tone import solve_tone_from_folders, tone_to_profile, write_tone_cube
     from lfd.errors import InputError
     from lfd.profiles import resolve_profile, save_profile_file
@@ -610,6 +652,7 @@ def tone_verify_command(
     from lfd.errors import InputError
     from lfd.profiles import resolve_profile, save_profile_file
 
+    _check_outputs([out_file], [profile_name, patterns_dir, captures_dir])
     profile = resolve_profile(profile_name)
     if profile.colour is None:
         raise InputError(f"{profile_name} has no measured tone to verify")

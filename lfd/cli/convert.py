@@ -26,6 +26,7 @@ from typing import Any
 import click
 
 from lfd.cli.convert_video import RoutesVideo
+from lfd.cli.options import FiniteFloat
 
 __all__ = ["convert", "progress_display"]
 
@@ -68,6 +69,52 @@ def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
         bar.stop()
 
 
+def _check_outputs(
+    input_path: Path,
+    depth_path: Path | None,
+    profile_name: str,
+    out_path: Path,
+    quilt_path: Path | None,
+    views_dir: Path | None,
+    preview_path: Path | None,
+    rgbd_path: Path | None,
+) -> None:
+    """Refuse, before any work, outputs that would overwrite an input or each other."""
+    import re
+
+    from conversion.imageio import WRITE_EXTENSIONS
+    from conversion.preview import PREVIEW_EXTENSIONS
+    from conversion.quilt import parse_quilt_name
+    from lfd.errors import InputError
+    from lfd.files import check_not_input
+
+    # Formats first: a typo must not cost a whole conversion (and leave half the outputs).
+    for path in (out_path, rgbd_path):
+        if path is not None and path.suffix.lower() not in WRITE_EXTENSIONS:
+            known = ", ".join(sorted(WRITE_EXTENSIONS))
+            raise InputError(f"unknown output format (use {known})", path=str(path))
+    if preview_path is not None and preview_path.suffix.lower() not in PREVIEW_EXTENSIONS:
+        raise InputError(
+            f"a preview is {', '.join(PREVIEW_EXTENSIONS)}, not {preview_path.suffix or 'no extension'}",
+            path=str(preview_path),
+        )
+
+    folders: list[tuple[Path | None, str]] = [(views_dir, r"(view|mask)_\d+\.png")]
+    quilt_file = quilt_path
+    if quilt_path is not None and (quilt_path.is_dir() or not quilt_path.suffix):
+        # The quilt gets its standard name in that folder: {panel stem}_qs...
+        folders.append((quilt_path, re.escape(out_path.stem) + r"_qs\d+x\d+.*"))
+        quilt_file = None
+    elif quilt_path is not None and parse_quilt_name(quilt_path) is None:
+        folders.append((quilt_path.parent, re.escape(quilt_path.stem) + r"_qs\d+x\d+.*"))
+        quilt_file = None
+    check_not_input(
+        [out_path, quilt_file, preview_path, rgbd_path],
+        [input_path, depth_path, profile_name],
+        output_folders=folders,
+    )
+
+
 @click.command(cls=RoutesVideo)  # a video INPUT goes to lfd/cli/convert_video.py
 @click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
@@ -108,7 +155,12 @@ def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
 @click.option(
     "--depth-kind", type=click.Choice(DEPTH_KIND_NAMES), default="inverse", show_default=True
 )
-@click.option("--depth-invalid", type=float, default=None, help="Depth value meaning unknown.")
+@click.option(
+    "--depth-invalid",
+    type=FiniteFloat(),
+    default=None,
+    help="Depth value meaning unknown (any finite number).",
+)
 @click.option(
     "--depth-model",
     type=click.Choice(DEPTH_MODEL_NAMES),
@@ -144,10 +196,10 @@ def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
 )
 @click.option(
     "--depthiness",
-    type=click.FloatRange(min=0),
+    type=FiniteFloat(0, 100),
     default=1.0,
     show_default=True,
-    help="Scales the depth range.",
+    help="Scales the depth range (0-100).",
 )
 @click.option("--fit", type=click.Choice(["cover", "contain"]), default="cover", show_default=True)
 @click.option(
@@ -185,12 +237,16 @@ def convert(
     rgbd_path: Path | None,
 ) -> None:
     """Convert a 2D picture (and its depth) into a panel image and a quilt."""
-    from conversion.pipeline import convert as run_convert
-    from conversion.pipeline import write_conversion
     from lfd.errors import InputError
 
     if rgbd_input and depth_path is not None:
         raise InputError("give either --rgbd-input or --depth, not both")
+    _check_outputs(input_path, depth_path, profile_name, out_path, quilt_path, views_dir,
+                   preview_path, rgbd_path)  # fmt: skip
+    # The pipeline (numba kernels) loads only once the arguments are known to be good.
+    from conversion.pipeline import convert as run_convert
+    from conversion.pipeline import write_conversion
+
     started = time.perf_counter()
     image: Any = input_path
     depth: Any = depth_path

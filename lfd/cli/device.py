@@ -12,7 +12,11 @@ from typing import Any
 
 import click
 
+from lfd.cli.options import MAX_TIMEOUT_S, FiniteFloat
 from lfd.errors import LfdError, LfdPermissionError
+
+#: ``--timeout``: seconds to wait for each reply, more than 0 and at most MAX_TIMEOUT_S.
+TIMEOUT_TYPE = FiniteFloat(0, MAX_TIMEOUT_S, min_open=True)
 
 
 def _monitor_json(match: Any) -> dict[str, Any] | None:
@@ -107,7 +111,11 @@ def _report_error(url: str, error: LfdError) -> None:
 )
 @click.option("--no-monitors", is_flag=True, help="Skip finding the monitor each panel drives.")
 @click.option(
-    "--timeout", "reply_timeout", type=float, default=None, help="Seconds to wait for each reply."
+    "--timeout",
+    "reply_timeout",
+    type=TIMEOUT_TYPE,
+    default=None,
+    help=f"Seconds to wait for each reply (0 < s <= {MAX_TIMEOUT_S:g}).",
 )
 def detect(
     as_json: bool,
@@ -171,7 +179,11 @@ def detect(
     help="Attach an emulated panel first (see lfd detect --help).",
 )
 @click.option(
-    "--timeout", "reply_timeout", type=float, default=None, help="Seconds to wait for each reply."
+    "--timeout",
+    "reply_timeout",
+    type=TIMEOUT_TYPE,
+    default=None,
+    help=f"Seconds to wait for each reply (0 < s <= {MAX_TIMEOUT_S:g}).",
 )
 def info(
     url: str, as_json: bool, fmt: str, emulate: tuple[str, ...], reply_timeout: float | None

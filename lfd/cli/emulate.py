@@ -14,6 +14,8 @@ from pathlib import Path
 
 import click
 
+from lfd.cli.options import MAX_SECONDS, FiniteFloat
+
 
 @click.group()
 def emulate() -> None:
@@ -40,9 +42,9 @@ def emulate() -> None:
 )
 @click.option(
     "--seconds",
-    type=float,
+    type=FiniteFloat(0, MAX_SECONDS),
     default=None,
-    help="Stop after this many seconds (default: until Ctrl-C or SIGTERM).",
+    help=f"Stop after this many seconds, 0 to {MAX_SECONDS:g} (default: until Ctrl-C or SIGTERM).",
 )
 def serial_command(
     profile_name: str, serial: str | None, faults_file: Path | None, seconds: float | None

@@ -212,8 +212,8 @@ def _read_input(
     show_default=True,
     help="nearest: one view per subpixel; linear: blend the two nearest views.",
 )
-@click.option("--cols", type=click.IntRange(min=1), help="Quilt columns (with --rows).")
-@click.option("--rows", type=click.IntRange(min=1), help="Quilt rows (with --cols).")
+@click.option("--cols", type=click.IntRange(1, 256), help="Quilt columns, 1-256 (with --rows).")
+@click.option("--rows", type=click.IntRange(1, 256), help="Quilt rows, 1-256 (with --cols).")
 @click.option(
     "--method",
     type=click.Choice(METHOD_NAMES),
@@ -241,6 +241,9 @@ def interlace(
     if output.suffix.lower() not in WRITE_EXTENSIONS:
         known = ", ".join(sorted(WRITE_EXTENSIONS))
         raise InputError(f"unknown output format (use {known})", path=str(output))
+    from lfd.files import check_not_input
+
+    check_not_input([output], [input_path, profile_name])
     started = time.perf_counter()
     with delayed_status(f"interlacing {input_path.name}"):
         params, preset, tone = load_profile(profile_name)

@@ -21,7 +21,7 @@ from lfd.profiles import (
     save_profile_file,
     templates_dir,
 )
-from lfd.profiles.model import DisplayProfile, Provenance
+from lfd.profiles.model import DisplayProfile, Provenance, profile_from_dict
 
 FORMAT_CHOICE = click.Choice(["lfd", "looking-glass"])
 
@@ -114,9 +114,11 @@ def import_command(file: Path, serial: str | None, as_json: bool) -> None:
     """Import a profile (visual.json or lfd JSON) into the user store, keyed by serial."""
     profile = load_profile_file(file)
     if serial:
-        profile = profile.model_copy(
-            update={"identity": profile.identity.model_copy(update={"serial": serial})}
-        )
+        # Validated like any profile (model_copy would skip validation: a 20 000-character
+        # serial would be stored, then be invalid to every reader).
+        document = profile.model_dump()
+        document["identity"]["serial"] = serial
+        profile = profile_from_dict(document, source=f"{file} with --serial")
     unit_serial = profile.identity.serial or ""
     model = model_from_serial(unit_serial)
     if not unit_serial.strip() or (
@@ -157,6 +159,10 @@ def export_command(name: str, fmt: str, output: Path | None) -> None:
     if output is None:
         click.echo(dumps_profile(profile, fmt), nl=False)  # type: ignore[arg-type]
     else:
+        from lfd.files import check_not_input
+
+        store_file = ProfileStore().path_for(name) if name.strip() else None
+        check_not_input([output], [name, store_file])
         save_profile_file(profile, output, fmt)  # type: ignore[arg-type]
         click.echo(f"wrote {output}", err=True)
 

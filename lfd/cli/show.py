@@ -11,6 +11,8 @@ from pathlib import Path
 
 import click
 
+from lfd.cli.options import MAX_SECONDS, FiniteFloat
+
 __all__ = ["show"]
 
 
@@ -27,9 +29,10 @@ __all__ = ["show"]
 )
 @click.option(
     "--seconds",
-    type=click.FloatRange(min=0),
+    type=FiniteFloat(0, MAX_SECONDS),
     default=None,
-    help="Close after this many seconds (kiosks, tests); default: until a key press.",
+    help=f"Close after this many seconds, 0 to {MAX_SECONDS:g} (kiosks, tests); default: "
+    "until a key press.",
 )
 @click.option(
     "--allow-mismatch",

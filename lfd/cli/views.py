@@ -18,6 +18,7 @@ from pathlib import Path
 
 import click
 
+from lfd.cli.options import FiniteFloat
 from lfd.errors import InputError
 
 __all__ = ["parse_positions", "views"]
@@ -65,17 +66,22 @@ def parse_positions(text: str) -> list[float]:
 )
 @click.option(
     "--disparity-scale",
-    type=float,
+    type=FiniteFloat(-1e6, 1e6),
     default=1.0,
     show_default=True,
-    help="disparity: pixels per unit of position per depth value.",
+    help="disparity: pixels per unit of position per depth value (|S| <= 1e6).",
 )
-@click.option("--fx", type=float, default=None, help="metric/inverse: focal length, pixels.")
+@click.option(
+    "--fx",
+    type=FiniteFloat(0, 1e7, min_open=True),
+    default=None,
+    help="metric/inverse: focal length, pixels (0 < fx <= 1e7).",
+)
 @click.option(
     "--focal-distance",
-    type=float,
+    type=FiniteFloat(0, 1e12, min_open=True),
     default=None,
-    help="metric/inverse: depth of the focal plane (no motion), scene units.",
+    help="metric/inverse: depth of the focal plane (no motion), scene units (> 0).",
 )
 @click.option(
     "--positions",
@@ -100,7 +106,10 @@ def parse_positions(text: str) -> list[float]:
     help="How holes are filled.",
 )
 @click.option(
-    "--depth-invalid", type=float, default=None, help="Depth value meaning unknown (Middlebury: 0)."
+    "--depth-invalid",
+    type=FiniteFloat(),
+    default=None,
+    help="Depth value meaning unknown (Middlebury: 0; any finite number).",
 )
 def views(
     image: Path,
@@ -119,8 +128,10 @@ def views(
 
     from conversion.pipeline import render_views
     from conversion.quilt import write_view_folder
+    from lfd.files import check_not_input
 
     positions = parse_positions(positions_text)
+    check_not_input([], [image, depth_path], output_folders=[(out_dir, r"(view|mask)_\d+\.png")])
     started = time.perf_counter()
     result = render_views(
         image,

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Literal
 
 from lfd.errors import InputError, ProfileError, StoreError
-from lfd.files import atomic_write_bytes, describe_os_error, read_regular_file
+from lfd.files import atomic_write_bytes, make_folder, read_regular_file
 from lfd.profiles.jsontext import decode_json_object
 from lfd.profiles.looking_glass import dumps_visual_json, is_visual_json, profile_from_visual_json
 from lfd.profiles.model import DisplayProfile, profile_from_dict
@@ -86,15 +86,10 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     """
     path = Path(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise StoreError(
-            f"cannot write {path}: {describe_os_error(error)}", path=str(path)
-        ) from None
-    try:
+        make_folder(path.parent)
         atomic_write_bytes(path, text.encode("utf-8"))
     except InputError as error:
-        raise StoreError(f"{path}: {error.problem}", path=str(path)) from None
+        raise StoreError(f"cannot write {path}: {error.message}", path=str(path)) from None
 
 
 def save_profile_file(

@@ -357,7 +357,8 @@ def profile_error_from_validation(error: ValidationError, *, source: str | None)
     if message.startswith("Value error, "):
         message = message[len("Value error, ") :]
     message = message[0].lower() + message[1:] if message else "invalid"
-    if "input" in first and first["type"] not in ("missing", "extra_forbidden"):
+    # A whole-model check (loc empty) has the whole document as its input: not shown.
+    if "input" in first and first["loc"] and first["type"] not in ("missing", "extra_forbidden"):
         shown = repr(first["input"])
         if len(shown) > 60:
             shown = shown[:57] + "..."

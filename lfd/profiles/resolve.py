@@ -21,6 +21,15 @@ from lfd.profiles.store import ProfileStore
 __all__ = ["resolve_profile"]
 
 
+def _is_file(name: str) -> bool:
+    # A serial may be longer than a file name can be (ENAMETOOLONG) or hold a NUL:
+    # then it is not a path, and resolution goes on to the store.
+    try:
+        return Path(name).expanduser().is_file()
+    except (OSError, ValueError):
+        return False
+
+
 def resolve_profile(name: str, *, store: ProfileStore | None = None) -> DisplayProfile:
     """The profile a name refers to (path, stored serial, model id, serial prefix).
 
@@ -32,9 +41,8 @@ def resolve_profile(name: str, *, store: ProfileStore | None = None) -> DisplayP
         The name is a file, but not a valid profile.
     """
     name = name.strip()
-    path = Path(name).expanduser()
-    if name and path.is_file():
-        return load_profile_file(path)
+    if name and _is_file(name):
+        return load_profile_file(Path(name).expanduser())
     store = store or ProfileStore()
     if name in store:
         return store.load(name)

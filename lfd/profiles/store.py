@@ -102,6 +102,28 @@ def serial_to_key(serial: str) -> str:
     return key
 
 
+def _load_keyed(path: Path) -> DisplayProfile:
+    """A store file's profile, checked to be the unit its file name says.
+
+    Raises
+    ------
+    ProfileError
+        Invalid, or its serial's key is not the file name (a file copied or renamed by
+        hand under another unit's serial would otherwise be served as that unit).
+    """
+    profile = load_profile_file(path)
+    serial = profile.identity.serial or ""
+    if not serial.strip() or serial_to_key(serial) != path.stem:
+        shown = serial if len(serial) <= 60 else serial[:57] + "..."
+        raise ProfileError(
+            f"holds the profile of serial '{shown}', not of the unit its name says "
+            f"({path.stem}): copied or renamed by hand? Re-import it with lfd profiles import",
+            field="identity.serial",
+            source=str(path),
+        )
+    return profile
+
+
 class ProfileStore:
     """The per-unit profile store at ``root`` (default :func:`default_store_dir`)."""
 
@@ -133,7 +155,7 @@ class ProfileStore:
         path = self.path_for(serial)
         if not path.is_file():
             raise ProfileNotFoundError(serial, available=self.serials())
-        return load_profile_file(path)
+        return _load_keyed(path)
 
     def serials(self) -> list[str]:
         """Serials of every stored unit (read from the files, not the keys), sorted."""
@@ -144,7 +166,7 @@ class ProfileStore:
         found = []
         for path in sorted(self.root.glob("*.json")) if self.root.is_dir() else []:
             try:
-                found.append(load_profile_file(path))
+                found.append(_load_keyed(path))
             except ProfileError:
                 continue
         return found
@@ -154,7 +176,7 @@ class ProfileStore:
         bad = []
         for path in sorted(self.root.glob("*.json")) if self.root.is_dir() else []:
             try:
-                load_profile_file(path)
+                _load_keyed(path)
             except ProfileError as error:
                 bad.append((path, str(error)))
         return bad

@@ -43,11 +43,24 @@ def test_parse_quilt_name(name: str, expected: QuiltName) -> None:
     assert parse_quilt_name(name) == expected
 
 
-@pytest.mark.parametrize(
-    "name", ["photo.png", "myqs5x9.png", "x_qs0x9.png", "x_qs5x9abc.png", "x_qs5.png"]
-)
+@pytest.mark.parametrize("name", ["photo.png", "myqs5x9.png", "x_qs5x9abc.png", "x_qs5.png"])
 def test_names_without_a_layout(name: str) -> None:
     assert parse_quilt_name(name) is None
+
+
+@pytest.mark.parametrize(
+    ("name", "reason"),
+    [
+        ("x_qs0x9.png", "0x9 tiles"),
+        ("x_qs0x0a0.png", "0x0 tiles"),
+        ("x_qs5x9a0.png", "aspect 0"),
+        ("x_qs5x9a0.0.png", "aspect 0"),
+    ],
+)
+def test_impossible_tags_are_refused_with_the_reason(name: str, reason: str) -> None:
+    with pytest.raises(InputError, match=reason) as caught:
+        parse_quilt_name(name)
+    assert "impossible" in str(caught.value) and name in str(caught.value)
 
 
 @given(
