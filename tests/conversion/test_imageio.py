@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conversion.imageio import read_image, write_image
+from conversion.imageio import declared_image_size, read_image, write_image
 from lfd.errors import InputError
 
 
@@ -137,3 +137,62 @@ def test_failed_write_keeps_the_old_file(tmp_path: Path, monkeypatch: pytest.Mon
         write_image(target, np.zeros((9, 9, 3), np.uint8))
     assert target.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["out.png"]  # temp file removed
+
+
+@pytest.mark.parametrize("extension", [".png", ".jpg", ".webp", ".tif", ".bmp"])
+def test_declared_size_equals_the_decoded_size_on_random_images(extension: str) -> None:
+    # The header parser (no decoding) against the plain reference: decode and look.
+    rng = np.random.default_rng(abs(hash(extension)) % 2**32)
+    for _ in range(12):
+        height, width = (int(v) for v in rng.integers(1, 300, 2))
+        channels = int(rng.choice([1, 3, 4] if extension in (".png", ".tif", ".webp") else [1, 3]))
+        image = rng.integers(0, 255, (height, width, channels), dtype=np.uint8)
+        params = (
+            [cv2.IMWRITE_WEBP_QUALITY, 101] if extension == ".webp" and rng.random() < 0.5 else []
+        )
+        ok, encoded = cv2.imencode(extension, image, params)
+        assert ok
+        data = encoded.tobytes()
+        decoded = cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED)
+        assert declared_image_size(data) == (decoded.shape[1], decoded.shape[0]), (
+            extension,
+            width,
+            height,
+        )
+
+
+def test_garbage_and_cut_headers_declare_nothing() -> None:
+    rng = np.random.default_rng(7)
+    for size in (0, 1, 7, 30, 200):
+        assert declared_image_size(rng.bytes(size).replace(b"\x89P", b"..")) is None
+    _, encoded = cv2.imencode(".jpg", np.zeros((4, 4, 3), np.uint8))
+    assert declared_image_size(encoded.tobytes()[:40]) is None  # cut before the frame header
+    assert declared_image_size(b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0") is None
+
+
+def test_a_header_claiming_a_huge_image_is_refused_before_decoding(tmp_path: Path) -> None:
+    import struct
+    import time
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    header = struct.pack(">IIBBBBB", 100_000, 100_000, 8, 2, 0, 0, 0)
+    bomb = tmp_path / "bomb.png"
+    bomb.write_bytes(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", zlib.compress(b"\0" * 1_000_000, 9))
+        + chunk(b"IEND", b"")
+    )
+    started = time.perf_counter()
+    with pytest.raises(InputError, match=r"100000x100000 \(10000 MP\), over the 100 MP limit"):
+        read_image(bomb)
+    assert time.perf_counter() - started < 1.0
+    # An ordinary file still decodes.
+    _, encoded = cv2.imencode(".png", np.zeros((10, 10, 3), np.uint8))
+    (tmp_path / "small.png").write_bytes(encoded.tobytes())
+    assert read_image(tmp_path / "small.png").shape == (10, 10, 3)
