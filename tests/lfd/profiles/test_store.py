@@ -151,3 +151,28 @@ def test_concurrent_writers_and_readers(tmp_path: Path) -> None:
     assert len(store.history(serial)) == min(4 * rounds - 1, 20)
     for path in store.history(serial):
         json.loads(path.read_text())  # every kept version is complete
+
+
+def test_a_file_copied_under_another_serial_is_refused_and_not_listed(tmp_path: Path) -> None:
+    store = ProfileStore(tmp_path)
+    store.save(_unit("LKG-PAAAAA"))
+    # A hand copy: B's file name, A's profile inside.
+    (tmp_path / "LKG-PBBBBB.json").write_bytes((tmp_path / "LKG-PAAAAA.json").read_bytes())
+    assert "LKG-PBBBBB" in store  # the file is there ...
+    with pytest.raises(ProfileError, match="holds the profile of serial 'LKG-PAAAAA'"):
+        store.load("LKG-PBBBBB")  # ... but it is not B's profile
+    assert store.serials() == ["LKG-PAAAAA"]
+    assert [path.name for path, _ in store.check()] == ["LKG-PBBBBB.json"]
+    assert store.load("LKG-PAAAAA").identity.serial == "LKG-PAAAAA"
+
+
+def test_a_10000_character_serial_is_stored_and_found_by_name(tmp_path: Path) -> None:
+    from lfd.profiles import resolve_profile
+
+    serial = "LKG-P" + "7" * 9_995
+    store = ProfileStore(tmp_path)
+    path = store.save(_unit(serial, center=0.25))
+    assert len(path.name) < 255
+    found = resolve_profile(serial, store=store)  # not a path: ENAMETOOLONG is not an error
+    assert found.identity.serial == serial and found.lens.center == 0.25
+    assert store.serials() == [serial]
