@@ -735,6 +735,12 @@ class GpuInterlacer:
         self._dirty_tables = self._dirty_colour = True
         gl = self._gl
         self._vertex_array = int(gl.glGenVertexArrays(1))
+        # One sampler object on every unit: nearest, no mipmaps. It overrides each texture's
+        # own filter state, so an attached texture with the default mipmap filter and one
+        # level (incomplete by itself: texelFetch would read zeros) samples correctly.
+        self._sampler = int(gl.glGenSamplers(1))
+        for parameter in (gl.GL_TEXTURE_MIN_FILTER, gl.GL_TEXTURE_MAG_FILTER):
+            gl.glSamplerParameteri(self._sampler, parameter, gl.GL_NEAREST)
         # Compile the first variant now, so that a driver without GLSL 3.30 fails here.
         self._program_for(self._config(0.0))
         self._max_texture = int(gl.glGetIntegerv(gl.GL_MAX_TEXTURE_SIZE))
@@ -1089,6 +1095,7 @@ class GpuInterlacer:
             gl.glActiveTexture(gl.GL_TEXTURE0 + _UNITS[name])
             name_id = texture.id if isinstance(texture, _Texture) else int(texture or 0)
             gl.glBindTexture(target, name_id)
+            gl.glBindSampler(_UNITS[name], self._sampler)
         gl.glActiveTexture(gl.GL_TEXTURE0)
 
     def draw(self, target_size: tuple[int, int], *, mix: float = 0.0) -> None:
@@ -1146,6 +1153,8 @@ class GpuInterlacer:
         gl.glDrawArrays(gl.GL_TRIANGLES, 0, 3)
         gl.glBindVertexArray(0)
         gl.glUseProgram(0)
+        for unit in _UNITS.values():
+            gl.glBindSampler(unit, 0)  # the caller's texture units as they were
 
     def release(self) -> None:
         """Delete the GL objects this interlacer owns (idempotent; the context is current).
@@ -1160,6 +1169,9 @@ class GpuInterlacer:
         for name, table in getattr(self, "_tables", {}).items():
             _delete(gl, table)
             self._tables[name] = None
+        if getattr(self, "_sampler", 0):
+            gl.glDeleteSamplers(1, [self._sampler])
+            self._sampler = 0
         if getattr(self, "_vertex_array", 0):
             gl.glDeleteVertexArrays(1, [self._vertex_array])
             self._vertex_array = 0
