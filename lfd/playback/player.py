@@ -168,8 +168,10 @@ class Player:
     rgbd_renderer
         With the GPU interlacer, RGB-D views come from the GPU mesh renderer (``"gpu"``,
         :mod:`conversion.render.gpu_mesh`: the converter's splat rule and rig, background
-        stretched into holes) or the CPU converter (``"cpu"``: inpainted, about a second per
-        Portrait frame). The CPU interlacer always uses the CPU converter.
+        stretched into holes) or the CPU converter (``"cpu"``: inpainted, seconds per
+        Portrait frame on 2 cores). ``"auto"``: the mesh on a hardware GPU, the CPU converter
+        under a software rasteriser (llvmpipe), where it is faster. The CPU interlacer always
+        uses the CPU converter.
 
     Raises
     ------
@@ -187,15 +189,20 @@ class Player:
         interlacer: Interlacer = "auto",
         filter: str = "nearest",
         tone: bool = True,
-        rgbd_renderer: Literal["gpu", "cpu"] = "gpu",
+        rgbd_renderer: Literal["auto", "gpu", "cpu"] = "auto",
     ) -> None:
         from conversion.interlace import FILTERS
         from lfd.profiles import render_parameters
 
         if interlacer not in ("auto", "gpu", "cpu"):
             raise InputError(f"interlacer must be auto, gpu or cpu, not {interlacer!r}")
-        if rgbd_renderer not in ("gpu", "cpu"):
-            raise InputError(f"rgbd_renderer must be gpu or cpu, not {rgbd_renderer!r}")
+        if rgbd_renderer not in ("auto", "gpu", "cpu"):
+            raise InputError(f"rgbd_renderer must be auto, gpu or cpu, not {rgbd_renderer!r}")
+        info = window.gl_info
+        if rgbd_renderer == "auto":
+            # Measured (bench/play_bench.py): under llvmpipe the mesh of a Portrait's 48
+            # views (135 M vertices) draws ~7x slower than the CPU converter renders.
+            rgbd_renderer = "cpu" if info is None or info.is_software else "gpu"
         #: Who renders RGB-D views with the GPU interlacer: the GPU mesh or the CPU converter.
         self.rgbd_renderer = rgbd_renderer
         if filter not in FILTERS:
@@ -208,7 +215,6 @@ class Player:
         #: One-line remarks for the user (the CPU fallback, audio skipped, ...).
         self.notes: list[str] = []
         self.interlacer = self._choose_interlacer(interlacer)
-        info = window.gl_info
         self.stats = PlaybackStats(
             interlacer=self.interlacer, renderer=info.renderer if info else ""
         )

@@ -189,7 +189,8 @@ def test_rgbd_on_the_gpu_interlaces_the_gpu_renderers_views(
     frame = rgbd_frame(36, 24, 41)  # colour 36x24: cropped to the 0.75 view aspect, 18x24
     path = write_image(tmp_path / "photo.png", frame)
     with open_window() as window:
-        player = Player(window, profile, interlacer="gpu")
+        assert Player(window, profile).rgbd_renderer == "cpu"  # llvmpipe: the CPU is faster
+        player = Player(window, profile, interlacer="gpu", rgbd_renderer="gpu")
         player.play(open_media(path, panel_size=PANEL_SIZE), frames=1)
         captured = player.capture()
         player.release()

@@ -1,0 +1,392 @@
+"""Playback benchmark: ``lfd play``'s frame loop at Looking Glass Portrait size, speed and accuracy.
+
+::
+
+    python -m bench.play_bench [--seconds 5] [--clip ../shared/data/video/bigbuckbunny.mp4]
+                               [--frames 48] [--chart docs/playback_fps.png] [--json OUT.json]
+                               [--skip-hevc] [--skip-rgbd]
+
+Starts its own Xvfb (1536x2048, Mesa's llvmpipe) when ``DISPLAY`` is unset; with a display
+it uses the monitor of the Portrait's size (``--display``). Measures and prints; never a test.
+
+What it measures, all in one window at 1536x2048 (the Portrait panel):
+
+- **Floor**: llvmpipe's plain blit of a panel-size frame, the least a presentation costs
+  here: ``redraw`` (blit of the uploaded frame + swap, nothing uploaded) and ``present``
+  (upload + blit + swap). Median ms over 40 frames.
+- **Still quilt**: a 3360x3360 8x6 quilt (the Portrait preset) presented 40 times by the
+  player: the GPU interlacer's draw + swap (nothing uploaded), against the blit floor
+  (issue 9's target: within 2x).
+- **Playback**: a Portrait quilt video (3360x3360, 8x6 views, the shared Big Buck Bunny
+  frames resized into every tile, 30 fps, H.264 and HEVC yuv420p, made here with PyAV
+  through :class:`conversion.video_io.VideoWriter`) and an RGB-D video (colour 420x560 from
+  the same frames beside a moving depth blob) played for ``--seconds`` each (looping) with
+  the GPU interlacer (nearest, linear) and ``--cpu`` (numba): achieved fps, frames dropped,
+  frame-time p50 and p99, the decoder. Target (issue 9): >= 30 fps under llvmpipe on the
+  faster CPU model.
+- **Accuracy** of each interlacer setting: the share of subpixels of the presented panel
+  image (read back from the framebuffer) that differ from the float64 reference
+  interlacer on the still quilt, and the largest difference in code values.
+
+Speeds are also given as ratios to the blit floor measured in the same run, with the CPU
+model (``/proc/cpuinfo``) named; machines of this kind differ up to 3x.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bench.video_io_bench import DEFAULT_CLIP, PORTRAIT_PANEL, cpu_model, quilt_of, source_pictures
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_CHART = REPO / "docs" / "playback_fps.png"
+#: Rate of the videos made here, frames per second (the target is 30 fps).
+VIDEO_FPS = 30
+#: Frames measured for the floor and the still quilt.
+STILL_FRAMES = 40
+
+
+@dataclass
+class Case:
+    """One measured configuration."""
+
+    name: str
+    interlacer: str
+    filter: str
+    decoder: str
+    fps: float
+    frames_presented: int
+    frames_dropped: int
+    frame_ms_p50: float
+    frame_ms_p99: float
+    ratio_to_floor: float
+    error_share: float | None = None
+    error_max: int | None = None
+
+
+@contextmanager
+def display_for(width: int, height: int) -> Iterator[str]:
+    """``DISPLAY`` when set; else a private Xvfb of ``width x height`` (software GL)."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        raise SystemExit("no DISPLAY and no Xvfb (Debian package xvfb): nothing to draw on")
+    read_end, write_end = os.pipe()
+    process = subprocess.Popen(
+        [xvfb, "-displayfd", str(write_end), "-screen", "0", f"{width}x{height}x24", "-noreset"],
+        pass_fds=(write_end,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write_end)
+    try:
+        ready, _, _ = select.select([read_end], [], [], 20.0)
+        if not ready:
+            raise SystemExit("Xvfb did not start within 20 s")
+        number = os.read(read_end, 32).decode().strip()
+        os.environ.update(
+            DISPLAY=f":{number}", LIBGL_ALWAYS_SOFTWARE="1", __GLX_VENDOR_LIBRARY_NAME="mesa"
+        )
+        os.environ.pop("WAYLAND_DISPLAY", None)
+        yield os.environ["DISPLAY"]
+    finally:
+        os.close(read_end)
+        process.terminate()
+        process.wait(timeout=10)
+
+
+# --------------------------------------------------------------------------- media
+
+
+def make_quilt_video(path: Path, pictures: list[NDArray[np.uint8]], codec: str) -> Path:
+    """A 3360x3360 8x6 Portrait quilt video of the pictures (every tile the picture)."""
+    from conversion.video_io import VideoWriter
+
+    with VideoWriter(
+        path, width=3360, height=3360, fps=VIDEO_FPS, codec=codec, crf=20, preset="veryfast"
+    ) as writer:
+        for picture in pictures:
+            writer.write(quilt_of(picture, 3360, 3360, 8, 6))
+    return path
+
+
+def rgbd_picture(picture: NDArray[np.uint8], index: int) -> NDArray[np.uint8]:
+    """Colour 420x560 (a Portrait tile) beside a grey depth: a near blob moving on a ramp."""
+    import cv2
+
+    colour = cv2.resize(picture, (420, 560), interpolation=cv2.INTER_AREA)
+    ys, xs = np.mgrid[0:560, 0:420].astype(np.float32)
+    centre_x = 210 + 120 * np.sin(index / 8.0)
+    blob = np.exp(-((xs - centre_x) ** 2 + (ys - 280) ** 2) / (2 * 70.0**2))
+    depth = np.clip(60 + 60 * ys / 560 + 135 * blob, 0, 255).astype(np.uint8)
+    return np.concatenate([colour, np.repeat(depth[:, :, None], 3, axis=2)], axis=1)
+
+
+def make_rgbd_video(path: Path, pictures: list[NDArray[np.uint8]]) -> Path:
+    from conversion.video_io import VideoWriter
+
+    with VideoWriter(
+        path, width=840, height=560, fps=VIDEO_FPS, codec="h264", crf=18, preset="veryfast"
+    ) as writer:
+        for index, picture in enumerate(pictures):
+            writer.write(rgbd_picture(picture, index))
+    return path
+
+
+# --------------------------------------------------------------------------- measuring
+
+
+def median_ms(step, count: int) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(count):
+        start = time.perf_counter()
+        step()
+        times.append((time.perf_counter() - start) * 1000.0)
+    return float(np.median(times[2:]))  # the first draws compile llvmpipe's shaders
+
+
+def blit_floor(window, frame: NDArray[np.uint8]) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """``(redraw_ms, present_ms)``: blit + swap, and upload + blit + swap, of a panel frame."""
+    from lfd.output.window import BlitPass
+
+    window.set_pass(BlitPass())
+    window.present(frame)
+    redraw = median_ms(window.redraw, STILL_FRAMES)
+    present = median_ms(lambda: window.present(frame), STILL_FRAMES)
+    return redraw, present
+
+
+def interlace_error(captured: NDArray[np.uint8], expected: NDArray[np.uint8]) -> tuple[float, int]:
+    """Share of subpixels that differ, and the largest difference in code values."""
+    difference = np.abs(captured.astype(np.int16) - expected.astype(np.int16))
+    return float(np.count_nonzero(difference)) / difference.size, int(difference.max())
+
+
+def play_case(window, profile, source_path: Path, *, interlacer: str, filter: str, seconds: float):  # type: ignore[no-untyped-def]
+    from lfd.playback import Player, open_media
+
+    player = Player(window, profile, interlacer=interlacer, filter=filter)  # type: ignore[arg-type]
+    source = open_media(source_path, panel_size=PORTRAIT_PANEL)
+    result = player.play(source, seconds=seconds, loop=True)
+    player.release()
+    return player.stats, result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="playback per case, s")
+    parser.add_argument("--clip", type=Path, default=DEFAULT_CLIP)
+    parser.add_argument("--frames", type=int, default=48, help="frames per video made")
+    parser.add_argument("--chart", type=Path, default=DEFAULT_CHART)
+    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--display", default="auto", help="monitor (with a DISPLAY)")
+    parser.add_argument("--skip-hevc", action="store_true")
+    parser.add_argument("--skip-rgbd", action="store_true")
+    args = parser.parse_args(argv)
+
+    import av
+
+    from conversion.interlace.reference import interlace_reference
+    from conversion.quilt import QuiltLayout
+    from lfd.profiles import render_parameters, resolve_profile
+
+    profile = resolve_profile("lkg-portrait")
+    params = render_parameters(profile)
+    with tempfile.TemporaryDirectory(prefix="lfd-play-bench-") as folder_name:
+        folder = Path(folder_name)
+        started = time.perf_counter()
+        pictures = source_pictures(args.clip, args.frames)
+        videos = {"quilt h264": make_quilt_video(folder / "h264_qs8x6a0.75.mp4", pictures, "h264")}
+        if not args.skip_hevc and "libx265" in av.codecs_available:
+            videos["quilt hevc"] = make_quilt_video(
+                folder / "hevc_qs8x6a0.75.mp4", pictures, "hevc"
+            )
+        if not args.skip_rgbd:
+            videos["rgbd h264"] = make_rgbd_video(folder / "rgbd.mp4", pictures)
+        still = quilt_of(pictures[len(pictures) // 2], 3360, 3360, 8, 6)
+        still_path = folder / "still_qs8x6a0.75.png"
+        from conversion.imageio import write_image
+
+        write_image(still_path, still)
+        print(f"media made in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+        reference = interlace_reference(still, params, QuiltLayout(8, 6, 3360, 3360, 0.75))
+        reference_linear = interlace_reference(
+            still, params, QuiltLayout(8, 6, 3360, 3360, 0.75), filter="linear"
+        )
+        with display_for(*PORTRAIT_PANEL):
+            report = run_cases(args, profile, videos, still_path, reference, reference_linear)
+    print_report(report)
+    if args.json is not None:
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    if args.chart is not None:
+        draw_chart(report, args.chart)
+        print(f"chart: {args.chart}")
+    return 0
+
+
+def run_cases(args, profile, videos, still_path, reference, reference_linear) -> dict:  # type: ignore[no-untyped-def]
+    from lfd.output.screens import list_monitors, select_monitor
+    from lfd.output.window import PanelWindow
+    from lfd.playback import Player, open_media
+
+    monitor = select_monitor(list_monitors(), args.display, image_size=PORTRAIT_PANEL)
+    settings = [("gpu", "nearest"), ("gpu", "linear"), ("cpu", "nearest")]
+    still_settings = [*settings, ("cpu", "linear")]
+    cases: list[Case] = []
+    with PanelWindow(monitor, title="lfd play bench") as window:
+        info = window.gl_info
+        renderer = f"{info.renderer} (OpenGL {info.version})" if info else "unknown"
+        redraw_ms, present_ms = blit_floor(window, reference)
+        errors: dict[tuple[str, str], tuple[float, int]] = {}
+        still_ms: dict[tuple[str, str], float] = {}
+        for interlacer, filter_name in still_settings:
+            player = Player(window, profile, interlacer=interlacer, filter=filter_name)  # type: ignore[arg-type]
+            player.play(open_media(still_path, panel_size=PORTRAIT_PANEL), frames=STILL_FRAMES)
+            still_ms[interlacer, filter_name] = player.stats.frame_ms_p50
+            expected = reference if filter_name == "nearest" else reference_linear
+            errors[interlacer, filter_name] = interlace_error(player.capture(), expected)
+            player.release()
+        for name, path in videos.items():
+            for interlacer, filter_name in settings:
+                if name.startswith("rgbd") and filter_name == "linear":
+                    continue
+                stats, _ = play_case(
+                    window,
+                    profile,
+                    path,
+                    interlacer=interlacer,
+                    filter=filter_name,
+                    seconds=args.seconds,
+                )
+                share, largest = errors[interlacer, filter_name]
+                cases.append(
+                    Case(
+                        name=name,
+                        interlacer=interlacer,
+                        filter=filter_name,
+                        decoder=stats.decoder,
+                        fps=round(stats.fps, 2),
+                        frames_presented=stats.frames_presented,
+                        frames_dropped=stats.frames_dropped,
+                        frame_ms_p50=round(stats.frame_ms_p50, 2),
+                        frame_ms_p99=round(stats.frame_ms_p99, 2),
+                        ratio_to_floor=round(stats.frame_ms_p50 / redraw_ms, 2),
+                        error_share=share,
+                        error_max=largest,
+                    )
+                )
+                print(f"  {cases[-1]}", file=sys.stderr)
+    with open("/proc/loadavg", encoding="ascii") as load:
+        load_average = float(load.read().split()[0])
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "load_average_1min": load_average,
+        "date": time.strftime("%Y-%m-%d"),
+        "renderer": renderer,
+        "seconds_per_case": args.seconds,
+        "floor": {"redraw_ms": round(redraw_ms, 2), "present_ms": round(present_ms, 2)},
+        "still_quilt": {
+            f"{interlacer} {filter_name}": {
+                "frame_ms_p50": round(still_ms[interlacer, filter_name], 2),
+                "ratio_to_blit": round(still_ms[interlacer, filter_name] / redraw_ms, 2),
+                "error_share": errors[interlacer, filter_name][0],
+                "error_max": errors[interlacer, filter_name][1],
+            }
+            for interlacer, filter_name in still_settings
+        },
+        "cases": [asdict(case) for case in cases],
+    }
+
+
+def print_report(report: dict) -> None:  # type: ignore[type-arg]
+    print(f"CPU: {report['cpu']}, {report['cores']} cores; renderer {report['renderer']}")
+    print(f"date {report['date']}, 1-min load average {report['load_average_1min']:.2f}")
+    floor = report["floor"]
+    print(
+        f"floor (1536x2048 frame): blit + swap {floor['redraw_ms']:.2f} ms, "
+        f"upload + blit + swap {floor['present_ms']:.2f} ms"
+    )
+    print("still 3360x3360 8x6 quilt, draw + swap (p50), x blit, subpixels != reference:")
+    for name, row in report["still_quilt"].items():
+        print(
+            f"  {name:12} {row['frame_ms_p50']:8.2f} ms  {row['ratio_to_blit']:5.2f}x  "
+            f"{100 * row['error_share']:.4f} % (max {row['error_max']})"
+        )
+    print(
+        f"playback, {report['seconds_per_case']:g} s per case (video {VIDEO_FPS} fps; p50/p99 "
+        "frame ms; x = p50 / blit floor):"
+    )
+    for case in report["cases"]:
+        print(
+            f"  {case['name']:10} {case['interlacer']} {case['filter']:7} {case['fps']:6.1f} fps "
+            f"dropped {case['frames_dropped']:4d} of "
+            f"{case['frames_presented'] + case['frames_dropped']:4d}  "
+            f"{case['frame_ms_p50']:7.1f} / {case['frame_ms_p99']:7.1f} ms  "
+            f"{case['ratio_to_floor']:5.1f}x  {case['decoder']}"
+        )
+
+
+def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
+    """Achieved fps against interlacing error, one point per playback case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7.5, 4.8))
+    markers = {"quilt h264": "o", "quilt hevc": "s", "rgbd h264": "^"}
+    colours = {"gpu nearest": "tab:blue", "gpu linear": "tab:orange", "cpu nearest": "tab:green"}
+    for case in report["cases"]:
+        setting = f"{case['interlacer']} {case['filter']}"
+        error = 100 * (case["error_share"] or 0.0)
+        axis.scatter(
+            error,
+            case["fps"],
+            marker=markers.get(case["name"], "x"),
+            color=colours.get(setting, "black"),
+            s=60,
+            label=f"{case['name']}, {setting}",
+        )
+    axis.axhline(30, color="grey", linestyle="--", linewidth=1)
+    axis.text(0.002, 30.5, "target 30 fps", color="grey", fontsize=8)
+    floor_fps = 1000.0 / report["floor"]["redraw_ms"]
+    axis.axhline(floor_fps, color="tab:red", linestyle=":", linewidth=1)
+    axis.text(0.002, floor_fps + 0.5, "llvmpipe blit floor", color="tab:red", fontsize=8)
+    axis.axvline(0.1, color="grey", linestyle=":", linewidth=1)
+    axis.text(0.101, 1, "issue 9 tolerance 0.1 %", color="grey", fontsize=8, rotation=90)
+    axis.set_xlim(-0.005, 0.12)
+    axis.set_ylim(0, max(35.0, floor_fps + 3))
+    axis.set_xlabel("subpixels differing from the float64 reference (still quilt), %")
+    axis.set_ylabel("achieved fps (1536x2048 Portrait, Xvfb)")
+    axis.set_title(
+        f"lfd play under {report['renderer'].split(' (')[0]}: {report['cpu']}, {report['date']}",
+        fontsize=8,
+    )
+    axis.legend(fontsize=7, loc="best")
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.tmp.png")
+    figure.savefig(temporary, dpi=90)
+    os.replace(temporary, path)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
