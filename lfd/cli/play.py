@@ -14,11 +14,12 @@ mid-way: then one line says which file, how many frames and seconds were shown, 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import click
+
+from lfd.cli.options import MAX_SECONDS, FiniteFloat
 
 __all__ = ["play"]
 
@@ -45,13 +46,16 @@ FOLDER_STILL_S = 5.0
 )
 @click.option(
     "--seconds",
-    type=click.FloatRange(min=0),
+    type=FiniteFloat(0, MAX_SECONDS),
     default=None,
     help="Stop after this long (per item of a folder; default: a still until a key, a video "
     f"to its end, a folder's stills {FOLDER_STILL_S:g} s each).",
 )
 @click.option(
-    "--frames", type=click.IntRange(min=1), default=None, help="Present this many frames per item."
+    "--frames",
+    type=click.IntRange(min=1, max=10**9),
+    default=None,
+    help="Present this many frames per item.",
 )
 @click.option("--loop", is_flag=True, help="Start again at the end (until a key or a limit).")
 @click.option(
@@ -90,10 +94,10 @@ FOLDER_STILL_S = 5.0
 )
 @click.option(
     "--transition",
-    type=click.FloatRange(min=0),
+    type=FiniteFloat(0, 60),
     default=0.0,
     show_default=True,
-    help="Crossfade between the items of a folder over this many seconds.",
+    help="Crossfade between the items of a folder over this many seconds (0 to 60).",
 )
 @click.option(
     "--emulate",
@@ -133,9 +137,11 @@ def play(
 
     if quilt_layout is not None:
         parse_quilt_option(quilt_layout)  # a bad value fails before any window opens
+    from lfd.files import check_not_input
+
     items = media_items(input_path)
-    for output in (capture, stats_path):
-        _refuse_overwriting_inputs(output, input_path, items)
+    sidecars = [item.with_name(item.name + ".json") for item in items]
+    check_not_input([capture, stats_path], [input_path, *items, *sidecars])
     require_graphical_session()
     profile, panel = _resolve_profile(profile_name, emulate)
     panel_size = (profile.panel.width, profile.panel.height)
@@ -173,19 +179,6 @@ def play(
         capture=capture,
         stats_path=stats_path,
     )
-
-
-def _refuse_overwriting_inputs(output: Path | None, input_path: Path, items: list[Path]) -> None:
-    from lfd.errors import InputError
-
-    if output is None:
-        return
-    resolved = output.resolve()
-    sidecars = [item.with_name(item.name + ".json") for item in items]
-    if resolved == input_path.resolve() or any(
-        resolved == other.resolve() for other in [*items, *sidecars]
-    ):
-        raise InputError("is an input: an output may not overwrite it", path=str(output))
 
 
 def _resolve_profile(profile_name: str | None, emulate: tuple[str, ...]) -> tuple[Any, Any]:
@@ -294,25 +287,10 @@ def _play_items(
         finally:
             player.release()
     if stats_path is not None:
-        _write_text_atomically(stats_path, player.stats.to_json())
+        from lfd.files import atomic_write_bytes
+
+        atomic_write_bytes(stats_path, player.stats.to_json().encode("utf-8"))
     if broken is not None:
         click.echo(f"lfd: error: {broken}", err=True)
         return 2
     return 130 if stop == "SIGINT" else 0
-
-
-def _write_text_atomically(path: Path, text: str) -> None:
-    """Write to a temporary name in the same folder, then rename (never a half-written file)."""
-    import tempfile
-
-    folder = path.parent if str(path.parent) else Path(".")
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise

@@ -265,7 +265,7 @@ def bad_input(kind: str, folder: Path) -> Path:
         ("quilt", ["--quilt", "8x"], "--quilt must be COLUMNSxROWS"),
         ("no-frames", [], "has no video stream"),
         ("wrong-size", [], "is 50x40, not the panel's 64x48"),
-        ("quilt", ["--capture", "{input}"], "is an input: an output may not overwrite it"),
+        ("quilt", ["--capture", "{input}"], "refusing to overwrite an input"),
         ("quilt", ["--seconds", "1", "--frames", "2"], "either --seconds or --frames"),
     ],
     ids=["missing", "corrupt", "bad-layout", "no-frames", "wrong-size", "overwrite", "limits"],
