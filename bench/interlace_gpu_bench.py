@@ -1,0 +1,471 @@
+"""The GPU interlacer benchmark: speed against accuracy, with llvmpipe's own floors.
+
+::
+
+    python -m bench.interlace_gpu_bench [--repeat N] [--json OUT.json] [--chart PNG]
+                                        [--cases portrait,16in-gen3,4k] [--skip-8k]
+
+Starts its own Xvfb (and Mesa's llvmpipe, as tests/xvfb.py does) when ``$DISPLAY`` is unset.
+
+What it measures, per case (the Portrait 1536×2048 with its real calibration LKG-PORT-05935
+and an 8×6 3360² quilt; the 16" Gen3 landscape 3840×2160 LKG-J00133 (cell pattern 2) with
+a 7×7 quilt; the 15.6" 4K Gen1 3840×2160 with a 5×9 4096² quilt), on the same random quilt:
+
+- ``gpu`` nearest and linear: the best of ``repeat`` frames of upload + draw + glFinish
+  (the quilt texture re-uploaded each frame, as a video player does), and of draw +
+  glFinish alone (a still quilt);
+- ``fast`` (numba) nearest and linear: the best of ``repeat`` calls after a warm-up (plan
+  cached);
+- floors, in the same process: ``memory`` (``np.copyto`` of the output's bytes between
+  two pre-faulted buffers, best of ``repeat``) and ``blit`` (llvmpipe's
+  ``glBlitFramebuffer`` of an RGBA8 FBO of the panel size into another + glFinish);
+- accuracy against the float64 reference: share of subpixels that differ, max abs error.
+
+And what fp32 costs at the far edge of an 8K panel (7680×4320, the 8K Gen1 template):
+the share of subpixels whose view differs from float64 for ``phase="split"`` (default)
+and ``phase="direct"`` (the formula in fp32), read back from the GPU with a quilt whose
+tiles hold their view number, and the worst phase error of a numpy float32 emulation of
+each mode's operations.
+
+Speed figures are ratios to the floors; the CPU model is printed with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import select
+import shutil
+import subprocess
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_CHART = REPO / "docs" / "interlacer_gpu_speed_accuracy.png"
+
+
+def cpu_model() -> str:
+    """``model name`` and ``model`` of /proc/cpuinfo (the machine's CPU, for every figure)."""
+    name, number = platform.processor() or "unknown", "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and name in ("unknown", platform.processor()):
+                name = value.strip()
+            elif key.strip() == "model" and number == "?":
+                number = value.strip()
+    except OSError:
+        pass
+    return f"{name} (model {number}), {os.cpu_count()} CPUs"
+
+
+@contextmanager
+def x_display() -> Iterator[str]:
+    """``$DISPLAY`` if set, else a private Xvfb for the block (llvmpipe forced, as in tests)."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        raise SystemExit("no $DISPLAY and no Xvfb (Debian package xvfb)")
+    read_end, write_end = os.pipe()
+    process = subprocess.Popen(
+        [xvfb, "-displayfd", str(write_end), "-screen", "0", "64x64x24", "-nolisten", "tcp"],
+        pass_fds=(write_end,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write_end)
+    try:
+        ready, _, _ = select.select([read_end], [], [], 20.0)
+        number = os.read(read_end, 64).strip() if ready else b""
+        os.close(read_end)
+        if not number:
+            raise SystemExit("Xvfb did not start")
+        os.environ.update(
+            DISPLAY=f":{number.decode()}",
+            LIBGL_ALWAYS_SOFTWARE="1",
+            __GLX_VENDOR_LIBRARY_NAME="mesa",
+        )
+        yield os.environ["DISPLAY"]
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+@dataclass(frozen=True)
+class Result:
+    """One measured (case, method, filter)."""
+
+    case: str
+    width: int
+    height: int
+    method: str
+    filter: str
+    ms_per_frame: float
+    ms_draw_only: float | None
+    memory_floor_ms: float
+    blit_floor_ms: float
+    ratio_to_blit: float
+    ratio_to_memory: float
+    mismatch_fraction: float
+    max_abs_error: int
+    load_average: float
+
+
+def best_ms(function: Callable[[], object], repeat: int) -> float:
+    samples = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        function()
+        samples.append((time.perf_counter() - start) * 1e3)
+    return min(samples)
+
+
+def cases() -> dict[str, tuple[Any, Any]]:
+    """name -> (RenderParameters, QuiltLayout), from the shipped templates and real units."""
+    from conversion.bench_interlace import CASES
+    from conversion.quilt import QuiltLayout
+    from lfd.profiles import resolve_profile
+    from lfd.profiles.render import render_parameters
+
+    gen3 = render_parameters(resolve_profile("lkg-16-gen3-landscape"))
+    return {
+        "portrait": (CASES["portrait-8x6"].params, CASES["portrait-8x6"].layout),
+        "16in-gen3": (gen3, QuiltLayout(7, 7, 5999, 5999, 16 / 9)),
+        "4k": (CASES["4k-5x9"].params, CASES["4k-5x9"].layout),
+    }
+
+
+class GlBench:
+    """A hidden GLFW window (3.3 core), FBOs of the panel size, a GpuInterlacer."""
+
+    def __init__(self) -> None:
+        import glfw
+        from OpenGL import GL
+
+        if not glfw.init():
+            raise SystemExit("glfw.init failed")
+        glfw.window_hint(glfw.VISIBLE, False)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        self.glfw, self.gl = glfw, GL
+        self.window = glfw.create_window(16, 16, "bench", None, None)
+        if not self.window:
+            raise SystemExit("no OpenGL 3.3 core context")
+        glfw.make_context_current(self.window)
+        self.renderer = GL.glGetString(GL.GL_RENDERER).decode()
+        self.objects: list[tuple[int, int]] = []
+
+    def framebuffer(self, width: int, height: int) -> int:
+        gl = self.gl
+        texture = int(gl.glGenTextures(1))
+        gl.glBindTexture(gl.GL_TEXTURE_2D, texture)
+        gl.glTexImage2D(
+            gl.GL_TEXTURE_2D,
+            0,
+            gl.GL_RGBA8,
+            width,
+            height,
+            0,
+            gl.GL_RGBA,
+            gl.GL_UNSIGNED_BYTE,
+            None,
+        )
+        framebuffer = int(gl.glGenFramebuffers(1))
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, framebuffer)
+        gl.glFramebufferTexture2D(
+            gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, texture, 0
+        )
+        gl.glClearColor(0.2, 0.4, 0.6, 1.0)
+        gl.glClear(gl.GL_COLOR_BUFFER_BIT)  # faults the storage in before timing
+        self.objects.append((framebuffer, texture))
+        return framebuffer
+
+    def blit_ms(self, width: int, height: int, repeat: int) -> float:
+        gl = self.gl
+        source, target = self.framebuffer(width, height), self.framebuffer(width, height)
+
+        def blit() -> None:
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, source)
+            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, target)
+            gl.glBlitFramebuffer(
+                0, 0, width, height, 0, 0, width, height, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST
+            )
+            gl.glFinish()
+
+        blit()
+        return best_ms(blit, repeat)
+
+    def release(self) -> None:
+        gl = self.gl
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, 0)
+        for framebuffer, texture in self.objects:
+            gl.glDeleteFramebuffers(1, [framebuffer])
+            gl.glDeleteTextures(1, [texture])
+        self.glfw.destroy_window(self.window)
+        self.glfw.terminate()
+
+
+def memory_floor_ms(nbytes: int, repeat: int) -> float:
+    source, target = np.ones(nbytes, np.uint8), np.zeros(nbytes, np.uint8)
+    np.copyto(target, source)  # pre-fault both
+    return best_ms(lambda: np.copyto(target, source), max(repeat, 5))
+
+
+def errors(image: np.ndarray, reference: np.ndarray) -> tuple[float, int]:
+    difference = np.abs(image.astype(np.int16) - reference)
+    return float((difference > 0).mean()), int(difference.max())
+
+
+def run_case(bench: GlBench, name: str, params: Any, layout: Any, repeat: int) -> list[Result]:
+    from conversion.interlace.fast import interlace_fast
+    from conversion.interlace.gpu import GpuInterlacer, read_framebuffer
+    from conversion.interlace.reference import interlace_reference
+
+    gl = bench.gl
+    quilt = np.random.default_rng(0).integers(0, 256, (layout.height, layout.width, 3), np.uint8)
+    width, height = params.width, params.height
+    memory = memory_floor_ms(width * height * 3, repeat)
+    blit = bench.blit_ms(width, height, repeat)
+    target = bench.framebuffer(width, height)
+    results = []
+    for filter in ("nearest", "linear"):
+        reference = interlace_reference(quilt, params, layout, filter=filter)
+        interlacer = GpuInterlacer(params, layout, filter=filter)
+
+        def draw(upload: bool, interlacer: GpuInterlacer = interlacer) -> None:
+            if upload:
+                interlacer.upload_rgb(quilt)
+            gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, target)
+            interlacer.draw((width, height))
+            gl.glFinish()
+
+        draw(True)  # compiles the variant, allocates textures
+        image = read_framebuffer(width, height)
+        full = best_ms(lambda: draw(True), repeat)
+        draw_only = best_ms(lambda: draw(False), repeat)
+        interlacer.release()
+        load = os.getloadavg()[0]
+        mismatch, worst = errors(image, reference)
+        results.append(
+            Result(
+                name,
+                width,
+                height,
+                "gpu",
+                filter,
+                round(full, 2),
+                round(draw_only, 2),
+                round(memory, 3),
+                round(blit, 3),
+                round(full / blit, 1),
+                round(full / memory, 1),
+                mismatch,
+                worst,
+                load,
+            )
+        )
+        out = np.empty_like(reference)
+        interlace_fast(quilt, params, layout, filter=filter, out=out)  # plan + compile
+        fast = best_ms(
+            lambda f=filter, o=out: interlace_fast(quilt, params, layout, filter=f, out=o), repeat
+        )
+        mismatch, worst = errors(out, reference)
+        results.append(
+            Result(
+                name,
+                width,
+                height,
+                "fast",
+                filter,
+                round(fast, 2),
+                None,
+                round(memory, 3),
+                round(blit, 3),
+                round(fast / blit, 1),
+                round(fast / memory, 1),
+                mismatch,
+                worst,
+                os.getloadavg()[0],
+            )
+        )
+    return results
+
+
+def far_edge_8k(bench: GlBench) -> list[dict[str, Any]]:
+    """What fp32 costs at 7680×4320 (8K Gen1 template): view mismatches and phase error."""
+    from conversion.interlace.gpu import GpuInterlacer, read_framebuffer, split_phase_terms
+    from conversion.interlace.reference import ROWS_PER_CHUNK, lens_phase, nearest_views
+    from conversion.quilt import QuiltLayout, tile_origin
+    from lfd.profiles import resolve_profile
+    from lfd.profiles.render import render_parameters
+
+    params = render_parameters(resolve_profile("lkg-8k-gen1"))
+    layout = QuiltLayout.from_tiles(5, 9, 8, 8)  # 45 views; tiles hold their view number
+    quilt = np.zeros((layout.height, layout.width, 3), np.uint8)
+    for view in range(layout.view_count):
+        top, left = tile_origin(layout, view)
+        quilt[top : top + layout.tile_height, left : left + layout.tile_width] = view
+    width, height, n = params.width, params.height, layout.view_count
+    target = bench.framebuffer(width, height)
+    terms = split_phase_terms(params)
+    u = (np.arange(width, dtype=np.float32) + np.float32(0.5)) / np.float32(width)
+    rows = []
+    for mode in ("split", "direct"):
+        interlacer = GpuInterlacer(params, layout, phase=mode)  # type: ignore[arg-type]
+        interlacer.upload_rgb(quilt)
+        bench.gl.glBindFramebuffer(bench.gl.GL_FRAMEBUFFER, target)
+        interlacer.draw((width, height))
+        views = read_framebuffer(width, height)
+        interlacer.release()
+        differ, worst_phase = 0, 0.0
+        for start in range(0, height, ROWS_PER_CHUNK):
+            chunk = slice(start, min(start + ROWS_PER_CHUNK, height))
+            phase = lens_phase(params, chunk)  # float64, physical channels; no cells here
+            differ += int((views[chunk] != nearest_views(phase, n)).sum())
+            y = np.arange(chunk.start, chunk.stop, dtype=np.float32)
+            v = np.float32(1) - (y + np.float32(0.5)) / np.float32(height)
+            for c in range(3):
+                if mode == "split":
+                    z = (
+                        terms.column.astype(np.float32)[None, :]
+                        + terms.row[chunk].astype(np.float32)[:, None]
+                        + np.float32(terms.channel[c])
+                    )
+                else:
+                    u_c = u + np.float32(c) * np.float32(params.subp)
+                    z = (u_c[None, :] + v[:, None] * np.float32(params.tilt)) * np.float32(
+                        params.pitch
+                    ) - np.float32(params.center)
+                f = z - np.floor(z)
+                f = np.float32(1) - f if params.inv_view else f
+                error = np.abs(f.astype(np.float64) - phase[:, :, c])
+                error = np.minimum(error, 1.0 - error)  # a wrap 0 <-> 1 is no error
+                worst_phase = max(worst_phase, float(error.max()))
+        rows.append(
+            {
+                "mode": mode,
+                "width": width,
+                "height": height,
+                "pitch": params.pitch,
+                "views": n,
+                "mismatch_fraction": differ / views.size,
+                "worst_phase_error": worst_phase,
+                "worst_error_in_views": worst_phase * n,
+            }
+        )
+    return rows
+
+
+def write_chart(results: list[Result], path: Path, cpu: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7.5, 4.8))
+    markers = {"portrait": "o", "16in-gen3": "s", "4k": "^"}
+    colours = {
+        ("gpu", "nearest"): "tab:blue",
+        ("gpu", "linear"): "tab:cyan",
+        ("fast", "nearest"): "tab:red",
+        ("fast", "linear"): "tab:orange",
+    }
+    floor = 1e-7  # exact results on a log axis
+    for result in results:
+        axis.scatter(
+            max(result.mismatch_fraction, floor),
+            1e3 / result.ms_per_frame,
+            marker=markers.get(result.case, "x"),
+            color=colours[(result.method, result.filter)],
+            label=f"{result.method} {result.filter}",
+        )
+        blit_fps = 1e3 / result.blit_floor_ms
+        axis.scatter(floor, blit_fps, marker=markers.get(result.case, "x"), color="black")
+    handles, labels = axis.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    unique["llvmpipe blit (floor)"] = axis.scatter([], [], color="black")
+    axis.legend(unique.values(), unique.keys(), fontsize=8, loc="center right")
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    axis.set_xlabel(f"share of subpixels differing from the float64 reference (exact at {floor:g})")
+    axis.set_ylabel("frames per second")
+    axis.set_title(
+        'Interlacing: llvmpipe shader vs numba; ○ Portrait, □ 16" Gen3, △ 4K\n' + cpu, fontsize=9
+    )
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.tmp.png")
+    figure.savefig(temporary, dpi=110)
+    plt.close(figure)
+    temporary.replace(path)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument("--chart", type=Path, default=DEFAULT_CHART)
+    parser.add_argument("--cases", default="portrait,16in-gen3,4k")
+    parser.add_argument("--skip-8k", action="store_true")
+    args = parser.parse_args(argv)
+    cpu = cpu_model()
+    with x_display():
+        bench = GlBench()
+        try:
+            print(f"CPU: {cpu}; GL renderer: {bench.renderer}; load {os.getloadavg()[0]:.2f}")
+            results: list[Result] = []
+            available = cases()
+            for name in args.cases.split(","):
+                params, layout = available[name]
+                results.extend(run_case(bench, name, params, layout, args.repeat))
+            edge = [] if args.skip_8k else far_edge_8k(bench)
+        finally:
+            bench.release()
+    header = (
+        f"{'case':10} {'method':5} {'filter':8} {'ms/frame':>9} {'draw ms':>8} "
+        f"{'blit ms':>8} {'x blit':>7} {'memory ms':>9} {'x memory':>8} {'differ':>9} {'max':>4}"
+    )
+    print(header)
+    for r in results:
+        draw = f"{r.ms_draw_only:8.1f}" if r.ms_draw_only is not None else f"{'-':>8}"
+        print(
+            f"{r.case:10} {r.method:5} {r.filter:8} {r.ms_per_frame:9.1f} {draw} "
+            f"{r.blit_floor_ms:8.2f} {r.ratio_to_blit:7.1f} {r.memory_floor_ms:9.3f} "
+            f"{r.ratio_to_memory:8.1f} {r.mismatch_fraction:9.2e} {r.max_abs_error:4d}"
+        )
+    for row in edge:
+        print(
+            f"8K far edge, phase={row['mode']:6}: {row['mismatch_fraction']:.2e} of subpixels "
+            f"on another view than float64; worst phase error {row['worst_phase_error']:.2e} "
+            f"({row['worst_error_in_views']:.2e} views)"
+        )
+    payload = {
+        "cpu": cpu,
+        "results": [asdict(r) for r in results],
+        "far_edge_8k": edge,
+        "date": time.strftime("%Y-%m-%d"),
+    }
+    if args.json is not None:
+        temporary = args.json.with_name(f".{args.json.name}.tmp")
+        temporary.write_text(json.dumps(payload, indent=2))
+        temporary.replace(args.json)
+    if results:
+        print(f"chart: {write_chart(results, args.chart, cpu)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
