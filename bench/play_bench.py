@@ -37,14 +37,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import select
-import shutil
-import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -52,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bench.video_io_bench import DEFAULT_CLIP, PORTRAIT_PANEL, cpu_model, quilt_of, source_pictures
+from bench.xdisplay import x_display
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CHART = REPO / "docs" / "playback_fps.png"
@@ -77,39 +73,6 @@ class Case:
     ratio_to_floor: float
     error_share: float | None = None
     error_max: int | None = None
-
-
-@contextmanager
-def display_for(width: int, height: int) -> Iterator[str]:
-    """``DISPLAY`` when set; else a private Xvfb of ``width x height`` (software GL)."""
-    if os.environ.get("DISPLAY"):
-        yield os.environ["DISPLAY"]
-        return
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        raise SystemExit("no DISPLAY and no Xvfb (Debian package xvfb): nothing to draw on")
-    read_end, write_end = os.pipe()
-    process = subprocess.Popen(
-        [xvfb, "-displayfd", str(write_end), "-screen", "0", f"{width}x{height}x24", "-noreset"],
-        pass_fds=(write_end,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write_end)
-    try:
-        ready, _, _ = select.select([read_end], [], [], 20.0)
-        if not ready:
-            raise SystemExit("Xvfb did not start within 20 s")
-        number = os.read(read_end, 32).decode().strip()
-        os.environ.update(
-            DISPLAY=f":{number}", LIBGL_ALWAYS_SOFTWARE="1", __GLX_VENDOR_LIBRARY_NAME="mesa"
-        )
-        os.environ.pop("WAYLAND_DISPLAY", None)
-        yield os.environ["DISPLAY"]
-    finally:
-        os.close(read_end)
-        process.terminate()
-        process.wait(timeout=10)
 
 
 # --------------------------------------------------------------------------- media
@@ -230,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         reference_linear = interlace_reference(
             still, params, QuiltLayout(8, 6, 3360, 3360, 0.75), filter="linear"
         )
-        with display_for(*PORTRAIT_PANEL):
+        with x_display(*PORTRAIT_PANEL):
             report = run_cases(args, profile, videos, still_path, reference, reference_linear)
     print_report(report)
     if args.json is not None:
