@@ -267,8 +267,24 @@ def bad_input(kind: str, folder: Path) -> Path:
         ("wrong-size", [], "is 50x40, not the panel's 64x48"),
         ("quilt", ["--capture", "{input}"], "refusing to overwrite an input"),
         ("quilt", ["--seconds", "1", "--frames", "2"], "either --seconds or --frames"),
+        ("quilt", ["--seconds", "nan"], "'nan' is not a finite number"),
+        (
+            "quilt",
+            ["--profile", "lkg-portrait", "--display", "0"],
+            "monitor screen is 64x48 but the panel",
+        ),
     ],
-    ids=["missing", "corrupt", "bad-layout", "no-frames", "wrong-size", "overwrite", "limits"],
+    ids=[
+        "missing",
+        "corrupt",
+        "bad-layout",
+        "no-frames",
+        "wrong-size",
+        "overwrite",
+        "limits",
+        "nan",
+        "monitor-size",
+    ],
 )
 def test_bad_input_is_one_line_and_exit_2(
     panel_display: XvfbServer,

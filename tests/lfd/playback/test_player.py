@@ -91,6 +91,36 @@ def test_capture_equals_the_reference_interlacer(
     assert player.stats.interlacer == "gpu" or interlacer == "cpu"
 
 
+def test_the_units_tone_response_is_applied_to_quilts_not_to_panel_images(
+    server: XvfbServer, tmp_path: Path
+) -> None:
+    from conversion.tone import apply_tone_response
+    from lfd.profiles import ChannelTone, ToneResponse
+
+    tone = ToneResponse(
+        red=ChannelTone(gamma=2.4), green=ChannelTone(gamma=2.2), blue=ChannelTone(gamma=2.0)
+    )
+    profile = small_profile().model_copy(update={"colour": tone})
+    quilt, panel = noise(64, 48, 31), noise(*PANEL_SIZE, 32)
+    quilt_path = write_image(tmp_path / "scene_qs4x3a0.75.png", quilt)
+    panel_path = write_image(tmp_path / "panel.png", panel)
+    expected = apply_tone_response(
+        interlace_reference(quilt, render_parameters(profile), LAYOUT), tone
+    )
+    with open_window() as window:
+        for interlacer in ("cpu", "gpu"):
+            player = Player(window, profile, interlacer=interlacer)
+            player.play(open_media(quilt_path, panel_size=PANEL_SIZE), frames=1)
+            shown = player.capture()
+            player.play(open_media(panel_path, panel_size=PANEL_SIZE), frames=1)
+            assert np.array_equal(player.capture(), panel)  # a panel image is shown as is
+            player.release()
+            if interlacer == "cpu":
+                assert np.array_equal(shown, expected)
+            else:
+                assert share_differing(shown, expected) <= GPU_TOLERANCE
+
+
 def test_video_is_paced_by_timestamps(server: XvfbServer, tmp_path: Path) -> None:
     frames = [noise(64, 48, seed, block=4) for seed in range(10)]
     clip = write_video(tmp_path / "clip_qs4x3a0.75.mp4", frames, fps=25)
