@@ -9,7 +9,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from firmware_protocols.looking_glass_hid import REPLY_SIZE, CalibrationReader, ReplyAssembler
+from firmware_protocols.looking_glass_hid import (
+    COMMAND_READ,
+    REPLY_SIZE,
+    CalibrationReader,
+    ReplyAssembler,
+)
 from lfd.device.errors import translate_protocol_errors
 from lfd.errors import TransportError
 from lfd.transport.base import SupportsFeatureReports, Timeout, Transport
@@ -69,7 +74,11 @@ def read_gen1_calibration(
         while not reader.done:
             # Before EVERY request: a reply that missed its wait arrives later, and read
             # then would answer the next request, keeping the host one request behind.
-            _drain_stale_reports(transport)
+            # One that answers the page wanted now is a read of it all the same; input
+            # waiting before the first request is older than this read and is dropped.
+            _drain_stale_reports(transport, reader if reader.requests_sent else None)
+            if reader.done:
+                break
             transport.send_feature_report(reader.request())
             assembler.reset()
             reply = _await_reply(transport, assembler, reply_timeout)
@@ -80,12 +89,33 @@ def read_gen1_calibration(
         return reader.calibration()
 
 
-def _drain_stale_reports(transport: Transport) -> int:
-    """Read and drop every input report already waiting (a poll, no wait); returns how many."""
+def _drain_stale_reports(transport: Transport, reader: CalibrationReader | None = None) -> int:
+    """Read every input report already waiting (a poll, no wait); returns how many.
+
+    Replies to the page ``reader`` wants now are given to it (a late reply to an earlier
+    request for that page is a read of it like any other); everything else is dropped.
+    """
+    assembler = ReplyAssembler()
     for count in range(MAX_STALE_REPORTS):
-        if not transport.read(REPLY_SIZE, 0):
+        chunk = transport.read(REPLY_SIZE, 0)
+        if not chunk:
             return count
+        if reader is None:
+            continue
+        for reply in assembler.feed(chunk):
+            if not reader.done and _answers_page(reply, reader.next_page):
+                reader.accept(reply)
     return MAX_STALE_REPORTS
+
+
+def _answers_page(reply: bytes, page: int | None) -> bool:
+    # Reply header: buttons, command echo (0 = read), page (big-endian) [spec section 2].
+    return (
+        page is not None
+        and len(reply) == REPLY_SIZE
+        and reply[1] == COMMAND_READ
+        and int.from_bytes(reply[2:4], "big") == page
+    )
 
 
 def _await_reply(

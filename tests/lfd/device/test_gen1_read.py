@@ -39,9 +39,11 @@ def test_one_late_reply_costs_one_request_not_one_per_page(
     assert _read(panel, "gen1-late") == visual
     assert panel.faults_fired == {"late_reply": 1}
     # The request whose reply came late timed out and was asked again; the late reply was
-    # drained before the next request. A host that drains only before the first request
-    # reads every later reply one request behind: one extra request on every later page.
-    assert panel.requests_received == 2 * pages + 1
+    # taken as the first copy, and the answer to the repeat, drained before the next
+    # request, as the second: no request more than a clean read. A host that drains only
+    # before the first request reads every later reply one request behind instead: one
+    # extra request on every later page.
+    assert panel.requests_received == 2 * pages
 
 
 def test_draining_only_before_the_first_request_stays_a_request_behind(
@@ -50,7 +52,7 @@ def test_draining_only_before_the_first_request_stays_a_request_behind(
     # The old behaviour, kept here to show what the count above guards against.
     drains = []
 
-    def drain_once(transport: Any) -> int:
+    def drain_once(transport: Any, reader: Any = None) -> int:
         drains.append(1)
         return real_drain(transport) if len(drains) == 1 else 0
 
