@@ -166,6 +166,31 @@ def _input_files(inputs: Iterable[PathLike | None]) -> Iterator[Path]:
                 yield Path(root) / file
 
 
+def _check_folder_path(output: Path) -> None:
+    """Refuse an output whose folder path runs through a file, or ends in a folder that
+    cannot be written (read-only, immutable, no permission): before any work is done."""
+    for part in output.parents:
+        try:
+            exists, is_dir = part.exists(), part.is_dir()
+        except (OSError, ValueError):  # a name too long to look up: the write will say so
+            return
+        if not exists:
+            continue
+        if not is_dir:
+            raise InputError(
+                f"cannot write: a part of the path is a file, not a folder ({part})",
+                path=str(output),
+            )
+        # access() sees read-only mounts and immutable folders even for root.
+        if not os.access(part, os.W_OK | os.X_OK):
+            raise InputError(
+                f"cannot write: the folder {part} is not writable "
+                "(read-only, immutable or no permission)",
+                path=str(output),
+            )
+        return
+
+
 def check_not_input(
     outputs: Iterable[PathLike | None],
     inputs: Iterable[PathLike | None],
@@ -190,8 +215,16 @@ def check_not_input(
     Raises
     ------
     InputError
-        An output is an input, or two outputs are the same file.
+        An output is an input, two outputs are the same file, or an output's folder
+        path runs through a file (checked here so a long job fails before it starts).
     """
+    folders = [
+        (None if folder is None else Path(folder), pattern) for folder, pattern in output_folders
+    ]
+    # An output folder is checked as the folder of a file in it.
+    for item in [*outputs, *(folder / "-" for folder, _ in folders if folder is not None)]:
+        if item is not None:
+            _check_folder_path(Path(item))
     sources: dict[tuple[int, int], Path] = {}
     for file in _input_files(inputs):
         identity = _identity(file)
@@ -217,10 +250,10 @@ def check_not_input(
         by_path[key] = output
         if identity is not None:
             by_identity[identity] = output
-    for folder, pattern in output_folders:
+    for folder, pattern in folders:
         if folder is None:
             continue
-        folder_identity = _identity(Path(folder))
+        folder_identity = _identity(folder)
         if folder_identity is None:
             continue
         names = re.compile(pattern)

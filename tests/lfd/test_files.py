@@ -134,3 +134,13 @@ def test_atomic_write_bytes_and_make_folder(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"a part of the path is a file, not a folder \(.*afile\)"):
         make_folder(tmp_path / "afile" / "sub" / "deeper")
     assert make_folder(tmp_path / "a" / "b").is_dir()
+
+
+def test_an_output_path_through_a_file_is_refused_before_any_work(tmp_path: Path) -> None:
+    (tmp_path / "afile").write_text("x")
+    for output in (tmp_path / "afile" / "p.png", tmp_path / "afile" / "deep" / "p.png"):
+        with pytest.raises(InputError, match=r"a part of the path is a file, not a folder"):
+            check_not_input([output], [])
+    with pytest.raises(InputError, match="a part of the path is a file"):
+        check_not_input([], [], output_folders=[(tmp_path / "afile" / "views", "x")])
+    check_not_input([tmp_path / "new" / "deep" / "p.png", tmp_path / ("y" * 300)], [])

@@ -552,7 +552,7 @@ def _profiles_cases() -> list[Case]:
             "export-into-immutable-folder",
             ("profiles", "export", PORTRAIT, "-o", "{d}/ro/new/p.json"),
             2,
-            "operation not permitted",
+            "not writable",
             raw_file("ro/keep", "x"),
             immutable=("ro",),
         ),
@@ -914,6 +914,73 @@ def _convert_cases() -> list[Case]:
     ]
 
 
+def _convert_output_cases() -> list[Case]:
+    c = ("convert", "{d}/pic.png")
+    pic_file = several(raw_file("pic.png", png_bytes(16, 16)), raw_file("afile", "x"))
+    return [
+        Case(
+            "convert-out-under-file",
+            (*c, "-o", "{d}/afile/p.png"),
+            2,
+            "a part of the path is a file",
+            pic_file,
+        ),
+        Case(
+            "convert-preview-under-file",
+            (*c, "-o", "{d}/o.png", "--preview", "{d}/afile/x.gif"),
+            2,
+            "a part of the path is a file",
+            pic_file,
+        ),
+        Case(
+            "convert-views-dir-under-file",
+            (*c, "-o", "{d}/o.png", "--views-dir", "{d}/afile/v"),
+            2,
+            "a part of the path is a file",
+            pic_file,
+        ),
+        Case(
+            "convert-quilt-under-file",
+            (*c, "-o", "{d}/o.png", "--quilt", "{d}/afile/q.png"),
+            2,
+            "a part of the path is a file",
+            pic_file,
+        ),
+        Case(
+            "convert-out-name-too-long",
+            (*c, "-o", "{d}/" + LONG + ".png"),
+            2,
+            "file name too long",
+            pic_file,
+            timeout=60,
+        ),
+        Case(
+            "convert-views-dir-in-immutable-folder",
+            (*c, "-o", "{d}/o.png", "--views-dir", "{d}/ro/v"),
+            2,
+            "not writable",
+            several(pic_file, raw_file("ro/keep", "x")),
+            immutable=("ro",),
+            timeout=60,
+        ),
+        Case(
+            "interlace-out-name-too-long",
+            (
+                "interlace",
+                "{d}/q_qs2x2a0.75.png",
+                "--profile",
+                PORTRAIT,
+                "-o",
+                "{d}/" + LONG + ".png",
+            ),
+            2,
+            "file name too long",
+            quilt(),
+            timeout=60,
+        ),
+    ]
+
+
 def _views_cases() -> list[Case]:
     base = ("views", "{d}/pic.png", "--depth", "{d}/depth.png", "--depth-kind", "disparity")
     files = several(
@@ -1235,6 +1302,7 @@ CASES: list[Case] = [
     *_profiles_cases(),
     *_image_cases(),
     *_convert_cases(),
+    *_convert_output_cases(),
     *_views_cases(),
     *_device_cases(),
     *_calibrate_cases(),
