@@ -514,6 +514,40 @@ def test_a_larger_target_is_centred_on_black_and_read_top_row_first(gl_window: G
         small.release()
 
 
+def test_hot_reload_of_params_layout_and_filter(gl_window: GlWindow) -> None:
+    gl = gl_window.current()
+    first = RenderParameters(
+        width=40, height=24, pitch=23.17, tilt=-0.1213, subp=1 / 120, center=0.1377, inv_view=True,
+        red_index=0, blue_index=2,
+    )  # fmt: skip
+    second = RenderParameters(
+        **{**_fields(first), "pitch": 31.5, "center": -0.4, "inv_view": False}
+    )
+    layout, other_layout = QuiltLayout.from_tiles(4, 3, 9, 7), QuiltLayout.from_tiles(3, 3, 11, 5)
+    quilt, other = random_quilt(layout, 11), random_quilt(other_layout, 12)
+    target = Target(gl, 40, 24)
+    interlacer = GpuInterlacer(first, layout)
+    try:
+        interlacer.upload_rgb(quilt)
+        assert_matches_reference(
+            target.draw(interlacer), quilt, first, layout, "nearest", max_fraction=0.01
+        )
+        interlacer.set_params(second)
+        interlacer.set_filter("linear")
+        assert_matches_reference(
+            target.draw(interlacer), quilt, second, layout, "linear", max_fraction=0.01
+        )
+        interlacer.set_layout(other_layout)
+        with pytest.raises(InputError, match="no quilt"):
+            interlacer.draw((40, 24))  # the old quilt does not fit the new layout
+        interlacer.upload_rgb(other)
+        image = target.draw(interlacer)
+        assert_matches_reference(image, other, second, other_layout, "linear", max_fraction=0.01)
+    finally:
+        interlacer.release()
+        target.release()
+
+
 # --- bad input ---------------------------------------------------------------------------
 
 
