@@ -521,7 +521,7 @@ def test_hot_reload_of_params_layout_and_filter(gl_window: GlWindow) -> None:
         red_index=0, blue_index=2,
     )  # fmt: skip
     second = RenderParameters(
-        **{**_fields(first), "pitch": 31.5, "center": -0.4, "inv_view": False}
+        **{**_fields(first), "pitch": 31.53, "center": -0.417, "inv_view": False}
     )
     layout, other_layout = QuiltLayout.from_tiles(4, 3, 9, 7), QuiltLayout.from_tiles(3, 3, 11, 5)
     quilt, other = random_quilt(layout, 11), random_quilt(other_layout, 12)
