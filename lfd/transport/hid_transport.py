@@ -195,7 +195,8 @@ def classify_hid_open_failure(
 #: it fail with ENODEV; libusb: LIBUSB_ERROR_NO_DEVICE / _TIMEOUT / _PIPE (a stalled control
 #: request: the device refused the report) and their strerror texts.
 _DISCONNECTED_TEXTS = ("disconnect", "no such device", "enodev", "no_device", "not connected")
-_TIMEOUT_TEXTS = ("timed out", "timeout", "etimedout")
+# Not a bare "timeout": hidraw prefixes every read error with "hid_read_timeout:".
+_TIMEOUT_TEXTS = ("timed out", "error_timeout", "etimedout")
 _REFUSED_TEXTS = ("broken pipe", "epipe", "error_pipe", "invalid argument", "einval", "overflow")
 
 

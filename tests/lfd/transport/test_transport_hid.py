@@ -251,6 +251,12 @@ def test_read_write_and_feature_reports_reach_the_device_in_hidapi_form() -> Non
         ("get_feature_report", "LIBUSB_ERROR_TIMEOUT", LfdTimeoutError, "TIMEOUT"),
         ("write", "Connection timed out", LfdTimeoutError, "timed out"),
         ("write", "Input/output error", TransportError, "Input/output error"),
+        (
+            "read",
+            "hid_read_timeout: Error reading from device: Input/output error",
+            TransportError,
+            "Input/output error",
+        ),
     ],
 )
 def test_io_failures_are_classified_from_what_hidapi_says(
