@@ -85,8 +85,21 @@ __all__ = [
 #: Views one render may draw (the size of the shader's position array).
 MAX_GPU_VIEWS = 256
 
+#: Source columns per quad: larger quads suit llvmpipe (fewer, bigger triangles); the
+#: fragment shader loops over the group (measured in bench/rgbd_gpu_bench.py).
+DEFAULT_GROUP_SIZE = 8
+
+#: Source rows per quad (the quad spans the union of the rows' footprints).
+DEFAULT_BAND_ROWS = 4
+
 #: Texture units the renderer binds while it draws.
-_UNITS = {"colour_texture": 0, "disparity_texture": 1, "code_texture": 2, "code_lut": 3}
+_UNITS = {
+    "colour_texture": 0,
+    "disparity_texture": 1,
+    "code_texture": 2,
+    "code_lut": 3,
+    "block_bounds": 4,
+}
 
 
 def _gl() -> Any:
@@ -302,6 +315,28 @@ def _check_frame(
     return colour, np.ascontiguousarray(depth_array), where, nearness_lut(depth_array, geometry)
 
 
+def _block_bounds(
+    values: NDArray[Any], group_size: int, band_rows: int
+) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Least and greatest value of each block of ``band_rows × (group_size + 1)`` pixels.
+
+    Block ``(band, group)`` covers rows ``band·B .. band·B + B − 1`` and columns
+    ``group·K .. group·K + K`` (one more: the next pixel's landing point bounds the
+    block's right end). Returns two ``(bands, groups)`` arrays of ``values``' dtype.
+    """
+    height, width = values.shape
+    groups, bands = -(-width // group_size), -(-height // band_rows)
+    padded = np.pad(
+        values, ((0, bands * band_rows - height), (0, groups * group_size + 1 - width)), "edge"
+    )
+    bounds = []
+    for reduce in (np.minimum, np.maximum):
+        columns = reduce.reduce(padded[:, :-1].reshape(-1, groups, group_size), axis=2)
+        columns = reduce(columns, padded[:, group_size::group_size])
+        bounds.append(reduce.reduce(columns.reshape(bands, band_rows, groups), axis=1))
+    return bounds[0], bounds[1]
+
+
 class GpuRgbdRenderer:
     """Renders the views of an RGB-D frame into the tiles of a quilt texture it owns.
 
@@ -323,13 +358,26 @@ class GpuRgbdRenderer:
         No current context, or the shaders do not compile or link (the log's first line).
     """
 
-    def __init__(self, layout: QuiltLayout, *, gap: float = 1.0) -> None:
+    def __init__(
+        self,
+        layout: QuiltLayout,
+        *,
+        gap: float = 1.0,
+        group_size: int = DEFAULT_GROUP_SIZE,
+        band_rows: int = DEFAULT_BAND_ROWS,
+    ) -> None:
         if not (math.isfinite(gap) and 0 < gap <= 1):
             raise InputError(f"gap must be in (0, 1] pixels, not {gap!r}")
         if layout.view_count > MAX_GPU_VIEWS:
             raise InputError(f"{layout.view_count} tiles: at most {MAX_GPU_VIEWS} views")
         self.layout = layout
         self.gap = float(gap)
+        if not 1 <= int(group_size) <= 64:
+            raise InputError(f"group size must be 1..64 columns, not {group_size!r}")
+        self.group_size = int(group_size)
+        if not 1 <= int(band_rows) <= 64:
+            raise InputError(f"band height must be 1..64 rows, not {band_rows!r}")
+        self.band_rows = int(band_rows)
         self.views_rendered = 0
         gl = _gl()
         try:
@@ -346,6 +394,8 @@ class GpuRgbdRenderer:
                 "source_size",
                 "quilt_size",
                 "quilt_columns",
+                "group_size",
+                "band_rows",
                 "positions",
                 "gap",
                 "depth_scale",
@@ -360,6 +410,7 @@ class GpuRgbdRenderer:
         self._upload("disparity_texture", np.zeros((1, 1), np.float32))
         self._upload("code_texture", np.zeros((1, 1), np.uint8))
         self._upload("code_lut", np.zeros((1, 256), np.float32))
+        self._upload("block_bounds", np.zeros((1, 1, 2), np.float32))
         self.quilt_texture = int(gl.glGenTextures(1))
         gl.glBindTexture(gl.GL_TEXTURE_2D, self.quilt_texture)
         gl.glTexImage2D(
@@ -431,6 +482,7 @@ class GpuRgbdRenderer:
             (np.dtype(np.uint8), 1): (gl.GL_R8UI, gl.GL_RED_INTEGER, gl.GL_UNSIGNED_BYTE),
             (np.dtype(np.uint16), 1): (gl.GL_R16UI, gl.GL_RED_INTEGER, gl.GL_UNSIGNED_SHORT),
             (np.dtype(np.float32), 1): (gl.GL_R32F, gl.GL_RED, gl.GL_FLOAT),
+            (np.dtype(np.float32), 2): (gl.GL_RG32F, gl.GL_RG, gl.GL_FLOAT),
         }
         channels = array.shape[2] if array.ndim == 3 else 1
         internal, layout, kind = formats[(array.dtype, channels)]
@@ -487,13 +539,16 @@ class GpuRgbdRenderer:
             rgb, depth, positions, geometry, tile, self.layout.view_count
         )
         self._upload("colour_texture", colour)
+        low, high = _block_bounds(values, self.group_size, self.band_rows)
         if lut is None:
             self._upload("disparity_texture", values)
-            largest = float(np.max(np.abs(values)))
         else:
             self._upload("code_texture", values)
             self._upload("code_lut", lut.reshape(-1, 256))
-            largest = float(np.max(np.abs(lut)))
+            # Codes to disparity is non-decreasing, so the bounds of codes map to bounds.
+            low, high = lut[low], lut[high]
+        self._upload("block_bounds", np.stack([low, high], axis=-1).astype(np.float32))
+        largest = float(max(np.max(np.abs(low)), np.max(np.abs(high))))
         previous_framebuffer = int(gl.glGetIntegerv(gl.GL_DRAW_FRAMEBUFFER_BINDING))
         previous_viewport = gl.glGetIntegerv(gl.GL_VIEWPORT)
         previous_program = int(gl.glGetIntegerv(gl.GL_CURRENT_PROGRAM))
@@ -521,8 +576,12 @@ class GpuRgbdRenderer:
         gl.glUniform1f(loc["gap"], self.gap)
         gl.glUniform1f(loc["depth_scale"], 0.24 / (largest + 1e-6))
         gl.glBindVertexArray(self._vao)
-        # 6 vertices per surface quad (W) and per fill quad (W + 1), one instance per row.
-        gl.glDrawArraysInstanced(gl.GL_TRIANGLES, 0, 6 * (2 * tile[0] + 1), tile[1] * where.size)
+        gl.glUniform1i(loc["group_size"], self.group_size)
+        gl.glUniform1i(loc["band_rows"], self.band_rows)
+        # One 4-vertex strip per (view, band, group), in that order: leftmost group first.
+        groups = -(-tile[0] // self.group_size)
+        bands = -(-tile[1] // self.band_rows)
+        gl.glDrawArraysInstanced(gl.GL_TRIANGLE_STRIP, 0, 4, groups * bands * where.size)
         gl.glBindVertexArray(0)
         gl.glUseProgram(previous_program)
         gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, previous_framebuffer)
