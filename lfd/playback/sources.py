@@ -83,6 +83,10 @@ GREY_TOLERANCE = 16
 #: without the eighth of its width nearest the seam or the edge, where 4:2:0 chroma bleeds.
 GREY_FRACTION = 0.98
 
+#: The decoder that worked for a file, ``(path, size, mtime) -> hwaccel`` (``"none"`` for
+#: software), so a kiosk reopening the same video skips the hardware probing.
+_HWACCEL_CHOICES: dict[tuple[str, int, int], str] = {}
+
 #: ``depth_loc`` of a Looking Glass playlist item -> our depth side (§5.5: 2 right, 3 left).
 _DEPTH_LOC_SIDES = {2: "right", 3: "left"}
 
@@ -306,6 +310,9 @@ class MediaSource:
         self._probe = probe
         self._reader: Any = None
         self._dropped_before = 0
+        self._hwaccel = (
+            _HWACCEL_CHOICES.get(self._file_key(), "auto") if probe is not None else "auto"
+        )
         self._decoder = "software"
         self._error: str | None = None
         self.is_video = probe is not None
@@ -319,6 +326,13 @@ class MediaSource:
             and (_probe_value(probe, "coded_width"), _probe_value(probe, "coded_height"))
             == frame_size
         )
+
+    def _file_key(self) -> tuple[str, int, int]:
+        try:
+            status = self.path.stat()
+        except OSError:
+            return (str(self.path), -1, -1)
+        return (str(self.path.resolve()), status.st_size, status.st_mtime_ns)
 
     def __repr__(self) -> str:
         what = "video" if self.is_video else "still"
@@ -365,8 +379,16 @@ class MediaSource:
         # A file decodes faster than real time: the decoder waits for a free slot ("none")
         # and the player drops frames that are late by their timestamps, which it counts.
         self._reader = reader = ThreadedVideoReader(
-            self.path, output=output, queue_frames=queue_frames, drop="none", loop=loop
+            self.path,
+            output=output,
+            queue_frames=queue_frames,
+            drop="none",
+            loop=loop,
+            hwaccel=self._hwaccel,
         )
+        # Trying every hardware decoder costs an open and a decode each (0.5 s at Portrait
+        # quilt size, measured): once per file, remembered while the file is unchanged.
+        self._hwaccel = _HWACCEL_CHOICES[self._file_key()] = _hwaccel_of(reader.decoder)
         try:
             while True:
                 try:
@@ -413,6 +435,13 @@ class MediaSource:
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
+
+
+def _hwaccel_of(decoder: str) -> str:
+    """The ``hwaccel`` argument that picks a reader's decoder again: ``"hardware (cuda)"`` -> cuda."""
+    if decoder.startswith("hardware (") and decoder.endswith(")"):
+        return decoder[len("hardware (") : -1]
+    return "none"
 
 
 def _probe_value(probe: Any, name: str) -> Any:
@@ -479,13 +508,13 @@ def open_media(
     if file.suffix.lower() in VIDEO_EXTENSIONS:
         from conversion.video_io import probe_video
 
-        probe = probe_video(file)
-        first = _first_video_frame(file)
+        probe = probe_video(file)  # proves a first frame decodes
+        width, height = int(probe.width), int(probe.height)
     else:
         from lfd.output.image import load_panel_image
 
-        still = first = load_panel_image(file)
-    height, width = first.shape[:2]
+        still = load_panel_image(file)
+        height, width = still.shape[:2]
     frame_size = (width, height)
 
     def source(kind: MediaKind, **fields: Any) -> MediaSource:
@@ -516,7 +545,8 @@ def open_media(
         return source("rgbd", rgbd_side=sidecar.rgbd_side, rgbd_near=sidecar.rgbd_near)
     if frame_size == tuple(panel_size):
         return source("panel")
-    grey_side = _grey_half(first)
+    # Only this rule looks at pixels; a video's first frame is decoded just for it.
+    grey_side = _grey_half(still if still is not None else _first_video_frame(file))
     if grey_side is not None:
         return source("rgbd", rgbd_side=grey_side)
     panel_w, panel_h = panel_size
