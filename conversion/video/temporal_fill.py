@@ -221,6 +221,8 @@ class TemporalFill:
         """
         assert self._colour is not None and self._disparity is not None
         known = seen & np.isfinite(self._disparity)
+        known[1::2] = False  # every other row and column: the median needs no more
+        known[:, 1::2] = False
         before = self._colour[known].astype(np.float32).sum(axis=1)
         after = image[known].astype(np.float32).sum(axis=1)
         lit = before > 48
