@@ -535,15 +535,24 @@ class Kiosk:
     # -- items
 
     def _play_item(self, item: PlaylistItem) -> bool:
-        """Play one entry; False when nothing of it was shown (skipped)."""
+        """Play one entry (again from its start after a monitor loss); False when skipped."""
+        from lfd.output.window import WindowLostError
+
+        while True:
+            if self._player is None:
+                self._wait_for_monitor("the panel's monitor is not on the desktop; waiting for it")
+            try:
+                return self._play_item_once(item)
+            except WindowLostError as error:
+                self._wait_for_monitor(f"{error}; waiting for it to return")
+
+    def _play_item_once(self, item: PlaylistItem) -> bool:
         if item.kind is None:
             self._set_error(item, "not a playable file (unknown extension)")
             return False
         from lfd.output.window import WindowLostError
         from lfd.playback.sources import open_media
 
-        if self._player is None:
-            self._wait_for_monitor("the panel's monitor is not on the desktop; waiting for it")
         try:
             source = open_media(
                 item.source,
@@ -576,9 +585,8 @@ class Kiosk:
                     if result.error is not None:
                         self._set_error(item, f"the stream broke: {result.error}")
                         return shown
-        except WindowLostError as error:
-            self._wait_for_monitor(f"{error}; waiting for it to return")
-            return shown
+        except WindowLostError:
+            raise
         except (LfdError, OSError, ValueError) as error:
             self._set_error(item, _one_line(error))
             return shown
