@@ -5,7 +5,7 @@
     python -m bench.interlace_gpu_bench [--repeat N] [--json OUT.json] [--chart PNG]
                                         [--cases portrait,16in-gen3,4k] [--skip-8k]
 
-Starts its own Xvfb (and Mesa's llvmpipe, as tests/xvfb.py does) when ``$DISPLAY`` is unset.
+Starts its own Xvfb (and Mesa's llvmpipe, :mod:`bench.xdisplay`) when ``$DISPLAY`` is unset.
 
 What it measures, per case (the Portrait 1536×2048 with its real calibration LKG-PORT-05935
 and an 8×6 3360² quilt; the 16" Gen3 landscape 3840×2160 LKG-J00133 (cell pattern 2) with
@@ -36,17 +36,15 @@ import argparse
 import json
 import os
 import platform
-import select
-import shutil
-import subprocess
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from bench.xdisplay import x_display
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CHART = REPO / "docs" / "interlacer_gpu_speed_accuracy.png"
@@ -65,40 +63,6 @@ def cpu_model() -> str:
     except OSError:
         pass
     return f"{name} (model {number}), {os.cpu_count()} CPUs"
-
-
-@contextmanager
-def x_display() -> Iterator[str]:
-    """``$DISPLAY`` if set, else a private Xvfb for the block (llvmpipe forced, as in tests)."""
-    if os.environ.get("DISPLAY"):
-        yield os.environ["DISPLAY"]
-        return
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
-        raise SystemExit("no $DISPLAY and no Xvfb (Debian package xvfb)")
-    read_end, write_end = os.pipe()
-    process = subprocess.Popen(
-        [xvfb, "-displayfd", str(write_end), "-screen", "0", "64x64x24", "-nolisten", "tcp"],
-        pass_fds=(write_end,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write_end)
-    try:
-        ready, _, _ = select.select([read_end], [], [], 20.0)
-        number = os.read(read_end, 64).strip() if ready else b""
-        os.close(read_end)
-        if not number:
-            raise SystemExit("Xvfb did not start")
-        os.environ.update(
-            DISPLAY=f":{number.decode()}",
-            LIBGL_ALWAYS_SOFTWARE="1",
-            __GLX_VENDOR_LIBRARY_NAME="mesa",
-        )
-        yield os.environ["DISPLAY"]
-    finally:
-        process.terminate()
-        process.wait(timeout=10)
 
 
 @dataclass(frozen=True)
@@ -165,32 +129,19 @@ class GlBench:
             raise SystemExit("no OpenGL 3.3 core context")
         glfw.make_context_current(self.window)
         self.renderer = GL.glGetString(GL.GL_RENDERER).decode()
-        self.objects: list[tuple[int, int]] = []
+        self.targets: list[Any] = []
 
     def framebuffer(self, width: int, height: int) -> int:
+        """A new RGBA8 FBO of the given size, cleared (its storage faulted in before timing)."""
+        from conversion.interlace.gpu import OffscreenTarget
+
         gl = self.gl
-        texture = int(gl.glGenTextures(1))
-        gl.glBindTexture(gl.GL_TEXTURE_2D, texture)
-        gl.glTexImage2D(
-            gl.GL_TEXTURE_2D,
-            0,
-            gl.GL_RGBA8,
-            width,
-            height,
-            0,
-            gl.GL_RGBA,
-            gl.GL_UNSIGNED_BYTE,
-            None,
-        )
-        framebuffer = int(gl.glGenFramebuffers(1))
-        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, framebuffer)
-        gl.glFramebufferTexture2D(
-            gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, texture, 0
-        )
+        target = OffscreenTarget(width, height)
+        target.bind()
         gl.glClearColor(0.2, 0.4, 0.6, 1.0)
-        gl.glClear(gl.GL_COLOR_BUFFER_BIT)  # faults the storage in before timing
-        self.objects.append((framebuffer, texture))
-        return framebuffer
+        gl.glClear(gl.GL_COLOR_BUFFER_BIT)
+        self.targets.append(target)
+        return target.framebuffer
 
     def blit_ms(self, width: int, height: int, repeat: int) -> float:
         gl = self.gl
@@ -208,11 +159,8 @@ class GlBench:
         return best_ms(blit, repeat)
 
     def release(self) -> None:
-        gl = self.gl
-        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, 0)
-        for framebuffer, texture in self.objects:
-            gl.glDeleteFramebuffers(1, [framebuffer])
-            gl.glDeleteTextures(1, [texture])
+        for target in self.targets:
+            target.release()
         self.glfw.destroy_window(self.window)
         self.glfw.terminate()
 

@@ -68,6 +68,7 @@ Public API
 - :func:`interlace_gpu` ``(quilt, params, layout, *, filter="nearest", out=None)``: the
   ``"gpu"`` method of :data:`conversion.interlace.INTERLACE_METHODS`, in a hidden
   offscreen context cached per process; :func:`release_gpu_context` frees it.
+- :class:`OffscreenTarget`: an RGBA8 framebuffer object to draw into and read back.
 - :func:`read_framebuffer`, :func:`shader_source`, :func:`yuv_to_rgb_reference`,
   :func:`apply_lut3d_reference`, :func:`tone_table`, :func:`split_phase_terms`.
 - :data:`PHASE_MODES`, :data:`YUV_MATRICES`, :data:`YUV_RANGES`, :data:`DIALECTS`.
@@ -117,6 +118,8 @@ __all__ = [
     "YUV_MATRICES",
     "YUV_RANGES",
     "GpuInterlacer",
+    "OffscreenTarget",
+    "ShaderConfig",
     "apply_lut3d_reference",
     "interlace_gpu",
     "read_framebuffer",
@@ -627,6 +630,72 @@ def read_framebuffer(
     gl.glReadPixels(0, 0, width, height, gl.GL_RGB, gl.GL_UNSIGNED_BYTE, bottom_up)
     out[...] = bottom_up[::-1]
     return out
+
+
+class OffscreenTarget:
+    """An RGBA8 framebuffer object of a fixed size to draw into and read back.
+
+    Parameters
+    ----------
+    width, height
+        Pixels.
+
+    Raises
+    ------
+    BackendUnavailableError
+        When the driver reports the framebuffer incomplete.
+    """
+
+    def __init__(self, width: int, height: int) -> None:
+        gl = self._gl = _import_gl()
+        self.width, self.height = int(width), int(height)
+        self.texture = int(gl.glGenTextures(1))
+        gl.glBindTexture(gl.GL_TEXTURE_2D, self.texture)
+        _nearest_no_mipmaps(gl, gl.GL_TEXTURE_2D)
+        gl.glTexImage2D(
+            gl.GL_TEXTURE_2D, 0, gl.GL_RGBA8, self.width, self.height, 0, gl.GL_RGBA,
+            gl.GL_UNSIGNED_BYTE, None,
+        )  # fmt: skip
+        self.framebuffer = int(gl.glGenFramebuffers(1))
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.framebuffer)
+        gl.glFramebufferTexture2D(
+            gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, self.texture, 0
+        )
+        status = gl.glCheckFramebufferStatus(gl.GL_FRAMEBUFFER)
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, 0)
+        if status != gl.GL_FRAMEBUFFER_COMPLETE:
+            self.release()
+            raise BackendUnavailableError(
+                "gpu", reason=f"an RGBA8 framebuffer is incomplete (0x{status:x})"
+            )
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)``, pixels."""
+        return self.width, self.height
+
+    def bind(self) -> None:
+        """Bind it for drawing and reading (``GL_FRAMEBUFFER``, colour attachment 0)."""
+        gl = self._gl
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.framebuffer)
+        gl.glReadBuffer(gl.GL_COLOR_ATTACHMENT0)
+
+    def draw(self, interlacer: GpuInterlacer, *, mix: float = 0.0) -> NDArray[np.uint8]:
+        """Draw ``interlacer`` into it and read it back, ``(height, width, 3)``, top row first."""
+        self.bind()
+        interlacer.draw(self.size, mix=mix)
+        return read_framebuffer(self.width, self.height)
+
+    def release(self) -> None:
+        """Delete the framebuffer and its texture (idempotent; the context is current)."""
+        gl = self._gl
+        if self.framebuffer:
+            gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, 0)
+            gl.glDeleteFramebuffers(1, [self.framebuffer])
+            self.framebuffer = 0
+        if self.texture:
+            gl.glDeleteTextures(1, [self.texture])
+            self.texture = 0
 
 
 # --------------------------------------------------------------------------- the interlacer
@@ -1237,59 +1306,29 @@ class _OffscreenContext:
         glfw.make_context_current(self.window)
         self.gl = _import_gl()
         self.interlacer: GpuInterlacer | None = None
-        self.framebuffer = 0
-        self.colour: _Texture | None = None
+        self.offscreen: OffscreenTarget | None = None
 
     def _terminate(self) -> None:
         if self.owns_glfw:
             self.glfw.terminate()
 
-    def target(self, width: int, height: int) -> None:
-        """Bind an FBO of ``width × height`` RGBA8 for drawing and reading."""
-        gl = self.gl
-        if self.colour is None or self.colour.shape != (height, width):
-            if self.framebuffer:
-                gl.glDeleteFramebuffers(1, [self.framebuffer])
-            _delete(gl, self.colour)
-            texture = _Texture(
-                int(gl.glGenTextures(1)), gl.GL_TEXTURE_2D, (height, width), gl.GL_RGBA8
-            )
-            gl.glBindTexture(gl.GL_TEXTURE_2D, texture.id)
-            _nearest_no_mipmaps(gl, gl.GL_TEXTURE_2D)
-            gl.glTexImage2D(
-                gl.GL_TEXTURE_2D,
-                0,
-                gl.GL_RGBA8,
-                width,
-                height,
-                0,
-                gl.GL_RGBA,
-                gl.GL_UNSIGNED_BYTE,
-                None,
-            )
-            self.colour = texture
-            self.framebuffer = int(gl.glGenFramebuffers(1))
-            gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.framebuffer)
-            gl.glFramebufferTexture2D(
-                gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, texture.id, 0
-            )
-            status = gl.glCheckFramebufferStatus(gl.GL_FRAMEBUFFER)
-            if status != gl.GL_FRAMEBUFFER_COMPLETE:
-                raise BackendUnavailableError(
-                    "gpu", reason=f"an RGBA8 framebuffer is incomplete (0x{status:x})"
-                )
-        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.framebuffer)
-        gl.glReadBuffer(gl.GL_COLOR_ATTACHMENT0)
+    def target(self, width: int, height: int) -> OffscreenTarget:
+        """The bound offscreen target of ``width × height`` (re-created on a new size)."""
+        if self.offscreen is None or self.offscreen.size != (width, height):
+            if self.offscreen is not None:
+                self.offscreen.release()
+                self.offscreen = None
+            self.offscreen = OffscreenTarget(width, height)
+        self.offscreen.bind()
+        return self.offscreen
 
     def release(self) -> None:
-        glfw, gl = self.glfw, self.gl
+        glfw = self.glfw
         glfw.make_context_current(self.window)
         if self.interlacer is not None:
             self.interlacer.release()
-        if self.framebuffer:
-            gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, 0)
-            gl.glDeleteFramebuffers(1, [self.framebuffer])
-        _delete(gl, self.colour)
+        if self.offscreen is not None:
+            self.offscreen.release()
         glfw.make_context_current(None)
         glfw.destroy_window(self.window)
         self._terminate()

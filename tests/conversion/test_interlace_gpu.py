@@ -25,10 +25,10 @@ from hypothesis import strategies as st
 from conversion.interlace import interlace
 from conversion.interlace.gpu import (
     GpuInterlacer,
+    OffscreenTarget,
     ShaderConfig,
     apply_lut3d_reference,
     interlace_gpu,
-    read_framebuffer,
     release_gpu_context,
     shader_source,
     yuv_to_rgb_reference,
@@ -96,43 +96,6 @@ def gl_window() -> Iterator[GlWindow]:
             release_gpu_context()
             glfw.destroy_window(window.window)
             glfw.terminate()
-
-
-class Target:
-    """An RGBA8 framebuffer object to draw into and read back."""
-
-    def __init__(self, gl: Any, width: int, height: int) -> None:
-        self.gl, self.width, self.height = gl, width, height
-        self.texture = int(gl.glGenTextures(1))
-        gl.glBindTexture(gl.GL_TEXTURE_2D, self.texture)
-        gl.glTexImage2D(
-            gl.GL_TEXTURE_2D,
-            0,
-            gl.GL_RGBA8,
-            width,
-            height,
-            0,
-            gl.GL_RGBA,
-            gl.GL_UNSIGNED_BYTE,
-            None,
-        )
-        self.framebuffer = int(gl.glGenFramebuffers(1))
-        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.framebuffer)
-        gl.glFramebufferTexture2D(
-            gl.GL_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, self.texture, 0
-        )
-        assert gl.glCheckFramebufferStatus(gl.GL_FRAMEBUFFER) == gl.GL_FRAMEBUFFER_COMPLETE
-
-    def draw(self, interlacer: GpuInterlacer, mix: float = 0.0) -> np.ndarray:
-        gl = self.gl
-        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.framebuffer)
-        interlacer.draw((self.width, self.height), mix=mix)
-        return read_framebuffer(self.width, self.height)
-
-    def release(self) -> None:
-        self.gl.glBindFramebuffer(self.gl.GL_FRAMEBUFFER, 0)
-        self.gl.glDeleteFramebuffers(1, [self.framebuffer])
-        self.gl.glDeleteTextures(1, [self.texture])
 
 
 # --- the comparison with ties explained ------------------------------------------------
@@ -311,7 +274,7 @@ def one_view(width: int, height: int) -> tuple[RenderParameters, QuiltLayout]:
 def test_yuv_planes_match_the_numpy_conversion(
     gl_window: GlWindow, chroma: str, matrix: str, range_: str
 ) -> None:
-    gl = gl_window.current()
+    gl_window.current()
     rng = np.random.default_rng(5)
     width, height = 37, 23  # odd: the 4:2:0 chroma planes are ceil(W/2) x ceil(H/2)
     chroma_shape = ((height + 1) // 2, (width + 1) // 2) if chroma == "420" else (height, width)
@@ -335,7 +298,7 @@ def test_yuv_planes_match_the_numpy_conversion(
     assert rgb[4, 6, 0] == min(255, max(0, math.floor(255 * red + 0.5)))
     # A real panel (portrait lens) interlacing the converted quilt, and the identity panel.
     params, layout = one_view(width, height)
-    target = Target(gl, width, height)
+    target = OffscreenTarget(width, height)
     try:
         interlacer = GpuInterlacer(params, layout)
         interlacer.upload_yuv(y, u, v, matrix=matrix, range=range_)
@@ -364,9 +327,9 @@ def test_yuv_conversion_against_pyav_on_a_real_frame(
     # within 2 on all but ~1 % of samples (measured: 0.4-1.2 %); ours is the exact formula.
     difference = np.abs(swscale.astype(int) - ours)
     assert difference.max() <= 3 and (difference > 2).mean() < 0.02
-    gl = gl_window.current()
+    gl_window.current()
     params, layout = one_view(frame.width, frame.height)
-    target = Target(gl, frame.width, frame.height)
+    target = OffscreenTarget(frame.width, frame.height)
     try:
         interlacer = GpuInterlacer(params, layout)
         interlacer.upload_yuv(*planes)
@@ -380,7 +343,7 @@ def test_yuv_conversion_against_pyav_on_a_real_frame(
 def test_interlacing_yuv_planes_equals_interlacing_their_rgb(
     gl_window: GlWindow, shared_data: Path
 ) -> None:
-    gl = gl_window.current()
+    gl_window.current()
     params = real_calibrations(shared_data)["LKG-PORT-05935"]
     layout = QuiltLayout.from_tiles(8, 6, 42, 56)
     rng = np.random.default_rng(9)
@@ -389,7 +352,7 @@ def test_interlacing_yuv_planes_equals_interlacing_their_rgb(
         rng.integers(0, 256, (layout.height // 2, layout.width // 2), dtype=np.uint8) for _ in "uv"
     )
     quilt = yuv_to_rgb_reference(y, u, v)
-    target = Target(gl, params.width, params.height)
+    target = OffscreenTarget(params.width, params.height)
     try:
         interlacer = GpuInterlacer(params, layout, filter="linear")
         interlacer.upload_yuv(y, u, v)
@@ -411,7 +374,7 @@ def test_two_slots_mix_and_an_attached_texture(gl_window: GlWindow, shared_data:
     first, second = random_quilt(first_layout, 1), random_quilt(second_layout, 2)
     a = interlace_reference(first, params, first_layout)
     b = interlace_reference(second, params, second_layout)
-    target = Target(gl, params.width, params.height)
+    target = OffscreenTarget(params.width, params.height)
     # A texture owned by the caller, rendered bottom row first as GL draws quilts.
     owned = int(gl.glGenTextures(1))
     gl.glBindTexture(gl.GL_TEXTURE_2D, owned)
@@ -429,18 +392,18 @@ def test_two_slots_mix_and_an_attached_texture(gl_window: GlWindow, shared_data:
             (0.0, first, first_layout, a),
             (1.0, second, second_layout, b),
         ):
-            image = target.draw(interlacer, mix)
+            image = target.draw(interlacer, mix=mix)
             assert_matches_reference(image, quilt, params, layout, "nearest", expected=expected)
         # The blend acts on the interlaced codes: compared with the two read-backs.
-        shown = [target.draw(interlacer, mix).astype(float) for mix in (0.0, 1.0)]
+        shown = [target.draw(interlacer, mix=mix).astype(float) for mix in (0.0, 1.0)]
         half = np.floor(0.5 * shown[0] + 0.5 * shown[1] + 0.5)
-        blended = target.draw(interlacer, 0.5)
+        blended = target.draw(interlacer, mix=0.5)
         np.testing.assert_array_equal(blended, half)
         quarter = np.floor(0.75 * shown[0] + 0.25 * shown[1] + 0.5)
-        assert np.abs(target.draw(interlacer, 0.25) - quarter).max() <= 1
+        assert np.abs(target.draw(interlacer, mix=0.25) - quarter).max() <= 1
         interlacer.attach_texture(owned, slot=1, bottom_up=True)
         # The same quilt through the attached texture: the same read-back as uploaded.
-        np.testing.assert_array_equal(target.draw(interlacer, 1.0), shown[1])
+        np.testing.assert_array_equal(target.draw(interlacer, mix=1.0), shown[1])
         interlacer.release()
         assert gl.glIsTexture(owned)  # not ours to delete
     finally:
@@ -452,7 +415,7 @@ def test_two_slots_mix_and_an_attached_texture(gl_window: GlWindow, shared_data:
 
 
 def test_tone_and_3d_lut_match_the_cpu_path(gl_window: GlWindow, shared_data: Path) -> None:
-    gl = gl_window.current()
+    gl_window.current()
     params = real_calibrations(shared_data)["LKG-PORT-05935"]
     layout = small_layout(params, 8, 6)
     quilt = random_quilt(layout, 4)
@@ -465,7 +428,7 @@ def test_tone_and_3d_lut_match_the_cpu_path(gl_window: GlWindow, shared_data: Pa
     r, g, b = np.meshgrid(grid, grid, grid, indexing="ij")
     # Curved in every output: a LUT linear in the codes makes exact x.5 ties by design.
     lut3d = np.stack([(0.7 * g + 0.3 * r) ** 1.3, b**1.5, np.sqrt(r * b)], axis=-1)
-    target = Target(gl, params.width, params.height)
+    target = OffscreenTarget(params.width, params.height)
     try:
         interlacer = GpuInterlacer(params, layout)
         interlacer.upload_rgb(quilt)
@@ -489,7 +452,7 @@ def test_tone_and_3d_lut_match_the_cpu_path(gl_window: GlWindow, shared_data: Pa
 
 
 def test_a_larger_target_is_centred_on_black_and_read_top_row_first(gl_window: GlWindow) -> None:
-    gl = gl_window.current()
+    gl_window.current()
     params = RenderParameters(
         width=30, height=20, pitch=17.0, tilt=-0.13, subp=1 / 90, center=0.3, inv_view=True,
         red_index=0, blue_index=2,
@@ -499,7 +462,7 @@ def test_a_larger_target_is_centred_on_black_and_read_top_row_first(gl_window: G
     expected = interlace_reference(quilt, params, layout)
     interlacer = GpuInterlacer(params, layout)
     interlacer.upload_rgb(quilt)
-    big, small = Target(gl, 36, 27), Target(gl, 20, 10)
+    big, small = OffscreenTarget(36, 27), OffscreenTarget(20, 10)
     try:
         image = big.draw(interlacer)
         left, top = (36 - 30) // 2, (27 - 20) // 2
@@ -515,7 +478,7 @@ def test_a_larger_target_is_centred_on_black_and_read_top_row_first(gl_window: G
 
 
 def test_hot_reload_of_params_layout_and_filter(gl_window: GlWindow) -> None:
-    gl = gl_window.current()
+    gl_window.current()
     first = RenderParameters(
         width=40, height=24, pitch=23.17, tilt=-0.1213, subp=1 / 120, center=0.1377, inv_view=True,
         red_index=0, blue_index=2,
@@ -525,7 +488,7 @@ def test_hot_reload_of_params_layout_and_filter(gl_window: GlWindow) -> None:
     )
     layout, other_layout = QuiltLayout.from_tiles(4, 3, 9, 7), QuiltLayout.from_tiles(3, 3, 11, 5)
     quilt, other = random_quilt(layout, 11), random_quilt(other_layout, 12)
-    target = Target(gl, 40, 24)
+    target = OffscreenTarget(40, 24)
     interlacer = GpuInterlacer(first, layout)
     try:
         interlacer.upload_rgb(quilt)
