@@ -321,3 +321,27 @@ def test_without_a_display_it_fails_in_one_line(tmp_path: Path, profile_file: Pa
     )
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "no graphical display" in done.stderr
+
+
+@pytest.mark.slow
+def test_without_profile_it_plays_for_the_detected_panel_on_its_monitor(tmp_path: Path) -> None:
+    # As lfd show: an emulated Portrait stands in for the attached unit; its calibration is
+    # read over the Gen1 HID protocol and the monitor of its native size is chosen.
+    from conversion.interlace import interlace
+    from lfd.profiles import load_template
+    from tests.xvfb import VirtualMonitor
+
+    left = VirtualMonitor("LEFT", 0, 0, 640, 480)
+    portrait = VirtualMonitor("PORTRAIT", 640, 0, 1536, 2048)
+    quilt = noise(840, 840, 90)
+    path = write_image(tmp_path / "scene_qs8x6a0.75.png", quilt)
+    capture = tmp_path / "shown.png"
+    expected = interlace(
+        quilt, render_parameters(load_template("lkg-portrait")), QuiltLayout(8, 6, 840, 840, 0.75)
+    )
+    arguments = [str(path), "--emulate", "gen1=lkg-portrait", "--frames", "1", "--cpu"]
+    with start_xvfb(2176, 2048, monitors=(left, portrait)) as server:
+        status, stderr = run_play([*arguments, "--capture", str(capture)], server)
+    assert status == 0, stderr
+    assert "on monitor 1 PORTRAIT 1536x2048+640+0" in stderr
+    assert np.array_equal(read_image(capture), expected)
