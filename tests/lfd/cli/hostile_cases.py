@@ -13,9 +13,15 @@ device layer); they are strict, so they flip to errors once fixed.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
+import stat
 import struct
+import subprocess
+import sys
+import time
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,7 +33,9 @@ import numpy as np
 from lfd.profiles import load_template
 from lfd.profiles.looking_glass import profile_to_visual_json
 
-__all__ = ["CASES", "Case"]
+__all__ = ["CASES", "Case", "Outcome", "run_case", "verdict"]
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
 
 #: Where an output lands when it should be refused (placeholders: {d} = the case folder).
 UNIT_SERIAL = "LKG-P12345"
@@ -1307,3 +1315,109 @@ CASES: list[Case] = [
     *_device_cases(),
     *_calibrate_cases(),
 ]
+
+
+# --------------------------------------------------------------------------- running
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one case did."""
+
+    status: int | None  # None: killed at its time limit
+    stderr: str
+    seconds: float
+    before: dict[str, str]
+    after: dict[str, str]
+    skipped: str | None = None
+
+
+def _snapshot(folder: Path) -> dict[str, str]:
+    """SHA-256 of every regular file under ``folder`` (FIFOs and the store's lock skipped)."""
+    hashes = {}
+    for root, _, files in os.walk(folder):
+        for name in files:
+            path = Path(root) / name
+            if name == ".lock" or not stat.S_ISREG(path.lstat().st_mode):
+                continue
+            hashes[str(path.relative_to(folder))] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return hashes
+
+
+def _immutable(flag: str, paths: list[Path]) -> bool:
+    """Make folders immutable (``+i``) or not (``-i``): ``chattr`` as root, else the mode bits."""
+    if not paths:
+        return True
+    if os.geteuid() != 0:
+        for path in paths:
+            path.chmod(0o555 if flag == "+i" else 0o755)
+        return True
+    chattr = shutil.which("chattr")
+    if chattr is None:
+        return False
+    done = subprocess.run([chattr, flag, *map(str, paths)], capture_output=True, check=False)
+    return done.returncode == 0
+
+
+def run_case(case: Case, folder: Path) -> Outcome:
+    """Build the case's inputs in ``folder`` (which must not exist) and run it once."""
+    folder.mkdir(parents=True)
+    if case.setup is not None:
+        case.setup(folder)
+    argv = [arg.replace("{d}", str(folder)) for arg in case.argv]
+    env = {key: value for key, value in os.environ.items() if not key.startswith("LFD_")}
+    env["LFD_PROFILE_DIR"] = str(folder / "store")
+    for key, value in case.env.items():
+        if value is None:
+            env.pop(key, None)
+        else:
+            env[key] = value.replace("{d}", str(folder))
+    env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    locked = [folder / name for name in case.immutable]
+    if not _immutable("+i", locked):
+        return Outcome(None, "", 0.0, {}, {}, skipped="needs chattr +i as root (or non-root)")
+    before = _snapshot(folder)
+    started = time.monotonic()
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "lfd", *argv],
+            cwd=folder,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            capture_output=True,
+            timeout=case.timeout,
+            check=False,
+        )
+        status, stderr = done.returncode, done.stderr.decode("utf-8", "replace")
+    except subprocess.TimeoutExpired as expired:
+        status, stderr = None, (expired.stderr or b"").decode("utf-8", "replace")
+    finally:
+        _immutable("-i", locked)
+    seconds = time.monotonic() - started
+    return Outcome(status, stderr, seconds, before, _snapshot(folder))
+
+
+def verdict(case: Case, outcome: Outcome) -> list[str]:
+    """What is wrong with an outcome (empty: the case is handled as it must be)."""
+    if outcome.status is None:
+        return [f"still running after {case.timeout} s (a hang)"]
+    problems = []
+    if "Traceback" in outcome.stderr:
+        problems.append("a traceback: " + outcome.stderr[-300:])
+    if outcome.status != case.status:
+        problems.append(f"exit {outcome.status}, not {case.status}: {outcome.stderr[-300:]}")
+    lines = outcome.stderr.strip().splitlines()
+    if case.status != 0:
+        if len(lines) != 1 or not lines[0].startswith("lfd: error: "):
+            problems.append(f"not one 'lfd: error:' line: {lines}")
+        elif case.message.lower() not in lines[0].lower() or "internal error" in lines[0]:
+            problems.append(f"{case.message!r} not in {lines[0]!r}")
+    changed = sorted(
+        name for name in outcome.before if outcome.after.get(name) != outcome.before[name]
+    )
+    if changed:
+        problems.append(f"inputs changed or removed: {changed}")
+    left = sorted(set(outcome.after) - set(outcome.before))
+    if case.status != 0 and left:
+        problems.append(f"a failed command left files behind: {left}")
+    return problems
