@@ -17,8 +17,10 @@ a 7×7 quilt; the 15.6" 4K Gen1 3840×2160 with a 5×9 4096² quilt), on the sam
 - ``fast`` (numba) nearest and linear: the best of ``repeat`` calls after a warm-up (plan
   cached);
 - floors, in the same process: ``memory`` (``np.copyto`` of the output's bytes between
-  two pre-faulted buffers, best of ``repeat``) and ``blit`` (llvmpipe's
-  ``glBlitFramebuffer`` of an RGBA8 FBO of the panel size into another + glFinish);
+  two pre-faulted buffers, best of ``repeat``), ``blit`` (llvmpipe's
+  ``glBlitFramebuffer`` of an RGBA8 FBO of the panel size into another + glFinish; a
+  memory copy inside llvmpipe) and ``copy`` (the plainest shaded pass of the panel size:
+  one ``texelFetch`` per pixel + glFinish: what llvmpipe's shading costs at all);
 - accuracy against the float64 reference: share of subpixels that differ, max abs error.
 
 And what fp32 costs at the far edge of an 8K panel (7680×4320, the 8K Gen1 template):
@@ -78,7 +80,9 @@ class Result:
     ms_draw_only: float | None
     memory_floor_ms: float
     blit_floor_ms: float
+    shaded_copy_ms: float
     ratio_to_blit: float
+    ratio_to_shaded_copy: float
     ratio_to_memory: float
     mismatch_fraction: float
     max_abs_error: int
@@ -158,11 +162,56 @@ class GlBench:
         blit()
         return best_ms(blit, repeat)
 
+    def shaded_copy_ms(self, width: int, height: int, repeat: int) -> float:
+        """llvmpipe's cheapest shaded pass of the panel size: one ``texelFetch`` per pixel."""
+        from conversion.interlace.gpu import _compile, shader_source
+
+        gl = self.gl
+        source = self.targets[-2] if len(self.targets) >= 2 else None
+        texture = source.texture if source is not None else 0
+        vertex = _compile(gl, gl.GL_VERTEX_SHADER, shader_source("vertex"), "vertex")
+        fragment = _compile(gl, gl.GL_FRAGMENT_SHADER, COPY_SHADER, "copy")
+        program = gl.glCreateProgram()
+        gl.glAttachShader(program, vertex)
+        gl.glAttachShader(program, fragment)
+        gl.glLinkProgram(program)
+        vertex_array = gl.glGenVertexArrays(1)
+        target = self.framebuffer(width, height)
+
+        def copy() -> None:
+            gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, target)
+            gl.glViewport(0, 0, width, height)
+            gl.glUseProgram(program)
+            gl.glActiveTexture(gl.GL_TEXTURE0)
+            gl.glBindTexture(gl.GL_TEXTURE_2D, texture)
+            gl.glBindVertexArray(vertex_array)
+            gl.glDrawArrays(gl.GL_TRIANGLES, 0, 3)
+            gl.glFinish()
+
+        copy()
+        elapsed = best_ms(copy, repeat)
+        gl.glDeleteProgram(program)
+        gl.glDeleteShader(vertex)
+        gl.glDeleteShader(fragment)
+        gl.glDeleteVertexArrays(1, [vertex_array])
+        return elapsed
+
     def release(self) -> None:
         for target in self.targets:
             target.release()
         self.glfw.destroy_window(self.window)
         self.glfw.terminate()
+
+
+#: The plainest shaded copy: one texel per pixel (a second floor: what llvmpipe's shading
+#: costs at all, since its blit of same-format framebuffers is a memory copy).
+COPY_SHADER = """#version 330 core
+uniform sampler2D u_source;
+layout(location = 0) out vec4 o_color;
+void main() {
+    o_color = texelFetch(u_source, ivec2(gl_FragCoord.xy), 0);
+}
+"""
 
 
 def memory_floor_ms(nbytes: int, repeat: int) -> float:
@@ -176,6 +225,39 @@ def errors(image: np.ndarray, reference: np.ndarray) -> tuple[float, int]:
     return float((difference > 0).mean()), int(difference.max())
 
 
+def result(
+    case: str,
+    params: Any,
+    method: str,
+    filter: str,
+    ms: float,
+    draw_only: float | None,
+    floors: dict[str, float],
+    image: np.ndarray,
+    reference: np.ndarray,
+) -> Result:
+    """One row: the time, its ratios to the floors, the errors against the reference."""
+    mismatch, worst = errors(image, reference)
+    return Result(
+        case=case,
+        width=params.width,
+        height=params.height,
+        method=method,
+        filter=filter,
+        ms_per_frame=round(ms, 2),
+        ms_draw_only=None if draw_only is None else round(draw_only, 2),
+        memory_floor_ms=round(floors["memory"], 3),
+        blit_floor_ms=round(floors["blit"], 3),
+        shaded_copy_ms=round(floors["shaded"], 3),
+        ratio_to_blit=round(ms / floors["blit"], 1),
+        ratio_to_shaded_copy=round(ms / floors["shaded"], 1),
+        ratio_to_memory=round(ms / floors["memory"], 1),
+        mismatch_fraction=mismatch,
+        max_abs_error=worst,
+        load_average=os.getloadavg()[0],
+    )
+
+
 def run_case(bench: GlBench, name: str, params: Any, layout: Any, repeat: int) -> list[Result]:
     from conversion.interlace.fast import interlace_fast
     from conversion.interlace.gpu import GpuInterlacer, read_framebuffer
@@ -186,6 +268,7 @@ def run_case(bench: GlBench, name: str, params: Any, layout: Any, repeat: int) -
     width, height = params.width, params.height
     memory = memory_floor_ms(width * height * 3, repeat)
     blit = bench.blit_ms(width, height, repeat)
+    shaded = bench.shaded_copy_ms(width, height, repeat)
     target = bench.framebuffer(width, height)
     results = []
     for filter in ("nearest", "linear"):
@@ -204,50 +287,16 @@ def run_case(bench: GlBench, name: str, params: Any, layout: Any, repeat: int) -
         full = best_ms(lambda: draw(True), repeat)
         draw_only = best_ms(lambda: draw(False), repeat)
         interlacer.release()
-        load = os.getloadavg()[0]
-        mismatch, worst = errors(image, reference)
+        floors = {"memory": memory, "blit": blit, "shaded": shaded}
         results.append(
-            Result(
-                name,
-                width,
-                height,
-                "gpu",
-                filter,
-                round(full, 2),
-                round(draw_only, 2),
-                round(memory, 3),
-                round(blit, 3),
-                round(full / blit, 1),
-                round(full / memory, 1),
-                mismatch,
-                worst,
-                load,
-            )
+            result(name, params, "gpu", filter, full, draw_only, floors, image, reference)
         )
         out = np.empty_like(reference)
         interlace_fast(quilt, params, layout, filter=filter, out=out)  # plan + compile
         fast = best_ms(
             lambda f=filter, o=out: interlace_fast(quilt, params, layout, filter=f, out=o), repeat
         )
-        mismatch, worst = errors(out, reference)
-        results.append(
-            Result(
-                name,
-                width,
-                height,
-                "fast",
-                filter,
-                round(fast, 2),
-                None,
-                round(memory, 3),
-                round(blit, 3),
-                round(fast / blit, 1),
-                round(fast / memory, 1),
-                mismatch,
-                worst,
-                os.getloadavg()[0],
-            )
-        )
+        results.append(result(name, params, "fast", filter, fast, None, floors, out, reference))
     return results
 
 
@@ -339,11 +388,13 @@ def write_chart(results: list[Result], path: Path, cpu: str) -> Path:
             color=colours[(result.method, result.filter)],
             label=f"{result.method} {result.filter}",
         )
-        blit_fps = 1e3 / result.blit_floor_ms
-        axis.scatter(floor, blit_fps, marker=markers.get(result.case, "x"), color="black")
+        marker = markers.get(result.case, "x")
+        axis.scatter(floor, 1e3 / result.blit_floor_ms, marker=marker, color="black")
+        axis.scatter(floor, 1e3 / result.shaded_copy_ms, marker=marker, color="grey")
     handles, labels = axis.get_legend_handles_labels()
     unique = dict(zip(labels, handles, strict=True))
     unique["llvmpipe blit (floor)"] = axis.scatter([], [], color="black")
+    unique["llvmpipe 1-texel shaded copy"] = axis.scatter([], [], color="grey")
     axis.legend(unique.values(), unique.keys(), fontsize=8, loc="center right")
     axis.set_xscale("log")
     axis.set_yscale("log")
@@ -383,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             bench.release()
     header = (
-        f"{'case':10} {'method':5} {'filter':8} {'ms/frame':>9} {'draw ms':>8} "
+        f"{'case':10} {'method':5} {'filter':8} {'ms/frame':>9} {'draw ms':>8} {'copy ms':>8} "
         f"{'blit ms':>8} {'x blit':>7} {'memory ms':>9} {'x memory':>8} {'differ':>9} {'max':>4}"
     )
     print(header)
@@ -391,6 +442,7 @@ def main(argv: list[str] | None = None) -> int:
         draw = f"{r.ms_draw_only:8.1f}" if r.ms_draw_only is not None else f"{'-':>8}"
         print(
             f"{r.case:10} {r.method:5} {r.filter:8} {r.ms_per_frame:9.1f} {draw} "
+            f"{r.shaded_copy_ms:8.2f} {r.ratio_to_shaded_copy:7.1f} "
             f"{r.blit_floor_ms:8.2f} {r.ratio_to_blit:7.1f} {r.memory_floor_ms:9.3f} "
             f"{r.ratio_to_memory:8.1f} {r.mismatch_fraction:9.2e} {r.max_abs_error:4d}"
         )
