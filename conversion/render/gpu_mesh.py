@@ -31,9 +31,12 @@ uniforms: positions from :func:`conversion.geometry.camera_rig`, disparity from
 tabulated for every depth code (a 256- or 65536-entry table: exact for 8- and 16-bit
 RGB-D depth).
 
-Texture layout: texel row ``r`` of :attr:`GpuRgbdRenderer.quilt_texture` holds row ``r``
-of the quilt image (row 0 = top), as a ``glTexImage2D`` upload of the quilt array would;
-view 0 (the leftmost camera) is the bottom-left tile (:func:`conversion.quilt.tile_origin`).
+Texture layout: bottom-up, as GL renders: texel row 0 of
+:attr:`GpuRgbdRenderer.quilt_texture` is the quilt's **bottom** row (hand it to
+:meth:`conversion.interlace.gpu.GpuInterlacer.attach_texture` with its default
+``bottom_up=True``); view 0 (the leftmost camera) is the bottom-left tile
+(:func:`conversion.quilt.tile_origin`). :meth:`GpuRgbdRenderer.read_quilt` returns the
+quilt top row first, as everything else in lfd holds images.
 
 Public API
 ----------
@@ -115,7 +118,7 @@ def offscreen_context(width: int = 16, height: int = 16) -> Iterator[None]:
     """A hidden GLFW window whose OpenGL 3.3 core context is current for the block.
 
     For tests and benchmarks: the renderer draws into its own framebuffer, so the
-    window is never shown. GLFW is initialised and terminated here.
+    window is never shown. GLFW is terminated afterwards only when this started it.
 
     Raises
     ------
@@ -130,6 +133,9 @@ def offscreen_context(width: int = 16, height: int = 16) -> Iterator[None]:
         raise BackendUnavailableError(
             "opengl", reason="no display for an OpenGL context (DISPLAY is unset; run Xvfb)"
         )
+    from conversion.interlace.gpu import _glfw_initialised
+
+    owns_glfw = not _glfw_initialised(glfw)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", glfw.GLFWError)
         if not glfw.init():
@@ -143,7 +149,8 @@ def offscreen_context(width: int = 16, height: int = 16) -> Iterator[None]:
         glfw.window_hint(glfw.VISIBLE, False)
         window = glfw.create_window(int(width), int(height), "lfd offscreen", None, None)
     if not window:
-        glfw.terminate()
+        if owns_glfw:
+            glfw.terminate()
         detail = "; ".join(str(w.message) for w in caught) or "window creation failed"
         raise BackendUnavailableError("opengl", reason=f"no OpenGL 3.3 core context: {detail}")
     try:
@@ -152,7 +159,8 @@ def offscreen_context(width: int = 16, height: int = 16) -> Iterator[None]:
     finally:
         glfw.make_context_current(None)
         glfw.destroy_window(window)
-        glfw.terminate()
+        if owns_glfw:
+            glfw.terminate()
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,6 +191,7 @@ def rgbd_geometry(
     *,
     views: int | None = None,
     depthiness: float = 1.0,
+    tile_size: tuple[int, int] | None = None,
 ) -> RgbdGeometry:
     """The rig of :func:`conversion.pipeline.convert` for a profile, from the same functions.
 
@@ -194,6 +203,9 @@ def rgbd_geometry(
         Number of views (default: the profile's quilt preset).
     depthiness
         Scales the depth range (``K``, as ``convert``).
+    tile_size
+        ``(width, height)`` of the views when not the preset's tiles (small previews,
+        tests): the rig and range ``convert`` would use for views of that size.
 
     Returns
     -------
@@ -213,6 +225,8 @@ def rgbd_geometry(
     if not 1 <= count <= MAX_GPU_VIEWS:
         raise InputError(f"view count must be 1..{MAX_GPU_VIEWS}, not {views!r}")
     tile_width, tile_height = preset.width // preset.columns, preset.height // preset.rows
+    if tile_size is not None:
+        tile_width, tile_height = int(tile_size[0]), int(tile_size[1])
     budget = depth_budget(
         display.viewing.view_cone,
         count,
@@ -604,7 +618,8 @@ class GpuRgbdRenderer:
             0, 0, self.layout.width, self.layout.height, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE
         )
         gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, previous)
-        return np.frombuffer(data, np.uint8).reshape(self.layout.height, self.layout.width, 4)
+        rows = np.frombuffer(data, np.uint8).reshape(self.layout.height, self.layout.width, 4)
+        return rows[::-1]  # bottom-up framebuffer to a top-row-first image
 
     def read_quilt(self) -> NDArray[np.uint8]:
         """The quilt as drawn: ``(layout.height, layout.width, 3)`` uint8, row 0 = top."""

@@ -45,7 +45,7 @@ ivec3 colour_at(int x, int y) {
 
 void main() {
     int width = source_size.x;
-    int y = int(gl_FragCoord.y - tile_bottom);
+    int y = source_size.y - 1 - int(gl_FragCoord.y - tile_bottom);
     float p = position;
     float c = gl_FragCoord.x - 0.5 - tile_left;
     float best_key = -1.0e30;
@@ -57,6 +57,12 @@ void main() {
         // Left of the source frame: the row's first pixel, stretched.
         fill_key = disparity_at(0, y);
         fill_x = 0;
+    }
+    float d_last = disparity_at(width - 1, y);
+    if (end_column == width && c >= float(width - 1) - p * d_last + 0.5 && d_last > fill_key) {
+        // Right of the source frame: the row's last pixel, stretched.
+        fill_key = d_last;
+        fill_x = width - 1;
     }
     // Only pixels with x - shift_high - 0.5 <= c < x + 1 - shift_low can cover c (their
     // footprint or the gap after them): a few columns of the group, one more each side

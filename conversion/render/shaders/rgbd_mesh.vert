@@ -58,18 +58,20 @@ void main() {
     int tile_row = view / quilt_columns;
     int tile_column = view - tile_row * quilt_columns;
     float origin_x = float(tile_column * width);
-    // Framebuffer row r holds quilt image row r (as a glTexImage2D upload of the quilt
-    // array would): the tile of view v sits tile_row tiles up from the image's bottom.
-    float origin_y = float(quilt_size.y - (tile_row + 1) * height);
+    // Bottom-up, as GL renders: framebuffer row 0 is the quilt's bottom row, so the tile
+    // of view v starts tile_row tiles up, and image row y (0 = top) of the frame lands on
+    // framebuffer row origin_y + height - 1 - y.
+    float origin_y = float(tile_row * height);
     first_column = x0;
     end_column = x1;
     position = p;
     shift_range = vec2(shift_low, shift_high);
     tile_left = origin_x;
     tile_bottom = origin_y;
-    // A triangle strip: (low, y0) (high, y0) (low, y1) (high, y1).
+    // A triangle strip over image rows y0 .. y1 - 1: (low, top) (high, top) (low, bottom)
+    // (high, bottom).
     float window_x = origin_x + ((gl_VertexID & 1) == 1 ? high : low) + 0.5;
-    float window_y = origin_y + float((gl_VertexID >> 1) == 1 ? y1 : y0);
+    float window_y = origin_y + float(height - ((gl_VertexID >> 1) == 1 ? y1 : y0));
     gl_Position = vec4(
         2.0 * window_x / float(quilt_size.x) - 1.0,
         2.0 * window_y / float(quilt_size.y) - 1.0,
