@@ -204,3 +204,22 @@ def test_quilt_codec_follows_the_vendor_rule() -> None:
     assert quilt_codec(3360, 3360) == "h264"
     assert quilt_codec(4096, 4096) == "h264"
     assert quilt_codec(5120, 5120) == "hevc" and quilt_codec(8192, 4096) == "hevc"
+
+
+def test_the_shared_clip_with_heuristic_depth(shared_data: Path, tiny_profile: Path, tmp_path):
+    clip = shared_data / "video" / "bigbuckbunny.mp4"
+    result = convert_video(
+        clip,
+        quilt_path=tmp_path / "bunny.mp4",
+        panel_path=tmp_path / "bunny_panel.mkv",
+        profile=str(tiny_profile),
+        start_s=1.0,
+        end_s=1.6,
+    )
+    assert result.frames == 15 and result.broken is None
+    quilt = probe_video(result.written["quilt"])
+    assert quilt.frame_count == 15 and quilt.has_audio and quilt.audio_codec == "aac"
+    assert quilt.duration_s == pytest.approx(0.6, abs=0.05)
+    assert any("guess" in note for note in result.warnings)  # the heuristic says so
+    frames = _decode(result.written["quilt"])
+    assert frames[0].pts_s == pytest.approx(0.0) and frames[-1].rgb.std() > 10
