@@ -66,6 +66,15 @@ __all__ = ["kiosk"]
     help="Attach an emulated panel first (see lfd detect --help): kiosk rehearsal without one.",
 )
 @click.option(
+    "--panel-check",
+    "panel_check_s",
+    type=click.FloatRange(min=0.5, max=3600),
+    default=5.0,
+    show_default=True,
+    metavar="SECONDS",
+    help="How often to check that the panel is attached (logged when it is unplugged or back).",
+)
+@click.option(
     "--install-service",
     is_flag=True,
     help="Write a systemd user unit that runs this kiosk (Type=notify, watchdog, restart on "
@@ -81,6 +90,7 @@ def kiosk(
     time_scale: float,
     ports: tuple[str, ...],
     emulate: tuple[str, ...],
+    panel_check_s: float,
     install_service: bool,
 ) -> int:
     """Play PLAYLIST on the panel until stopped: a folder, a playlist.json, an .m3u or a
@@ -112,6 +122,7 @@ def kiosk(
             time_scale=time_scale,
             ports=ports,
             emulate=emulate,
+            panel_poll_s=panel_check_s,
         )
     )
     reason = runner.run()

@@ -324,6 +324,8 @@ class Kiosk:
         self.events: list[str] = []
         self.scale = _time_scale(options.time_scale)
         self.started = time.monotonic()
+        # --seconds counts from the moment the window is up (not from start-up).
+        self._playing_since = self.started
         self.stop_reason: str | None = None
         self.monitor_returns: list[float] = []
         self.reload_latencies: list[float] = []
@@ -416,7 +418,7 @@ class Kiosk:
         if self._stop_requested is not None:
             raise _Stop(self._stop_requested)
         now = time.monotonic()
-        if self.options.seconds is not None and now - self.started >= self.options.seconds:
+        if self.options.seconds is not None and now - self._playing_since >= self.options.seconds:
             raise _Stop("time limit")
         self.heartbeat.beat()
         presented = self.stats.frames_presented if self.stats is not None else 0
@@ -677,6 +679,7 @@ class Kiosk:
                     f"interlacer, {self.stats.renderer or 'unknown renderer'})"
                 )
             assert self.playlist is not None
+            self._playing_since = time.monotonic()
             self.notifier.ready(f"playing {self.playlist.name}")
             self._loop()
         except _Stop as stop:

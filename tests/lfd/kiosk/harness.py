@@ -180,6 +180,51 @@ class KioskProcess:
             self.process.wait(timeout=10)
 
 
+class SerialPanel:
+    """``lfd emulate serial`` in its own process, reached through a stable symbolic link.
+
+    The link stands in for udev's ``/dev/serial/by-id/...`` name: :meth:`unplug` stops the
+    emulator (its pty disappears, the link dangles), :meth:`plug` starts a new one and points
+    the link at its new pty, as replugging a USB serial panel does.
+    """
+
+    def __init__(self, link: Path, profile: Path, serial: str | None = None) -> None:
+        self.link, self.profile, self.serial = link, profile, serial
+        self.process: subprocess.Popen[str] | None = None
+
+    @property
+    def url(self) -> str:
+        return f"serial://{self.link}"
+
+    def plug(self) -> None:
+        arguments = ["emulate", "serial", "--profile", str(self.profile), "--seconds", "3600"]
+        if self.serial:
+            arguments += ["--serial", self.serial]
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "lfd", *arguments],
+            cwd=REPO_ROOT,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        assert self.process.stdout is not None
+        url = self.process.stdout.readline().strip()
+        if not url.startswith("serial:///dev/"):
+            self.unplug()
+            raise AssertionError(f"lfd emulate serial printed {url!r}")
+        temporary = self.link.with_name(f".{self.link.name}.new")
+        temporary.unlink(missing_ok=True)
+        temporary.symlink_to(url[len("serial://") :])
+        os.replace(temporary, self.link)
+
+    def unplug(self) -> None:
+        if self.process is not None and self.process.poll() is None:
+            self.process.terminate()
+            self.process.wait(timeout=10)
+        self.process = None
+
+
 class NotifyListener:
     """A unix datagram socket standing in for systemd's ``$NOTIFY_SOCKET``."""
 
