@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import struct
 import subprocess
@@ -47,22 +46,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bench.interlace_gpu_bench import cpu_model
+
 REPO = Path(__file__).resolve().parents[1]
-
-
-def cpu_model() -> str:
-    """``model name`` and ``model`` from /proc/cpuinfo."""
-    name, number = platform.processor() or "unknown", "?"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name" and name in ("unknown", platform.processor()):
-                name = value.strip()
-            elif key.strip() == "model" and number == "?":
-                number = value.strip()
-    except OSError:
-        pass
-    return f"{name} (model {number})"
 
 
 def cli_floor(repeats: int = 7) -> float:
