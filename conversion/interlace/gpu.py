@@ -803,6 +803,9 @@ class GpuInterlacer:
         )
         self._dirty_tables = self._dirty_colour = True
         gl = self._gl
+        # Checked before any GL object exists, so a refusal leaks nothing.
+        self._max_texture = int(gl.glGetIntegerv(gl.GL_MAX_TEXTURE_SIZE))
+        self._check_panel_size(self._params)
         self._vertex_array = int(gl.glGenVertexArrays(1))
         # One sampler object on every unit: nearest, no mipmaps. It overrides each texture's
         # own filter state, so an attached texture with the default mipmap filter and one
@@ -811,9 +814,11 @@ class GpuInterlacer:
         for parameter in (gl.GL_TEXTURE_MIN_FILTER, gl.GL_TEXTURE_MAG_FILTER):
             gl.glSamplerParameteri(self._sampler, parameter, gl.GL_NEAREST)
         # Compile the first variant now, so that a driver without GLSL 3.30 fails here.
-        self._program_for(self._config(0.0))
-        self._max_texture = int(gl.glGetIntegerv(gl.GL_MAX_TEXTURE_SIZE))
-        self._check_panel_size(self._params)
+        try:
+            self._program_for(self._config(0.0))
+        except BaseException:
+            self.release()
+            raise
 
     # -- validation
 

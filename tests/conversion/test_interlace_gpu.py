@@ -532,6 +532,13 @@ def test_bad_input_raises_what_the_cpu_path_raises(gl_window: GlWindow) -> None:
                 interlace(quilt, broken, layout, method=method)
     with pytest.raises(InputError, match="uint8 quilts"):
         interlace_gpu(quilt.astype(np.uint16), params, layout)
+    # Beyond the GPU's texture size (16384 on llvmpipe): refused, not cropped or garbled.
+    wide = QuiltLayout(1, 1, 16385, 1)
+    with pytest.raises(InputError, match="texture limit"):
+        interlace_gpu(np.zeros((1, 16385, 3), np.uint8), params, wide)
+    huge_panel, _ = one_view(16385, 1)
+    with pytest.raises(InputError, match="texture limit"):
+        interlace_gpu(np.zeros((1, 16385, 3), np.uint8), huge_panel, wide)
     gl_window.current()
     interlacer = GpuInterlacer(params, layout)
     try:
