@@ -322,9 +322,15 @@ def far_edge_8k(bench: GlBench) -> list[dict[str, Any]]:
     for mode in ("split", "direct"):
         interlacer = GpuInterlacer(params, layout, phase=mode)  # type: ignore[arg-type]
         interlacer.upload_rgb(quilt)
-        bench.gl.glBindFramebuffer(bench.gl.GL_FRAMEBUFFER, target)
-        interlacer.draw((width, height))
+
+        def draw(interlacer: GpuInterlacer = interlacer) -> None:
+            bench.gl.glBindFramebuffer(bench.gl.GL_FRAMEBUFFER, target)
+            interlacer.draw((width, height))
+            bench.gl.glFinish()
+
+        draw()
         views = read_framebuffer(width, height)
+        draw_ms = best_ms(draw, 2)
         interlacer.release()
         differ, worst_phase = 0, 0.0
         for start in range(0, height, ROWS_PER_CHUNK):
@@ -360,6 +366,7 @@ def far_edge_8k(bench: GlBench) -> list[dict[str, Any]]:
                 "mismatch_fraction": differ / views.size,
                 "worst_phase_error": worst_phase,
                 "worst_error_in_views": worst_phase * n,
+                "draw_ms": round(draw_ms, 1),
             }
         )
     return rows
@@ -450,7 +457,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"8K far edge, phase={row['mode']:6}: {row['mismatch_fraction']:.2e} of subpixels "
             f"on another view than float64; worst phase error {row['worst_phase_error']:.2e} "
-            f"({row['worst_error_in_views']:.2e} views)"
+            f"({row['worst_error_in_views']:.2e} views); draw {row['draw_ms']:.0f} ms"
         )
     payload = {
         "cpu": cpu,
