@@ -40,8 +40,10 @@ import contextlib
 import hashlib
 import json
 import os
+import queue
 import secrets
 import shutil
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -172,6 +174,52 @@ class _Chunks:
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
         return cls(folder, signature)
+
+
+class _EncodeThread:
+    """Runs the encoding of finished frames beside the conversion of the next ones.
+
+    x264/x265 and the interlacer release the GIL, so encoding frame ``t`` overlaps
+    converting frame ``t + 1``. The queue holds two frames (bounded memory); an error in
+    the thread is raised by the next :meth:`submit` or :meth:`drain`.
+    """
+
+    def __init__(self) -> None:
+        self._jobs: queue.Queue[Callable[[], None] | None] = queue.Queue(maxsize=2)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="lfd-encode", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            job = self._jobs.get()
+            try:
+                if job is None:
+                    return
+                if self._error is None:
+                    job()
+            except BaseException as error:  # handed to the main thread
+                self._error = error
+            finally:
+                self._jobs.task_done()
+
+    def _check(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def submit(self, job: Callable[[], None]) -> None:
+        self._check()
+        self._jobs.put(job)
+
+    def drain(self) -> None:
+        self._jobs.join()
+        self._check()
+
+    def stop(self) -> None:
+        """Finish what is queued (errors dropped: the run is failing already) and end."""
+        self._jobs.put(None)
+        self._thread.join()
 
 
 def _signature(input_path: Path, settings: dict[str, Any]) -> str:
@@ -549,6 +597,7 @@ def convert_video(
 
     def close_chunk() -> None:
         nonlocal chunk_first, chunk_count
+        encoder.drain()
         files = {kind: writer.close().name for kind, writer in writers.items()}
         writers.clear()
         chunks.chunks.append({"first": chunk_first, "frames": chunk_count, "files": files})
@@ -564,17 +613,21 @@ def convert_video(
             preview_views = frame.views
         if not writers:
             open_chunk()
-        pts = frame.pts_s
-        needs_quilt = any(o.kind in ("quilt", "panel") for o in outputs)
-        quilt = views_to_quilt(frame.views, layout) if needs_quilt else None
-        if "quilt" in writers:
-            writers["quilt"].write(quilt, pts_s=pts)
-        if "panel" in writers:
-            writers["panel"].write(interlace(quilt, parameters, layout), pts_s=pts)
-        for k in range(layout.view_count):
-            writer = writers.get(f"view_{k:02d}")
-            if writer is not None:
-                writer.write(np.ascontiguousarray(frame.views[k]), pts_s=pts)
+        chunk_writers = dict(writers)
+
+        def encode() -> None:
+            pts = frame.pts_s
+            quilt = views_to_quilt(frame.views, layout) if needs_quilt else None
+            if "quilt" in chunk_writers:
+                chunk_writers["quilt"].write(quilt, pts_s=pts)
+            if "panel" in chunk_writers:
+                chunk_writers["panel"].write(interlace(quilt, parameters, layout), pts_s=pts)
+            for k in range(layout.view_count):
+                writer = chunk_writers.get(f"view_{k:02d}")
+                if writer is not None:
+                    writer.write(np.ascontiguousarray(frame.views[k]), pts_s=pts)
+
+        encoder.submit(encode)
         chunk_count += 1
         done += 1
         made += 1
@@ -586,6 +639,8 @@ def convert_video(
             eta = (total - done) / speed if total is not None and speed > 0 else None
             progress(VideoProgress(done, total, speed, eta))
 
+    needs_quilt = any(o.kind in ("quilt", "panel") for o in outputs)
+    encoder = _EncodeThread()
     frames = read_frames(source, start_s=start_s, end_s=end_s, fps=fps)
     depth_frames = _depth_frames(Path(depth_path) if depth_path else None, start_s, end_s, fps)
     index = -1
@@ -629,9 +684,11 @@ def convert_video(
         if writers:
             close_chunk()
     except BaseException:
+        encoder.stop()
         for writer in writers.values():
             writer.abort()
         raise
+    encoder.stop()
     if not chunks.chunks:
         raise InputError("no frame to convert in the span asked for", path=str(source))
     written: dict[str, Path] = {}
