@@ -197,6 +197,18 @@ class CalibrationResult:
         photo's half-diagonal, :mod:`calibration.distortion`), else None.
     distortion_reason
         Why it was or was not modelled, one line.
+    viewpoint_source
+        How :attr:`viewpoint` was found: ``"told"`` (passed to the solver), or from the
+        markers' pose (:mod:`calibration.pose`): ``"pose (focal length given)"``,
+        ``"pose (focal length fitted)"``, ``"pose (distance assumed nominal)"``, each
+        ``"…, nominal"`` when the pose could not tell the camera from the nominal
+        position and that was used.
+    viewpoint_sigma_mm
+        1σ of the estimated position ``(offset x, offset y, distance)``, mm (None when told;
+        distance 0 when assumed).
+    viewpoint_uncertainty
+        The part of :attr:`uncertainty` that the position's spread causes (same keys;
+        already included in :attr:`uncertainty`; empty when told).
     """
 
     model: str
@@ -215,6 +227,9 @@ class CalibrationResult:
     viewpoint: Viewpoint = field(default_factory=Viewpoint)
     distortion: RadialDistortion | None = None
     distortion_reason: str = ""
+    viewpoint_source: str = "told"
+    viewpoint_sigma_mm: tuple[float, float, float] | None = None
+    viewpoint_uncertainty: dict[str, float] = field(default_factory=dict)
 
     @property
     def registration(self) -> str:
@@ -247,6 +262,11 @@ class CalibrationResult:
             "viewpoint": {
                 "offset_mm": list(self.viewpoint.offset_mm),
                 "distance_mm": self.viewpoint.distance_mm,
+                "source": self.viewpoint_source,
+                "sigma_mm": (
+                    None if self.viewpoint_sigma_mm is None else list(self.viewpoint_sigma_mm)
+                ),
+                "lens_uncertainty": self.viewpoint_uncertainty,
             },
             # Added keys (older readers ignore them): the registration model and the lens
             # distortion (None for the plain homography).
@@ -308,7 +328,8 @@ class CalibrationResult:
             origin=origin,
             notes=(
                 f"measured from {self.viewpoint.distance_mm or 'the nominal'} mm, offset "
-                f"{self.viewpoint.offset_mm} mm; uncertainties are 1σ statistical"
+                f"{self.viewpoint.offset_mm} mm ({self.viewpoint_source}); uncertainties "
+                "are 1σ statistical, including the camera position's"
             ),
             residuals=residuals,
             uncertainty=dict(self.uncertainty),

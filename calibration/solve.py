@@ -75,12 +75,14 @@ from calibration.moire import (
 )
 from calibration.patterns import FringeSet, PatternManifest
 from calibration.phase import LensPlane, mean_subpixel_offset
+from calibration.pose import PoseEstimate, estimate_pose
 from calibration.result import CalibrationResult, LensEstimate, ModelFit, SetReport
 from calibration.transfer import check_curve, decode
 from calibration.viewpoint import (
     Viewpoint,
     edge_distance,
     edge_margin,
+    nominal_distance_mm,
     offset_limit_mm,
     seen_phase_coefficients,
 )
@@ -306,6 +308,163 @@ def _check_viewpoint(
         f"closer than the {margin:.3f} where the centre can be solved",
         hint=f"{where} (the default position), and pass that position to the solver",
     )
+
+
+#: The camera positions the markers' pose is trusted for (issue 12 §4): distances within
+#: ±25 % of the nominal one, sideways offsets up to a third of the panel's width.
+POSE_DISTANCE_RANGE = (0.75, 1.25)
+POSE_OFFSET_WIDTHS = 1.0 / 3.0
+
+
+def _viewpoint_from_markers(
+    manifest: PatternManifest,
+    location: PanelLocation,
+    image_size: tuple[int, int],
+    nominal_mm: float | None,
+    focal_px: float | None,
+) -> tuple[Viewpoint, str, PoseEstimate]:
+    """Where the camera stood, from the markers' pose (:mod:`calibration.pose`).
+
+    The nominal position is kept when the pose cannot tell the camera from it (offset
+    within 2σ, distance within 2σ or not measurable); the pose's spread enters the
+    lens's uncertainty either way (:func:`_position_covariance`).
+
+    Raises
+    ------
+    CalibrationError
+        The perspective contradicts the nominal distance that a photo without a focal
+        length must assume; or the camera stood outside the range the pose is trusted
+        for (:data:`POSE_DISTANCE_RANGE`, :data:`POSE_OFFSET_WIDTHS`).
+    """
+    panel = manifest.profile.panel
+    nominal = nominal_mm or nominal_distance_mm(panel.width, panel.height, panel.dpi)
+    pose = estimate_pose(
+        location, image_size, manifest.board, panel.width, panel.height, panel.dpi, nominal,
+        focal_px=focal_px,
+    )  # fmt: skip
+    sx, sy, sd = pose.sigma_mm
+    ox, oy = pose.viewpoint.offset_mm
+    distance = float(pose.viewpoint.distance_mm or nominal)
+    fitted, fitted_sigma = pose.fitted_focal_px, pose.fitted_focal_sigma_px
+    if (
+        pose.focal_source == "nominal distance"
+        and fitted is not None
+        and math.isfinite(fitted_sigma)
+    ):
+        implied = nominal * fitted / pose.focal_px
+        implied_sigma = nominal * fitted_sigma / pose.focal_px
+        if abs(implied - nominal) > 3 * implied_sigma:
+            raise CalibrationError(
+                f"the markers' perspective puts the camera about {implied:.0f} ± "
+                f"{implied_sigma:.0f} mm from the panel, not at the nominal {nominal:.0f} mm, "
+                "and a distance from the perspective alone is too uncertain for the pitch",
+                hint="give the camera's focal length in pixels (from the photo's EXIF: "
+                "35 mm-equivalent focal length / 36 × image width) or stand at the nominal "
+                "distance",
+            )
+    width_mm = panel.width / panel.dpi * 25.4
+    low, high = POSE_DISTANCE_RANGE
+    outside = []
+    # Beyond the range by more than 2σ of the estimate (the edges themselves are in it).
+    if not low * nominal - 2 * sd <= distance <= high * nominal + 2 * sd:
+        outside.append(f"{distance:.0f} mm away (nominal {nominal:.0f} mm)")
+    if math.hypot(ox, oy) > POSE_OFFSET_WIDTHS * width_mm + 2 * math.hypot(sx, sy):
+        outside.append(f"{math.hypot(ox, oy):.0f} mm off the panel's normal")
+    if outside:
+        raise CalibrationError(
+            f"the camera stood {' and '.join(outside)}: outside the range its position "
+            f"from the markers is trusted for ({low:.2f}–{high:.2f} × the nominal distance, "
+            f"up to {POSE_OFFSET_WIDTHS * width_mm:.0f} mm, a third of the panel's width, "
+            "sideways)",
+            hint="photograph the panel from near its nominal viewing position, on the normal "
+            "through its centre",
+        )
+    source = {
+        "given": "pose (focal length given)",
+        "fitted": "pose (focal length fitted)",
+        "nominal distance": "pose (distance assumed nominal)",
+    }[pose.focal_source]
+    near_axis = abs(ox) <= 2 * sx and abs(oy) <= 2 * sy
+    near_distance = pose.focal_source == "nominal distance" or abs(distance - nominal) <= 2 * sd
+    if near_axis and near_distance:
+        return Viewpoint(), f"{source}, nominal", pose
+    keep_distance = pose.focal_source != "nominal distance"
+    return Viewpoint((ox, oy), distance if keep_distance else None), source, pose
+
+
+def _check_told_viewpoint(
+    manifest: PatternManifest,
+    location: PanelLocation,
+    image_size: tuple[int, int],
+    viewpoint: Viewpoint,
+    nominal_mm: float | None,
+    focal_px: float | None,
+) -> None:
+    """Refuse a told camera position that the markers' pose clearly contradicts (4σ).
+
+    The told position is trusted (no spread added): this only catches a wrong one, such
+    as "nominal" for a photo taken 60 mm to the side.
+    """
+    panel = manifest.profile.panel
+    nominal = nominal_mm or nominal_distance_mm(panel.width, panel.height, panel.dpi)
+    told_distance = viewpoint.distance_mm or nominal
+    pose = estimate_pose(
+        location, image_size, manifest.board, panel.width, panel.height, panel.dpi,
+        told_distance, focal_px=focal_px, assumed_distance_sigma=0.0,
+    )  # fmt: skip
+    sx, sy, sd = pose.sigma_mm
+    # The offsets the pose measures are directions: scale them to the told distance.
+    distance = float(pose.viewpoint.distance_mm or told_distance)
+    ox, oy = (v * told_distance / distance for v in pose.viewpoint.offset_mm)
+    tx, ty = viewpoint.offset_mm
+    off = math.hypot((ox - tx) / max(sx, 1e-9), (oy - ty) / max(sy, 1e-9))
+    far = pose.focal_source != "nominal distance" and abs(distance - told_distance) > 4 * sd
+    if off > 4 or far:
+        measured = (
+            f"{distance:.0f} ± {sd:.0f} mm"
+            if pose.focal_source != "nominal distance"
+            else ("its distance not measurable")
+        )
+        raise CalibrationError(
+            f"the markers put the camera at offset {ox:.0f} ± {sx:.0f}, {oy:.0f} ± {sy:.0f} mm "
+            f"({measured}), not at the told offset {tx:g}, {ty:g} mm, distance "
+            f"{told_distance:.0f} mm",
+            hint="pass where the camera really stood (--camera-offset, --camera-distance), or "
+            "leave them out to have it estimated from the markers",
+        )
+
+
+def _position_covariance(
+    pose: PoseEstimate,
+    plane: LensPlane,
+    manifest: PatternManifest,
+    nominal_mm: float | None,
+) -> NDArray[np.float64]:
+    """Covariance of ``(P, Q, c)`` from the spread of the camera's position, ``(3, 3)``.
+
+    Each bootstrap position moves the seen phase ``(s0, sx, sy)`` by the difference to
+    the sample mean; equation (1) of the module docstring maps that onto the lens::
+
+        ΔP = W·Δs_x,   ΔQ = −H·Δs_y,   Δc = −Δs₀ + ΔP·(½ + o_x)/W + ΔQ·(1 − (½ + o_y)/H)
+    """
+    profile = manifest.profile
+    panel = profile.panel
+    width, height = panel.width, panel.height
+    o_x, o_y = mean_subpixel_offset(manifest.params)
+    cone = profile.viewing.view_cone
+
+    def seen(x: float, y: float, d: float) -> tuple[float, float, float]:
+        moved = Viewpoint((float(x), float(y)), float(d))
+        return seen_phase_coefficients(
+            plane, width, height, panel.dpi, cone, moved, nominal_mm=nominal_mm
+        )
+
+    coefficients = np.array([seen(*sample) for sample in pose.samples])
+    delta = coefficients - coefficients.mean(axis=0)
+    dp = width * delta[:, 1]
+    dq = -height * delta[:, 2]
+    dc = -delta[:, 0] + dp * (0.5 + o_x) / width + dq * (1 - (0.5 + o_y) / height)
+    return np.cov(np.stack([dp, dq, dc]), ddof=1)
 
 
 def _plane_from_fringe(
@@ -538,13 +697,16 @@ def _check_consistency(
     def spread(d: _SetData) -> tuple[float, float, float]:
         # Statistical: the plane fit's phase noise over the effective points, as a
         # frequency over the panel (√12/extent) and as a phase; plus registration.
+        # A homography error of relative size ε (scale, and equally rotation or shear)
+        # moves each fringe frequency component by up to ε·|f|: a fast fringe along y
+        # (the coarse set's) shifts f_x too, even when f_x itself is 0 (start = truth).
         n_eff = max(d.report.points / inflation, 1.0)
         phase = d.report.rms / math.sqrt(n_eff)
-        fx, fy = (abs(f) for f in d.report.frequency)
+        f = math.hypot(*d.report.frequency)
         return (
-            math.hypot(math.sqrt(12) * phase, width * fx * registration.scale),
-            math.hypot(math.sqrt(12) * phase, height * fy * registration.scale),
-            math.hypot(phase, math.hypot(fx, fy) * registration.translation),
+            math.hypot(math.sqrt(12) * phase, width * f * registration.scale),
+            math.hypot(math.sqrt(12) * phase, height * f * registration.scale),
+            math.hypot(phase, f * registration.translation),
         )
 
     for i, a in enumerate(data):
@@ -613,6 +775,7 @@ def solve_lens(
     camera_curve: str = "srgb",
     viewpoint: Viewpoint | None = None,
     nominal_mm: float | None = None,
+    camera_focal_px: float | None = None,
     settings: SolveSettings | None = None,
     strict: bool = True,
 ) -> CalibrationResult:
@@ -628,10 +791,18 @@ def solve_lens(
         The camera's tone curve, undone before demodulating (``"srgb"`` for ordinary
         JPEG/PNG output, ``"linear"`` for RAW-derived images, ``"gamma:G"``).
     viewpoint
-        Where the camera stood; default the nominal central position, where the centre
-        is solved so that this position sees phase 0.5.
+        Where the camera stood, when known (``Viewpoint()`` is the nominal central
+        position, where the centre is solved so that it sees phase 0.5). None (the
+        default) estimates it from the markers' pose (:mod:`calibration.pose`) and adds
+        the position's spread to the uncertainty; the nominal position is used when the
+        pose cannot tell the camera from it.
     nominal_mm
-        The panel's nominal viewing distance (for a non-nominal ``viewpoint``).
+        The panel's nominal viewing distance, mm (default
+        :func:`~calibration.viewpoint.nominal_distance_mm`).
+    camera_focal_px
+        The camera's focal length, camera px (EXIF, a camera calibration), for the pose;
+        None fits it from the board's perspective, or, when the photo cannot tell it
+        (a face-on panel), takes the distance as nominal.
     settings
         Thresholds (:class:`SolveSettings`).
     strict
@@ -646,24 +817,37 @@ def solve_lens(
     ------
     CalibrationError
         With a hint: missing or mismatched captures, a viewpoint whose seen phase comes
-        near a lenticule edge (the view cone's edge), no panel found or markers missing,
+        near a lenticule edge (the view cone's edge), an estimated camera position
+        outside the trusted range or contradicting the nominal distance it had to
+        assume, no panel found or markers missing,
         saturation, too dark, too little fringe contrast, an ambiguous fringe peak,
         inconsistent captures, residuals too large for a lenticular lens, or (strict)
         no convergence.
     """
     settings = settings or SolveSettings()
-    viewpoint = viewpoint or Viewpoint()
     check_curve(camera_curve)
     params = manifest.params
     _check_captures(manifest, captures)
     assumed = LensPlane.from_params(params)
     # The seen phase depends on the lens only through its frequency (P, Q), which the
     # assumed profile knows well enough here.
-    _check_viewpoint(assumed, manifest, viewpoint, nominal_mm)
+    if viewpoint is not None:
+        _check_viewpoint(assumed, manifest, viewpoint, nominal_mm)
     location = locate_panel(
         captures["markers"], manifest.board, width=params.width, height=params.height,
         lens_period_px=assumed.period_x(params.width),
     )  # fmt: skip
+    pose: PoseEstimate | None = None
+    source = "told"
+    if viewpoint is not None:
+        h, w = captures["markers"].shape[:2]
+        _check_told_viewpoint(manifest, location, (w, h), viewpoint, nominal_mm, camera_focal_px)
+    else:
+        h, w = captures["markers"].shape[:2]
+        viewpoint, source, pose = _viewpoint_from_markers(
+            manifest, location, (w, h), nominal_mm, camera_focal_px
+        )
+        _check_viewpoint(assumed, manifest, viewpoint, nominal_mm)
     xs, ys = panel_grid(params.width, params.height, 4.0, 0.02 * min(params.width, params.height))
     _saturation(manifest, captures, location, xs, ys, settings)
     linear = {
@@ -711,6 +895,13 @@ def solve_lens(
     covariance[0, 0] += (params.width * fx * registration.scale) ** 2
     covariance[1, 1] += (params.height * fy * registration.scale) ** 2
     covariance[2, 2] += (math.hypot(fx, fy) * registration.translation) ** 2
+    position_sd: dict[str, float] = {}
+    if pose is not None:  # the camera's position, from the markers, is uncertain too
+        position = _position_covariance(
+            pose, LensPlane(theta[0], theta[1], theta[2]), manifest, nominal_mm
+        )
+        covariance[:3, :3] += position
+        position_sd = _uncertainty(theta, position, manifest)
     pitch, slope, center, _ = _lens_values(theta, manifest)
     center = assumed.center + float(wrap(center - assumed.center))
     plane = LensPlane(float(theta[0]), float(theta[1]), center)
@@ -731,6 +922,9 @@ def solve_lens(
         viewpoint=viewpoint,
         distortion=location.distortion,
         distortion_reason=location.distortion_reason,
+        viewpoint_source=source,
+        viewpoint_sigma_mm=None if pose is None else pose.sigma_mm,
+        viewpoint_uncertainty=position_sd,
     )
     if fit.rms > settings.max_rms:
         raise CalibrationError(

@@ -41,7 +41,11 @@ def _solve_from(assumed: DisplayProfile, truth: DisplayProfile, camera: CameraCo
 def test_small_panel_within_targets_and_honest(
     small_template: DisplayProfile, small_true: DisplayProfile
 ) -> None:
-    _, _, result = _solve_from(small_template, small_true, CameraConfig(width=800, height=600))
+    # The camera's position told (nominal): the measurement's own σ, without the spread of
+    # a position estimated from the markers (tests/calibration/test_pose.py).
+    _, _, result = _solve_from(
+        small_template, small_true, CameraConfig(width=800, height=600), viewpoint=Viewpoint()
+    )
     _assert_within_targets(result, small_true)
     assert result.converged and result.model == "global"
     assert all(s.used for s in result.sets)
@@ -115,9 +119,15 @@ def test_sideways_camera_with_known_position(
     frames = simulate_frames(manifest, small_true, camera, PanelOptics())
     told = solve_lens(manifest, frames, viewpoint=Viewpoint(offset_mm=(25.0, 0.0)))
     _assert_within_targets(told, small_true)
-    # Assuming the nominal position instead misplaces the centre by the view shift.
-    naive = solve_lens(manifest, frames)
+    # Telling the nominal position instead misplaces the centre by the view shift (25 mm
+    # is under 4σ of what the markers' pose can tell on this 50-mm panel, so it passes).
+    naive = solve_lens(manifest, frames, viewpoint=Viewpoint())
     assert abs(_errors(naive, small_true)[2]) > 0.05
+    # Untold, the position comes from the markers, and the centre's σ covers its spread.
+    estimated = solve_lens(manifest, frames)
+    assert estimated.viewpoint_source == "pose (distance assumed nominal)"
+    assert estimated.viewpoint.offset_mm[0] == pytest.approx(25.0, abs=3 * 13.0)
+    assert abs(_errors(estimated, small_true)[2]) < 3 * estimated.uncertainty["center"]
 
 
 def test_result_becomes_a_profile_with_provenance(
