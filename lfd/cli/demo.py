@@ -69,6 +69,9 @@ def _numbered(out_dir: Path, profile_name: str, filter_name: str) -> None:
 @click.option("--numbered", is_flag=True, help="Write the numbered-view test quilt instead.")
 def demo(out_dir: Path, profile_name: str, filter_name: str, numbered: bool) -> None:
     """Convert a generated sample scene (exact depth) for a panel: panel image, quilt, preview."""
+    from lfd.files import make_folder
+
+    make_folder(out_dir)  # first: a folder that cannot be made must not cost the whole job
     if numbered:
         _numbered(out_dir, profile_name, filter_name)
         return

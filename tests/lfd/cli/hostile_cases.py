@@ -1217,6 +1217,49 @@ def _device_cases() -> list[Case]:
     ]
 
 
+def _more_cases() -> list[Case]:
+    return [
+        Case(
+            "demo-out-under-file",
+            ("demo", "--out", "{d}/afile/demo"),
+            2,
+            "a part of the path is a file",
+            raw_file("afile", "x"),
+        ),
+        Case(
+            "demo-out-in-immutable-folder",
+            ("demo", "--out", "{d}/ro/demo"),
+            2,
+            "cannot create the folder",
+            raw_file("ro/keep", "x"),
+            immutable=("ro",),
+        ),
+        Case(
+            "interlace-profile-name-too-long",
+            ("interlace", "{d}/q_qs2x2a0.75.png", "--profile", "Q" * 300, "-o", "{d}/o.png"),
+            2,
+            "no profile named",
+            quilt(),
+            env=STORE,
+        ),
+        Case(
+            "import-name-too-long",
+            ("profiles", "import", "{d}/" + LONG + ".json"),
+            2,
+            "file name too long",
+            env=STORE,
+        ),
+        Case(
+            "import-dev-zero",
+            ("profiles", "import", "/dev/zero"),
+            2,
+            "not a regular file",
+            env=STORE,
+            timeout=20,
+        ),
+    ]
+
+
 def _calibrate_cases() -> list[Case]:
     solve = ("calibrate", "solve", "--profile", PORTRAIT)
     return [
@@ -1314,6 +1357,7 @@ CASES: list[Case] = [
     *_views_cases(),
     *_device_cases(),
     *_calibrate_cases(),
+    *_more_cases(),
 ]
 
 
