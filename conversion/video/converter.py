@@ -11,7 +11,8 @@ frame), inverse depth, scene-cut test (:mod:`~conversion.video.scene_cuts`), DIS
 from the previous frame, scale/shift alignment and the raw normalisation range
 (:mod:`~conversion.video.temporal_depth`), and the background's motion. On emission:
 the smoothed range, the display's depth range (EYE3 eq. 3), the clean-up of the still
-converter, and the temporal fill (:mod:`~conversion.video.temporal_fill`).
+converter, and the temporal fill (:mod:`~conversion.video.temporal_fill`; the first frame
+of a shot is primed with the background its look-ahead frames reveal).
 
 **Model no more than the scene needs.** A frame that is the same picture as the one
 before (a held frame) reuses the previous depth, and when its smoothed range has not
@@ -341,6 +342,18 @@ class VideoConverter:
             self.warnings.append("unknown depth filled from the background side")
         return disparity, np.nan_to_num(normalised, nan=0.0).astype(np.float32)
 
+    def _prime(self, item: _Pending, disparity: NDArray[np.float32]) -> None:
+        """Give a shot's first frame the background its look-ahead frames reveal."""
+        upcoming = [(item.picture, disparity, None)]
+        for later in self._pending:
+            if later.cut or later.motion is None:
+                break
+            low, high = self._smoother.smoothed(later.index)
+            later_disparity, _ = self._disparity(later.picture, later.inverse, low, high)
+            upcoming.append((later.picture, later_disparity, later.motion))
+        if len(upcoming) > 1:
+            self._fill.prime(upcoming, self.positions)
+
     def _emit(self, item: _Pending) -> ConvertedFrame:
         from conversion.inpaint.layered import render_layered
 
@@ -370,9 +383,10 @@ class VideoConverter:
         disparity, normalised = self._disparity(item.picture, item.inverse, low, high)
         stats = None
         if self.temporal:
-            rendered, stats = self._fill.fill(
-                item.picture, disparity, self.positions, None if item.cut else item.motion
-            )
+            motion = None if item.cut else item.motion
+            if motion is None and self._pending:
+                self._prime(item, disparity)
+            rendered, stats = self._fill.fill(item.picture, disparity, self.positions, motion)
         else:
             rendered = render_layered(item.picture, disparity, self.positions, gap=1.0)
         result = ConvertedFrame(

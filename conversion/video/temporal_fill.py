@@ -22,12 +22,15 @@ memory** is kept, in the current frame's coordinates:
    inpainting, which is stored too (marked inpainted) and reused in the next frames
    while the region stays put, so the remaining fill does not change every frame
    either. Real content replaces inpainted content as soon as it is seen.
-4. **Render.** Both layers in one numba pass (:func:`conversion.render._kernels.splat_two_layers`).
+4. **Look ahead.** At the start of a shot (no past), :meth:`TemporalFill.prime` runs
+   steps 1–2 backwards over the next frames of the look-ahead window, so background
+   revealed later in the window fills the first frames too.
+5. **Render.** Both layers in one numba pass (:func:`conversion.render._kernels.splat_two_layers`).
 
 Public API
 ----------
 - :class:`FillStats`, :class:`TemporalFill` (``fill(image, disparity, positions, motion)
-  -> (RenderedViews, FillStats)``, ``reset()``)
+  -> (RenderedViews, FillStats)``, ``prime(upcoming, positions)``, ``reset()``)
 - :func:`background_motion` ``(tracking, inverse) -> NDArray | None``
 
 References
@@ -42,6 +45,7 @@ rendering using layered depth image and inpainting", EURASIP JIVP 2016:9.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -184,6 +188,7 @@ class TemporalFill:
 
     def reset(self) -> None:
         """Forget the memory (at a scene cut)."""
+        self._primed = False
         self._colour: NDArray[np.uint8] | None = None
         self._disparity: NDArray[np.float32] | None = None
         self._age: NDArray[np.int32] | None = None
@@ -211,6 +216,64 @@ class TemporalFill:
         self._age = self._age + 1
         expired = self._age > self.window
         self._disparity[expired] = np.nan
+
+    def _remember(self, image: NDArray[np.uint8], d: NDArray[np.float32], tolerance: float) -> None:
+        """Write the pixels as far as or farther than the memory holds (step 2)."""
+        if self._colour is None:
+            self._colour = image.copy()
+            self._disparity = d.copy()
+            self._age = np.zeros(d.shape, np.int32)
+            self._real = np.ones(d.shape, bool)
+            return
+        assert self._disparity is not None and self._age is not None and self._real is not None
+        with np.errstate(invalid="ignore"):
+            seen = ~np.isfinite(self._disparity) | (d <= self._disparity + tolerance)
+        self._follow_exposure(image, seen)
+        self._colour[seen] = image[seen]
+        self._disparity[seen] = d[seen]
+        self._age[seen] = 0
+        self._real[seen] = True
+
+    def prime(
+        self,
+        upcoming: Sequence[
+            tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.float64] | None]
+        ],
+        positions: NDArray[np.float64],
+    ) -> None:
+        """Start a shot with the background seen in its next frames (the look-ahead).
+
+        The memory is run backwards from the last frame given to the first, carried by
+        the inverse of each frame's background motion, so the first frames of a shot
+        (which have no past) are filled with background that is revealed later.
+
+        Parameters
+        ----------
+        upcoming
+            ``(image, disparity, motion)`` of the shot's frames ``t, t+1, …`` in order;
+            ``motion`` maps a frame to the one before (:func:`background_motion`; the first
+            frame's is unused; None stops the window there).
+        positions
+            The views' camera positions (for the disparity tolerance).
+        """
+        self.reset()
+        max_position = float(np.max(np.abs(np.asarray(positions, dtype=np.float64))))
+        if not upcoming or max_position == 0:
+            return
+        end = len(upcoming)
+        for k in range(1, len(upcoming)):
+            if upcoming[k][2] is None:
+                end = k
+                break
+        tolerance = self.tolerance_px / max_position
+        for k in range(end - 1, -1, -1):
+            image, d, _ = upcoming[k]
+            if k < end - 1:
+                following = upcoming[k + 1][2]
+                assert following is not None
+                self._carry(cv2.invertAffineTransform(following), d.shape)
+            self._remember(image, np.ascontiguousarray(d, dtype=np.float32), tolerance)
+        self._primed = True
 
     def _follow_exposure(self, image: NDArray[np.uint8], seen: NDArray[np.bool_]) -> None:
         """Scale the hidden memory by the frame's change of brightness (fades).
@@ -274,23 +337,11 @@ class TemporalFill:
         if max_position == 0:
             raise InputError("the views need at least one position off the centre")
         shape = (d.shape[0], d.shape[1])
+        if motion is None and self._primed:
+            motion = np.eye(2, 3)  # the memory is this frame's already (prime)
+        self._primed = False
         self._carry(motion, shape)
-        tolerance = self.tolerance_px / max_position
-        if self._colour is None:
-            self._colour = image.copy()
-            self._disparity = d.copy()
-            self._age = np.zeros(shape, np.int32)
-            self._real = np.ones(shape, bool)
-        else:
-            assert self._disparity is not None and self._age is not None
-            assert self._real is not None
-            with np.errstate(invalid="ignore"):
-                seen = ~np.isfinite(self._disparity) | (d <= self._disparity + tolerance)
-            self._follow_exposure(image, seen)
-            self._colour[seen] = image[seen]
-            self._disparity[seen] = d[seen]
-            self._age[seen] = 0
-            self._real[seen] = True
+        self._remember(image, d, self.tolerance_px / max_position)
         assert self._disparity is not None and self._age is not None and self._real is not None
         layer = background_layer(
             image,

@@ -108,3 +108,31 @@ def test_a_cut_forgets_the_memory_and_bad_input_is_refused() -> None:
         fill.fill(image, disparity, np.zeros(2), None)
     with pytest.raises(InputError):
         TemporalFill(window=0)
+
+
+def test_a_shot_start_is_primed_with_background_revealed_later() -> None:
+    background = _texture(7)
+    tracker = FlowTracker()
+    upcoming = []
+    previous = None
+    for k in range(12):
+        image, disparity = _frame(background, 10 + 2 * k)
+        motion = None
+        if previous is not None:
+            motion = background_motion(tracker.track(previous, image), disparity)
+        upcoming.append((image, disparity, motion))
+        previous = image
+    first_image, first_disparity, _ = upcoming[0]
+    plain, plain_stats = TemporalFill().fill(first_image, first_disparity, POSITIONS, None)
+    primed_fill = TemporalFill()
+    primed_fill.prime(upcoming, POSITIONS)
+    primed, stats = primed_fill.fill(first_image, first_disparity, POSITIONS, None)
+    assert plain_stats.from_memory_real == 0
+    # The square's leading half of its band stays unseen; the trailing half is revealed.
+    assert stats.from_memory_real >= 0.4 * stats.band
+    truth = np.broadcast_to(background, primed.views.shape).reshape(-1, WIDTH, 3)
+    holes = primed.holes.reshape(-1, WIDTH)
+    gain = psnr(primed.views.reshape(-1, WIDTH, 3), truth, mask=holes) - psnr(
+        plain.views.reshape(-1, WIDTH, 3), truth, mask=holes
+    )
+    assert gain > 3.0
