@@ -40,6 +40,7 @@ import sys
 import threading
 import time
 import warnings
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,8 +58,9 @@ from lfd.kiosk.playlist import (
     playlist_signature,
 )
 from lfd.kiosk.service import write_text_atomically
+from lfd.playback.stats import PlaybackStats
 
-__all__ = ["ItemRecord", "Kiosk", "KioskOptions", "choose_profile"]
+__all__ = ["ItemRecord", "Kiosk", "KioskOptions", "WindowedStats", "choose_profile"]
 
 #: How often the panel's monitor is looked up, seconds (one RandR round trip, ~1 ms).
 MONITOR_POLL_S = 0.25
@@ -67,6 +69,8 @@ MONITOR_POLL_S = 0.25
 WAIT_STEP_S = 0.05
 #: The environment variable that compresses item durations (a testing aid, like --time-scale).
 TIME_SCALE_ENV = "LFD_KIOSK_TIME_SCALE"
+#: Frame times kept for the percentiles and fps of the statistics (the latest ones).
+FRAME_TIME_WINDOW = 10_000
 #: Largest accepted time compression.
 MAX_TIME_SCALE = 10_000.0
 
@@ -274,6 +278,25 @@ class _MonitorWatch:
 # --------------------------------------------------------------------------- the kiosk
 
 
+class WindowedStats(PlaybackStats):
+    """:class:`~lfd.playback.stats.PlaybackStats` over the last :data:`FRAME_TIME_WINDOW`
+    frame times only.
+
+    A kiosk presents frames for months; keeping every interval (as one ``lfd play`` does)
+    would grow without bound: 60 fps for 30 days is 155 million of them.
+    """
+
+    def __init__(self, **fields: Any) -> None:
+        super().__init__(**fields)
+        self._intervals_ms = deque(maxlen=FRAME_TIME_WINDOW)  # type: ignore[assignment]
+
+    @property
+    def fps(self) -> float:
+        """Presentation rate over the window, frames per second (0 before two frames)."""
+        total_ms = sum(self._intervals_ms)
+        return len(self._intervals_ms) * 1000.0 / total_ms if total_ms > 0 else 0.0
+
+
 class _LoopTick(threading.Event):
     """The ``stop`` event handed to :meth:`lfd.playback.player.Player.play`.
 
@@ -468,13 +491,9 @@ class Kiosk:
             self.log(note)
         # One set of statistics for the whole run, whichever window and player drew.
         if self.stats is None:
-            self.stats = player.stats
-        else:
-            self.stats.interlacer, self.stats.renderer = (
-                player.stats.interlacer,
-                player.stats.renderer,
-            )
-            player.stats = self.stats
+            self.stats = WindowedStats()
+        self.stats.interlacer, self.stats.renderer = player.stats.interlacer, player.stats.renderer
+        player.stats = self.stats
         self._window, self._player, self._monitor = window, player, monitor
         self._watch.name = monitor.name
 
@@ -514,7 +533,7 @@ class Kiosk:
         signature = playlist_signature(self.options.playlist, self.playlist)
         unseen = signature not in (self._signature, self._refused_signature)
         if unseen and self._pending_reload is None:
-            self._pending_reload = _newest_mtime(signature)
+            self._pending_reload = _change_time(self._signature, signature)
 
     def _apply_reload(self) -> None:
         if self._pending_reload is None:
@@ -749,9 +768,14 @@ def _time_scale(requested: float) -> float:
     return float(scale)
 
 
-def _newest_mtime(signature: Signature) -> float:
-    newest = max((key[3] for key in signature if key[3] >= 0), default=-1)
-    return newest / 1e9 if newest >= 0 else time.time()
+def _change_time(before: Signature, after: Signature) -> float:
+    """When the change happened, wall-clock seconds: the newest mtime among the entries that
+    changed; now, when what changed was a removal (a deleted file has no mtime left)."""
+    old = set(before)
+    changed = [key for key in after if key not in old]
+    if any(key[3] < 0 for key in changed) or not changed:
+        return time.time()
+    return max(key[3] for key in changed) / 1e9
 
 
 def _next_index(playlist: Playlist | None, played: PlaylistItem) -> int:

@@ -1,0 +1,67 @@
+"""The kiosk's pure parts: bounded frame statistics, change times, the time scale, the next item."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfd.errors import InputError
+from lfd.kiosk.playlist import Playlist, PlaylistItem
+from lfd.kiosk.runner import (
+    FRAME_TIME_WINDOW,
+    TIME_SCALE_ENV,
+    WindowedStats,
+    _change_time,
+    _next_index,
+    _time_scale,
+)
+from lfd.playback.stats import PlaybackStats
+
+
+def test_windowed_stats_equal_the_plain_ones_over_the_window() -> None:
+    rng = np.random.default_rng(3)
+    times = np.cumsum(rng.uniform(0.005, 0.05, FRAME_TIME_WINDOW + 2500))
+    windowed, plain = WindowedStats(), PlaybackStats()
+    for now in times:
+        windowed.presented(float(now))
+        plain.presented(float(now))
+    assert windowed.frames_presented == plain.frames_presented == len(times)
+    assert len(windowed._intervals_ms) == FRAME_TIME_WINDOW  # bounded
+    recent = np.diff(times)[-FRAME_TIME_WINDOW:] * 1000.0
+    assert windowed.frame_ms_p99 == pytest.approx(np.percentile(recent, 99))
+    assert windowed.frame_ms_p50 == pytest.approx(np.percentile(recent, 50))
+    assert windowed.fps == pytest.approx(len(recent) / (recent.sum() / 1000.0))
+
+
+def test_change_time_is_the_changed_files_mtime_or_now_for_a_removal() -> None:
+    before = (("p.json", 1, 10, 5_000_000_000), ("a.png", 2, 10, 1_000_000_000))
+    edited = (("p.json", 3, 12, 9_000_000_000), ("a.png", 2, 10, 1_000_000_000))
+    assert _change_time(before, edited) == 9.0
+    removed = (("p.json", 1, 10, 5_000_000_000), ("a.png", -1, -1, -1))
+    now = time.time()
+    assert now - 1 <= _change_time(before, removed) <= time.time() + 1
+
+
+def test_time_scale_from_option_or_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(TIME_SCALE_ENV, raising=False)
+    assert _time_scale(1.0) == 1.0 and _time_scale(12.5) == 12.5
+    monkeypatch.setenv(TIME_SCALE_ENV, "30")
+    assert _time_scale(1.0) == 30.0
+    assert _time_scale(4.0) == 4.0  # the option wins
+    for bad in ("fast", "0", "-2", "inf", "1e9"):
+        monkeypatch.setenv(TIME_SCALE_ENV, bad)
+        with pytest.raises(InputError, match=r"time scale|LFD_KIOSK_TIME_SCALE"):
+            _time_scale(1.0)
+
+
+def test_after_a_reload_play_continues_after_the_item_that_played(tmp_path: Path) -> None:
+    def item(name: str) -> PlaylistItem:
+        return PlaylistItem(tmp_path / name, "still")
+
+    new = Playlist((item("a.png"), item("n.png"), item("b.png")), True, tmp_path, "lfd", "p")
+    assert _next_index(new, item("a.png")) == 1
+    assert _next_index(new, item("b.png")) == 3  # past the end: the loop wraps
+    assert _next_index(new, item("gone.png")) == 0
