@@ -1131,6 +1131,8 @@ class GpuInterlacer:
         int32 = np.int32
         gl.glUniform1iv(where("u_view_count"), 2, np.array([g.view_count for g in layouts], int32))
         gl.glUniform1iv(where("u_columns"), 2, np.array([g.columns for g in layouts], int32))
+        inverse = np.array([1.0 / g.columns for g in layouts], np.float32)
+        gl.glUniform1fv(where("u_inv_columns"), 2, inverse)
         tiles = np.array([(g.tile_width, g.tile_height) for g in layouts], int32)
         gl.glUniform2iv(where("u_tile_size"), 2, tiles.ravel())
         gl.glUniform1iv(where("u_quilt_height"), 2, np.array([g.height for g in layouts], int32))

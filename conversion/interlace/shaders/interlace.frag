@@ -42,6 +42,7 @@ uniform sampler2D u_rows_table;
 // --- the two source slots (index = slot)
 uniform int u_view_count[2];
 uniform int u_columns[2];
+uniform float u_inv_columns[2];    // 1/columns (a multiply: division is slow on llvmpipe)
 uniform ivec2 u_tile_size[2];
 uniform int u_quilt_height[2];
 uniform mat3 u_yuv_matrix[2];      // codes: rgb = M·(yuv − offset)
@@ -153,10 +154,12 @@ vec3 slot1_codes(ivec2 p) {
 }
 
 // Codes of `texel` inside the tile of view `view` (a float holding an integer). The tile's
-// row is floor((view + 0.5)/columns), exact in fp32 for fewer than 1.6e6 tiles.
+// row is floor((view + 0.5)·(1/columns)): the product is within rows·2.4e-7 of the exact
+// quotient, whose distance to an integer is at least 0.5/columns, so it is exact for
+// fewer than 2e6 tiles (65536 are allowed).
 vec3 view_codes(int slot, float view, ivec2 texel) {
     float columns = float(u_columns[slot]);
-    float tile_row = floor((view + 0.5) / columns);
+    float tile_row = floor((view + 0.5) * u_inv_columns[slot]);
     int tile_column = int(view - tile_row * columns);
     ivec2 p = ivec2(tile_column * u_tile_size[slot].x + texel.x,
                     u_quilt_height[slot] - (int(tile_row) + 1) * u_tile_size[slot].y + texel.y);
