@@ -69,6 +69,7 @@ Public API
   ``"gpu"`` method of :data:`conversion.interlace.INTERLACE_METHODS`, in a hidden
   offscreen context cached per process; :func:`release_gpu_context` frees it.
 - :class:`OffscreenTarget`: an RGBA8 framebuffer object to draw into and read back.
+- :func:`glfw_initialised`: whether someone initialised GLFW (then never terminate it).
 - :func:`read_framebuffer`, :func:`shader_source`, :func:`yuv_to_rgb_reference`,
   :func:`apply_lut3d_reference`, :func:`tone_table`, :func:`split_phase_terms`.
 - :data:`PHASE_MODES`, :data:`YUV_MATRICES`, :data:`YUV_RANGES`, :data:`DIALECTS`.
@@ -121,6 +122,7 @@ __all__ = [
     "OffscreenTarget",
     "ShaderConfig",
     "apply_lut3d_reference",
+    "glfw_initialised",
     "interlace_gpu",
     "read_framebuffer",
     "release_gpu_context",
@@ -1290,7 +1292,7 @@ class _OffscreenContext:
                 "gpu", reason="glfw is not installed", hint="pip install glfw"
             ) from error
         self.glfw = glfw
-        self.owns_glfw = not _glfw_initialised(glfw)
+        self.owns_glfw = not glfw_initialised(glfw)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             initialised = glfw.init()
@@ -1341,9 +1343,10 @@ class _OffscreenContext:
         self._terminate()
 
 
-def _glfw_initialised(glfw: Any) -> bool:
+def glfw_initialised(glfw: Any) -> bool:
     """Whether GLFW is initialised already (by a window of lfd.output, say): its timer
-    query fails with GLFW_NOT_INITIALIZED otherwise."""
+    query fails with GLFW_NOT_INITIALIZED otherwise. Whoever did not initialise it must
+    not terminate it (that would destroy the other's windows)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -1352,6 +1355,9 @@ def _glfw_initialised(glfw: Any) -> bool:
             return False
     return not caught
 
+
+#: The former private name (conversion.render.gpu_mesh imports it).
+_glfw_initialised = glfw_initialised
 
 _context: _OffscreenContext | None = None
 _context_lock = threading.Lock()
@@ -1424,7 +1430,7 @@ def interlace_gpu(
         )
     result = check_output(out, params, quilt.dtype)
     with _context_lock:
-        if _context is not None and not _glfw_initialised(_context.glfw):
+        if _context is not None and not glfw_initialised(_context.glfw):
             _context = None  # someone terminated GLFW: the window went with it
         if _context is None:
             _context = _OffscreenContext()
