@@ -142,9 +142,15 @@ def play(
     items = media_items(input_path)
     sidecars = [item.with_name(item.name + ".json") for item in items]
     check_not_input([capture, stats_path], [input_path, *items, *sidecars])
-    require_graphical_session()
+    from lfd.playback.sources import open_media
+
     profile, panel = _resolve_profile(profile_name, emulate)
     panel_size = (profile.panel.width, profile.panel.height)
+    # The first item is read and classified before any window: a bad input says so first.
+    first_source = open_media(
+        items[0], quilt=quilt_layout, rgbd_side=rgbd_side, panel_size=panel_size
+    )
+    require_graphical_session()
     monitors = list_monitors()
     chosen = None
     if display == "auto" and panel is not None:
@@ -178,6 +184,7 @@ def play(
         },
         capture=capture,
         stats_path=stats_path,
+        first_source=first_source,
     )
 
 
@@ -218,6 +225,7 @@ def _play_items(
     options: dict[str, Any],
     capture: Path | None,
     stats_path: Path | None,
+    first_source: Any,
 ) -> int:
     from lfd.output.window import PanelWindow
     from lfd.playback.player import Player
@@ -239,12 +247,14 @@ def _play_items(
             first = True
             while True:
                 for path in items:
-                    source = open_media(
-                        path,
-                        quilt=options["quilt"],
-                        rgbd_side=options["rgbd_side"],
-                        panel_size=panel_size,
-                    )
+                    source, first_source = first_source, None
+                    if source is None:
+                        source = open_media(
+                            path,
+                            quilt=options["quilt"],
+                            rgbd_side=options["rgbd_side"],
+                            panel_size=panel_size,
+                        )
                     with source:
                         if source.has_audio and not audio_noted:
                             note(_audio_note(path))

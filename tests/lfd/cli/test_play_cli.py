@@ -252,6 +252,10 @@ def bad_input(kind: str, folder: Path) -> Path:
         return path
     if kind == "no-frames":
         return write_sound_only(folder / "sound.mp4")
+    if kind.startswith("fifo"):
+        path = folder / ("pipe.png" if kind == "fifo-image" else "pipe.mp4")
+        os.mkfifo(path)  # never opened for writing: reading it would wait forever
+        return path
     if kind == "wrong-size":
         return write_image(folder / "wrong.png", noise(50, 40, 2))
     return write_image(folder / "q_qs4x3.png", noise(64, 48, 3))
@@ -264,6 +268,8 @@ def bad_input(kind: str, folder: Path) -> Path:
         ("corrupt", [], "not a readable image"),
         ("quilt", ["--quilt", "8x"], "--quilt must be COLUMNSxROWS"),
         ("no-frames", [], "has no video stream"),
+        ("fifo-image", [], "not a regular file"),
+        ("fifo-video", [], "is empty (0 bytes), not a video"),
         ("wrong-size", [], "is 50x40, not the panel's 64x48"),
         ("quilt", ["--capture", "{input}"], "refusing to overwrite an input"),
         ("quilt", ["--seconds", "1", "--frames", "2"], "either --seconds or --frames"),
@@ -279,6 +285,8 @@ def bad_input(kind: str, folder: Path) -> Path:
         "corrupt",
         "bad-layout",
         "no-frames",
+        "fifo-image",
+        "fifo-video",
         "wrong-size",
         "overwrite",
         "limits",
@@ -295,7 +303,7 @@ def test_bad_input_is_one_line_and_exit_2(
     message: str,
 ) -> None:
     path = bad_input(kind, tmp_path)
-    before = path.read_bytes() if path.exists() else None
+    before = path.read_bytes() if path.is_file() else None
     extra = [argument.replace("{input}", str(path)) for argument in arguments]
     limit = [] if "--seconds" in extra else ["--frames", "1"]
     status, stderr = run_play(
