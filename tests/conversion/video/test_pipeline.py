@@ -149,12 +149,21 @@ def test_rotated_and_ten_bit_input(make_video, scene_frames, tiny_profile, tmp_p
     assert worst(outputs["upright"], outputs["ten"]) > 25
 
 
-def test_truncated_file_converts_what_is_readable(make_video, scene_frames, tiny_profile, tmp_path):
+@pytest.mark.parametrize("damage", ["truncated", "corrupted"])
+def test_a_damaged_file_converts_what_is_readable(
+    damage: str, make_video, scene_frames, tiny_profile, tmp_path
+) -> None:
     rgb, _ = scene_frames
     whole = make_video("whole.mkv", rgb)
-    data = whole.read_bytes()
+    data = bytearray(whole.read_bytes())
+    if damage == "truncated":
+        data = data[: int(len(data) * 0.6)]
+    else:  # random bytes over the middle third
+        rng = np.random.default_rng(0)
+        for at in rng.integers(len(data) // 3, 2 * len(data) // 3, 200):
+            data[at] = int(rng.integers(0, 256))
     cut = tmp_path / "cut.mkv"
-    cut.write_bytes(data[: int(len(data) * 0.6)])
+    cut.write_bytes(bytes(data))
     result = convert_video(cut, quilt_path=tmp_path / "q.mp4", profile=str(tiny_profile))
     assert result.broken is not None and "frame" in result.broken and "cut.mkv" in result.broken
     assert 0 < result.frames < 20

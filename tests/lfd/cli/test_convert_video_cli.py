@@ -106,3 +106,24 @@ def test_failures_are_one_line_in_a_real_process(files, tmp_path: Path) -> None:
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "missing.mp4" in lines[0] and "Traceback" not in done.stderr
+
+
+def test_ctrl_c_leaves_no_final_file_and_resume_finishes(files, tmp_path: Path) -> None:
+    import signal
+    import time
+
+    quilt = tmp_path / "q_qs4x2a0.75.mp4"
+    argv = [sys.executable, "-m", "lfd", "convert", str(files["video"]), "--profile"]
+    # One frame per chunk: after the second chunk, ten more and the join are still to come.
+    argv += [str(files["profile"]), "--quilt", str(quilt), "--chunk-frames", "1"]
+    process = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    chunks = tmp_path / f".{quilt.name}.lfd-chunks"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(chunks.glob("00001_quilt.mp4")):
+        time.sleep(0.005)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and b"Traceback" not in err
+    assert not quilt.exists() and (chunks / "manifest.json").is_file()
+    assert main([*argv[3:], "--resume"]) == 0
+    assert probe_video(quilt).frame_count == 12 and not chunks.exists()
