@@ -1312,8 +1312,7 @@ class _OffscreenContext:
             reason = "; ".join(str(w.message) for w in caught) or "window creation failed"
             self._terminate()
             raise BackendUnavailableError("gpu", reason=f"no OpenGL 3.3 core context: {reason}")
-        glfw.make_context_current(self.window)
-        self.gl = _import_gl()
+        self.gl = _import_gl()  # made current by each call, not here
         self.interlacer: GpuInterlacer | None = None
         self.offscreen: OffscreenTarget | None = None
 
@@ -1333,14 +1332,24 @@ class _OffscreenContext:
 
     def release(self) -> None:
         glfw = self.glfw
+        previous = glfw.get_current_context()
         glfw.make_context_current(self.window)
         if self.interlacer is not None:
             self.interlacer.release()
         if self.offscreen is not None:
             self.offscreen.release()
-        glfw.make_context_current(None)
+        glfw.make_context_current(None if _same_window(previous, self.window) else previous)
         glfw.destroy_window(self.window)
         self._terminate()
+
+
+def _same_window(first: Any, second: Any) -> bool:
+    # GLFW hands out ctypes pointers; two lookups of one window are distinct Python objects.
+    import ctypes
+
+    if not first or not second:
+        return False
+    return ctypes.addressof(first.contents) == ctypes.addressof(second.contents)
 
 
 def glfw_initialised(glfw: Any) -> bool:
@@ -1419,7 +1428,8 @@ def interlace_gpu(
     -----
     The context (a hidden 16×16 GLFW window; needs ``$DISPLAY``) is made on the first call
     and kept for the process; :func:`release_gpu_context` frees it. Calls are serialised
-    by a lock; the context is made current on the calling thread.
+    by a lock; the context is current on the calling thread only during the call (the
+    caller's own current context, if any, is restored), so any thread may call.
     """
     global _context
     check_inputs(quilt, params, layout)
@@ -1435,16 +1445,22 @@ def interlace_gpu(
         if _context is None:
             _context = _OffscreenContext()
         context = _context
+        # The caller's current context (none, or its own window's) comes back afterwards,
+        # so the next call may come from another thread and a player's context is kept.
+        previous = context.glfw.get_current_context()
         context.glfw.make_context_current(context.window)
-        if context.interlacer is None:
-            context.interlacer = GpuInterlacer(params, layout, filter=filter)
-        interlacer = context.interlacer
-        interlacer.set_params(params)
-        interlacer.set_layout(layout)
-        interlacer.set_filter(filter)
-        interlacer.upload_rgb(quilt)
-        context.target(params.width, params.height)
-        interlacer.draw((params.width, params.height))
-        read_framebuffer(params.width, params.height, out=result)
-        context.gl.glBindFramebuffer(context.gl.GL_FRAMEBUFFER, 0)
+        try:
+            if context.interlacer is None:
+                context.interlacer = GpuInterlacer(params, layout, filter=filter)
+            interlacer = context.interlacer
+            interlacer.set_params(params)
+            interlacer.set_layout(layout)
+            interlacer.set_filter(filter)
+            interlacer.upload_rgb(quilt)
+            context.target(params.width, params.height)
+            interlacer.draw((params.width, params.height))
+            read_framebuffer(params.width, params.height, out=result)
+            context.gl.glBindFramebuffer(context.gl.GL_FRAMEBUFFER, 0)
+        finally:
+            context.glfw.make_context_current(previous)
     return result

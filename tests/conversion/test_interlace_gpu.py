@@ -566,6 +566,31 @@ def test_bad_input_raises_what_the_cpu_path_raises(gl_window: GlWindow) -> None:
         interlacer.release()
 
 
+def test_offscreen_method_from_two_threads_keeps_the_callers_context(gl_window: GlWindow) -> None:
+    import ctypes
+    import threading
+
+    params = RenderParameters(
+        width=21, height=13, pitch=11.3, tilt=-0.21, subp=1 / 63, center=0.37, inv_view=True,
+        red_index=0, blue_index=2,
+    )  # fmt: skip
+    layout = QuiltLayout.from_tiles(3, 2, 7, 5)
+    quilt = random_quilt(layout, 8)
+    gl_window.current()
+    results: list[np.ndarray] = []
+    worker = threading.Thread(target=lambda: results.append(interlace_gpu(quilt, params, layout)))
+    worker.start()
+    worker.join(timeout=60)
+    results.append(interlace_gpu(quilt, params, layout))
+    assert len(results) == 2
+    np.testing.assert_array_equal(results[0], results[1])
+    assert_matches_reference(results[1], quilt, params, layout, "nearest", max_fraction=0.01)
+    current = gl_window.glfw.get_current_context()
+    assert current and ctypes.addressof(current.contents) == ctypes.addressof(
+        gl_window.window.contents
+    )
+
+
 def test_no_display_is_one_line_backend_unavailable(
     gl_window: GlWindow, monkeypatch: pytest.MonkeyPatch
 ) -> None:
