@@ -28,8 +28,8 @@ Camera geometry comes from the CPU converter's functions, evaluated on the CPU i
 uniforms: positions from :func:`conversion.geometry.camera_rig`, disparity from
 :func:`conversion.geometry.disparity_from_normalised` with the range of
 :func:`conversion.geometry.depth_budget` (as :func:`conversion.pipeline.convert` does),
-tabulated for every depth code (a 256- or 65536-entry table: exact for 8- and 16-bit
-RGB-D depth).
+tabulated for every depth code on the CPU (a 256- or 65536-entry table, exact for 8- and
+16-bit RGB-D depth).
 
 Texture layout: bottom-up, as GL renders: texel row 0 of
 :attr:`GpuRgbdRenderer.quilt_texture` is the quilt's **bottom** row (hand it to
@@ -90,19 +90,19 @@ MAX_GPU_VIEWS = 256
 
 #: Source columns per quad: larger quads suit llvmpipe (fewer, bigger triangles); the
 #: fragment shader loops over the group (measured in bench/rgbd_gpu_bench.py).
-DEFAULT_GROUP_SIZE = 8
+DEFAULT_GROUP_SIZE = 16
 
 #: Source rows per quad (the quad spans the union of the rows' footprints).
-DEFAULT_BAND_ROWS = 4
+DEFAULT_BAND_ROWS = 8
+
+#: How far into the background a disocclusion takes its colour, pixels: 1 skips the
+#: mixed pixel at a depth edge, worth +0.37 dB on Middlebury for raw depth; 0 is better
+#: (+0.18 dB) for depth whose mixed pixels were grown into the foreground first
+#: (the CPU converter's clean-up). Measured with bench/rgbd_gpu_bench.py.
+DEFAULT_FILL_INSET = 1
 
 #: Texture units the renderer binds while it draws.
-_UNITS = {
-    "colour_texture": 0,
-    "disparity_texture": 1,
-    "code_texture": 2,
-    "code_lut": 3,
-    "block_bounds": 4,
-}
+_UNITS = {"colour_texture": 0, "disparity_texture": 1, "block_bounds": 2}
 
 
 def _gl() -> Any:
@@ -363,11 +363,17 @@ class GpuRgbdRenderer:
         The quilt: tile size = the frame size, up to ``layout.view_count`` views.
     gap
         Surface-joining threshold, pixels (as :func:`conversion.render.render_views`).
+    group_size, band_rows
+        Source columns and rows per quad (:data:`DEFAULT_GROUP_SIZE`,
+        :data:`DEFAULT_BAND_ROWS`); the output does not depend on them.
+    fill_inset
+        Pixels into the background a disocclusion takes its colour from
+        (:data:`DEFAULT_FILL_INSET`; 0 for depth cleaned like the CPU converter's).
 
     Raises
     ------
     InputError
-        A bad gap, or more than :data:`MAX_GPU_VIEWS` tiles.
+        A bad gap, group, band or inset, or more than :data:`MAX_GPU_VIEWS` tiles.
     BackendUnavailableError
         No current context, or the shaders do not compile or link (the log's first line).
     """
@@ -379,6 +385,7 @@ class GpuRgbdRenderer:
         gap: float = 1.0,
         group_size: int = DEFAULT_GROUP_SIZE,
         band_rows: int = DEFAULT_BAND_ROWS,
+        fill_inset: int = DEFAULT_FILL_INSET,
     ) -> None:
         if not (math.isfinite(gap) and 0 < gap <= 1):
             raise InputError(f"gap must be in (0, 1] pixels, not {gap!r}")
@@ -392,6 +399,9 @@ class GpuRgbdRenderer:
         if not 1 <= int(band_rows) <= 64:
             raise InputError(f"band height must be 1..64 rows, not {band_rows!r}")
         self.band_rows = int(band_rows)
+        if not 0 <= int(fill_inset) <= 8:
+            raise InputError(f"fill inset must be 0..8 pixels, not {fill_inset!r}")
+        self.fill_inset = int(fill_inset)
         self.views_rendered = 0
         gl = _gl()
         try:
@@ -404,7 +414,6 @@ class GpuRgbdRenderer:
             name: gl.glGetUniformLocation(self._program, name)
             for name in (
                 *_UNITS,
-                "depth_mode",
                 "source_size",
                 "quilt_size",
                 "quilt_columns",
@@ -413,6 +422,7 @@ class GpuRgbdRenderer:
                 "positions",
                 "gap",
                 "depth_scale",
+                "fill_inset",
             )
         }
         self._vao = gl.glGenVertexArrays(1)
@@ -422,8 +432,6 @@ class GpuRgbdRenderer:
             self._textures[name] = int(gl.glGenTextures(1))
         # Placeholders, so every sampler has a complete texture of its type.
         self._upload("disparity_texture", np.zeros((1, 1), np.float32))
-        self._upload("code_texture", np.zeros((1, 1), np.uint8))
-        self._upload("code_lut", np.zeros((1, 256), np.float32))
         self._upload("block_bounds", np.zeros((1, 1, 2), np.float32))
         self.quilt_texture = int(gl.glGenTextures(1))
         gl.glBindTexture(gl.GL_TEXTURE_2D, self.quilt_texture)
@@ -553,14 +561,9 @@ class GpuRgbdRenderer:
             rgb, depth, positions, geometry, tile, self.layout.view_count
         )
         self._upload("colour_texture", colour)
-        low, high = _block_bounds(values, self.group_size, self.band_rows)
-        if lut is None:
-            self._upload("disparity_texture", values)
-        else:
-            self._upload("code_texture", values)
-            self._upload("code_lut", lut.reshape(-1, 256))
-            # Codes to disparity is non-decreasing, so the bounds of codes map to bounds.
-            low, high = lut[low], lut[high]
+        disparity = values if lut is None else lut[values]  # a gather: ~1 ms for 420x560
+        low, high = _block_bounds(disparity, self.group_size, self.band_rows)
+        self._upload("disparity_texture", disparity)
         self._upload("block_bounds", np.stack([low, high], axis=-1).astype(np.float32))
         largest = float(max(np.max(np.abs(low)), np.max(np.abs(high))))
         previous_framebuffer = int(gl.glGetIntegerv(gl.GL_DRAW_FRAMEBUFFER_BINDING))
@@ -582,13 +585,13 @@ class GpuRgbdRenderer:
         loc = self._locations
         for name, unit in _UNITS.items():
             gl.glUniform1i(loc[name], unit)
-        gl.glUniform1i(loc["depth_mode"], 0 if lut is None else 1)
         gl.glUniform2i(loc["source_size"], tile[0], tile[1])
         gl.glUniform2i(loc["quilt_size"], self.layout.width, self.layout.height)
         gl.glUniform1i(loc["quilt_columns"], self.layout.columns)
         gl.glUniform1fv(loc["positions"], where.size, where.astype(np.float32))
         gl.glUniform1f(loc["gap"], self.gap)
         gl.glUniform1f(loc["depth_scale"], 0.24 / (largest + 1e-6))
+        gl.glUniform1i(loc["fill_inset"], self.fill_inset)
         gl.glBindVertexArray(self._vao)
         gl.glUniform1i(loc["group_size"], self.group_size)
         gl.glUniform1i(loc["band_rows"], self.band_rows)
@@ -597,7 +600,7 @@ class GpuRgbdRenderer:
         bands = -(-tile[1] // self.band_rows)
         gl.glDrawArraysInstanced(gl.GL_TRIANGLE_STRIP, 0, 4, groups * bands * where.size)
         gl.glBindVertexArray(0)
-        gl.glUseProgram(previous_program)
+        gl.glUseProgram(previous_program if gl.glIsProgram(previous_program) else 0)
         gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, previous_framebuffer)
         gl.glViewport(*(int(v) for v in previous_viewport))
         if not depth_test:

@@ -69,13 +69,14 @@ def _random_scene(rng: np.random.Generator, height: int, width: int) -> tuple[np
 
 
 def _fill_reference(
-    rgb: np.ndarray, disparity: np.ndarray, positions: np.ndarray, gap: float = 1.0
+    rgb: np.ndarray, disparity: np.ndarray, positions: np.ndarray, inset: int, gap: float = 1.0
 ) -> np.ndarray:
     """The GPU's fill rule in plain numpy: every pixel, as if all were holes.
 
     Candidates for target pixel c of a row: left of the first pixel's footprint (the
     first pixel), right of the last one's (the last pixel), and each gap
-    ``[t_x + 0.5, t_{x+1} − 0.5)`` after an unjoined pixel (the farther of ``x, x+1``);
+    ``[t_x + 0.5, t_{x+1} − 0.5)`` after an unjoined pixel (the farther of ``x, x+1``,
+    ``inset`` pixels further away from the edge);
     the candidate with the largest disparity wins, the first listed on ties.
     """
     height, width = disparity.shape
@@ -93,8 +94,10 @@ def _fill_reference(
                 for x in range(width - 1):
                     joined = abs(p * (d[x + 1] - d[x])) < gap
                     if not joined and t[x] + 0.5 <= c < t[x + 1] - 0.5:
-                        back = x + 1 if d[x + 1] < d[x] else x
-                        candidates.append((d[back], back))
+                        if d[x + 1] < d[x]:
+                            candidates.append((d[x + 1], min(x + 1 + inset, width - 1)))
+                        else:
+                            candidates.append((d[x], max(x - inset, 0)))
                 if c >= t[-1] + 0.5:
                     candidates.append((d[-1], width - 1))
                 for key, source in candidates:
@@ -170,14 +173,22 @@ def test_random_scenes_match_the_cpu_renderer(gl_context: None, seed: int) -> No
     rng = np.random.default_rng(seed)
     rgb, disparity = _random_scene(rng, 30, 52)
     positions = np.sort(rng.uniform(-1.6, 1.6, 5))
-    views, holes, _, _ = _gpu(rgb, disparity, positions, group_size=int(rng.integers(1, 12)))
+    inset = seed % 3
+    views, holes, _, _ = _gpu(
+        rgb,
+        disparity,
+        positions,
+        group_size=int(rng.integers(1, 24)),
+        band_rows=int(rng.integers(1, 12)),
+        fill_inset=inset,
+    )
     cpu = render_views(rgb, disparity, positions, method="reference", return_depth=True)
     # Surfaces: the same pixels covered; colours within one level (fp32 weights).
     assert np.mean(holes == cpu.holes) > 0.999
     both = ~holes & ~cpu.holes
     difference = np.abs(views.astype(int) - cpu.views.astype(int))[both]
     assert np.mean(difference == 0) > 0.99 and np.mean(difference <= 1) > 0.995
-    fill = _fill_reference(rgb, disparity, positions)
+    fill = _fill_reference(rgb, disparity, positions, inset)
     expected = np.where(cpu.holes[..., None], fill, cpu.views)
     assert np.mean(np.all(views == expected, axis=-1)) > 0.99
     assert psnr(views, expected) > RANDOM_PSNR_DB

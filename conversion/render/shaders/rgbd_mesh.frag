@@ -9,18 +9,17 @@
 //   (a * 2^16 + (b - a) * floor(w * 2^16) + 2^15) >> 16;
 // - the nearest (largest disparity) covering pixel wins, ties the leftmost.
 // Where no pixel covers c, the gap after an unjoined pixel (and the parts outside the
-// source frame) takes the colour of the farther side, behind every surface. Depth:
+// source frame) takes the colour of the farther side (fill_inset pixels into it, past
+// the mixed pixel at the edge), behind every surface. Depth:
 // surfaces in [0, 0.49], fills in [0.51, 1], nearer = smaller; alpha 1 on surfaces, 0
 // on fills (the hole mask).
 
 uniform usampler2D colour_texture;     // RGB8UI, the frame, row 0 = top
-uniform sampler2D disparity_texture;
-uniform usampler2D code_texture;
-uniform sampler2D code_lut;
-uniform int depth_mode;
+uniform sampler2D disparity_texture;   // R32F disparity per unit of position
 uniform ivec2 source_size;
 uniform float gap;
-uniform float depth_scale;             // 0.24 / (largest |disparity| + eps)
+uniform float depth_scale;
+uniform int fill_inset;               // fills take the colour this far into the background             // 0.24 / (largest |disparity| + eps)
 
 flat in int first_column;
 flat in int end_column;
@@ -32,11 +31,7 @@ flat in float tile_bottom;
 out vec4 fragment_colour;
 
 float disparity_at(int x, int y) {
-    if (depth_mode == 0) {
-        return texelFetch(disparity_texture, ivec2(x, y), 0).r;
-    }
-    uint code = texelFetch(code_texture, ivec2(x, y), 0).r;
-    return texelFetch(code_lut, ivec2(int(code & 255u), int(code >> 8u)), 0).r;
+    return texelFetch(disparity_texture, ivec2(x, y), 0).r;
 }
 
 ivec3 colour_at(int x, int y) {
@@ -58,17 +53,20 @@ void main() {
         fill_key = disparity_at(0, y);
         fill_x = 0;
     }
-    float d_last = disparity_at(width - 1, y);
-    if (end_column == width && c >= float(width - 1) - p * d_last + 0.5 && d_last > fill_key) {
-        // Right of the source frame: the row's last pixel, stretched.
-        fill_key = d_last;
-        fill_x = width - 1;
+    if (end_column == width) {
+        float d_last = disparity_at(width - 1, y);
+        if (c >= float(width - 1) - p * d_last + 0.5 && d_last > fill_key) {
+            // Right of the source frame: the row's last pixel, stretched.
+            fill_key = d_last;
+            fill_x = width - 1;
+        }
     }
-    // Only pixels with x - shift_high - 0.5 <= c < x + 1 - shift_low can cover c (their
-    // footprint or the gap after them): a few columns of the group, one more each side
-    // for rounding.
-    int x = max(first_column, int(floor(c + shift_range.x)) - 2);
-    int x_end = min(end_column, int(floor(c + shift_range.y)) + 2);
+    // Only pixels x in (c + shift_low - 1.5, c + shift_high + 0.5] can cover c with their
+    // footprint [t_x - 0.5, t_{x+1}) or the gap after them [t_x + 0.5, t_{x+1} - 0.5)
+    // (t_x = x - p d_x, shift_low <= p d <= shift_high): two or three columns where the
+    // block is flat; 0.01 px of slack for fp32 rounding.
+    int x = max(first_column, int(floor(c + shift_range.x - 1.51)) + 1);
+    int x_end = min(end_column, int(floor(c + shift_range.y + 0.51)) + 1);
     float d = disparity_at(x, y);
     float d_prev = x > 0 ? disparity_at(x - 1, y) : d;
     for (; x < x_end; ++x) {
@@ -94,7 +92,7 @@ void main() {
             float key = next_is_back ? d_next : d;
             if (key > fill_key) {
                 fill_key = key;
-                fill_x = next_is_back ? x + 1 : x;
+                fill_x = next_is_back ? min(x + 1 + fill_inset, width - 1) : max(x - fill_inset, 0);
             }
         }
         d_prev = d;
