@@ -237,13 +237,15 @@ def _signature(input_path: Path, settings: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _quilt_file(path: Path, layout: Any) -> Path:
+def _quilt_file(path: Path, layout: Any, input_stem: str) -> Path:
+    """The quilt video's name: a folder gets ``{input}_qs….mp4``, a name lacking the tag gets it."""
     from conversion.quilt import format_quilt_name, parse_quilt_name
 
+    if path.is_dir() or not path.suffix:
+        return path / format_quilt_name(input_stem, layout, ".mp4")
     if parse_quilt_name(path) is not None:
         return path
-    suffix = path.suffix or ".mp4"
-    return path.with_name(format_quilt_name(path.stem, layout, suffix))
+    return path.with_name(format_quilt_name(path.stem, layout, path.suffix))
 
 
 def _depth_frames(
@@ -497,7 +499,7 @@ def convert_video(
         outputs.append(
             _Output(
                 "quilt",
-                _quilt_file(Path(quilt_path), layout),
+                _quilt_file(Path(quilt_path), layout, source.stem),
                 layout.width,
                 layout.height,
                 quilt_codec_name,

@@ -207,6 +207,11 @@ def test_rgbd_video_input(make_video, scene_frames, tiny_profile: Path, tmp_path
         video, quilt_path=tmp_path / "q.mp4", profile=str(tiny_profile), rgbd_input=True
     )
     assert result.frames == 6
+    folder = tmp_path / "quilts"
+    into_folder = convert_video(
+        video, quilt_path=folder, profile=str(tiny_profile), rgbd_input=True, end_s=0.1
+    )
+    assert into_folder.written["quilt"] == folder / "rgbd_qs4x2a0.75.mp4"
 
 
 def test_quilt_codec_follows_the_vendor_rule() -> None:
