@@ -307,10 +307,9 @@ def portrait(gpu: GpuRun, repeat: int) -> dict[str, float]:
     """48 views of 420×560 from a 1536×2048 RGB-D frame (the Looking Glass Portrait)."""
     import cv2
 
-    from conversion.depth.cleanup import resize_depth
     from conversion.metrics import psnr
     from conversion.pipeline import convert
-    from conversion.render.gpu_mesh import rgbd_geometry
+    from conversion.render.gpu_mesh import fit_frame, rgbd_geometry
     from conversion.samples import sample_picture
 
     picture, z = sample_picture(384, 512)
@@ -323,12 +322,10 @@ def portrait(gpu: GpuRun, repeat: int) -> dict[str, float]:
     out: dict[str, float] = {}
 
     def prepare() -> tuple[np.ndarray, np.ndarray]:
-        small = cv2.resize(picture, size, interpolation=cv2.INTER_AREA)
-        small_codes = resize_depth(codes.astype(np.float32), size[::-1], nearer="larger")
-        return small, np.round(small_codes).astype(np.uint8)
+        return fit_frame(picture, codes, geometry)
 
     small, small_codes = prepare()
-    out["gpu: resize the frame to the tile on the CPU, ms"] = _median_ms(prepare, repeat)
+    out["gpu: fit the frame to the tile on the CPU (fit_frame), ms"] = _median_ms(prepare, repeat)
     out["gpu mesh, ms/view"] = gpu.ms_per_view(small, small_codes, None, repeat, geometry=geometry)
     gpu_views = gpu.views(small, small_codes, None, geometry=geometry)
     count = len(geometry.positions)

@@ -44,6 +44,8 @@ Public API
   ``read_holes``, ``release``)
 - :class:`RgbdGeometry`, :func:`rgbd_geometry` ``(profile, *, views, depthiness)``
 - :func:`nearness_lut` ``(codes, geometry) -> (65536,) or (256,) float32``
+- :func:`fit_frame` ``(rgb, codes, geometry)``: a frame of any size to the tile, as
+  ``convert`` fits a picture (on the CPU)
 - :func:`offscreen_context` ``(width, height)``: a hidden GLFW window with a 3.3 core
   context, for tests and benchmarks
 
@@ -80,6 +82,7 @@ __all__ = [
     "MAX_GPU_VIEWS",
     "GpuRgbdRenderer",
     "RgbdGeometry",
+    "fit_frame",
     "nearness_lut",
     "offscreen_context",
     "rgbd_geometry",
@@ -290,6 +293,59 @@ def nearness_lut(codes: NDArray[np.integer], geometry: RgbdGeometry) -> NDArray[
         focal = (budget.z_near + budget.z_max - budget.focal_distance) / budget.z_max
         normalised = np.full(levels, focal)
     return disparity_from_normalised(normalised.astype(np.float32), budget, geometry.fx)
+
+
+def fit_frame(
+    rgb: ArrayLike, codes: ArrayLike, geometry: RgbdGeometry
+) -> tuple[NDArray[np.uint8], NDArray[np.integer]]:
+    """An RGB-D frame of any size brought to the tile size, as :func:`~conversion.pipeline.convert` does.
+
+    Cropped to the tile's aspect (``fit="cover"``), colour resized with OpenCV's area
+    filter when shrinking (linear when growing), depth with
+    :func:`conversion.depth.cleanup.resize_depth` (the nearest surface of each footprint
+    wins: a thin foreground survives). On the CPU: about 25 ms for a 1536×2048 frame.
+
+    Parameters
+    ----------
+    rgb
+        ``(H, W, 3)`` uint8 colour.
+    codes
+        ``(H', W')`` uint8 or uint16 nearness codes (white = near) of the same aspect.
+    geometry
+        The rig (its tile size).
+
+    Returns
+    -------
+    tuple
+        ``(tile_height, tile_width, 3)`` uint8 and ``(tile_height, tile_width)`` codes.
+
+    Raises
+    ------
+    InputError
+        Not an ``(H, W, 3)`` uint8 frame, or integer codes missing.
+    """
+    import cv2
+
+    from conversion.depth.cleanup import resize_depth
+    from conversion.pipeline import _fit, _fit_depth
+
+    colour = np.asarray(rgb)
+    depth = np.asarray(codes)
+    if colour.ndim != 3 or colour.shape[2] != 3 or colour.dtype != np.uint8:
+        raise InputError(f"the frame must be (H, W, 3) uint8, not {colour.shape} {colour.dtype}")
+    if depth.ndim != 2 or depth.dtype not in (np.uint8, np.uint16):
+        raise InputError(
+            f"depth codes must be (H, W) uint8 or uint16, not {depth.shape} {depth.dtype}"
+        )
+    size = (geometry.tile_width, geometry.tile_height)
+    if depth.shape != colour.shape[:2]:
+        depth = resize_depth(depth.astype(np.float32), colour.shape[:2]).astype(depth.dtype)
+    fitted, box = _fit(colour, size[0] / size[1], "cover")
+    values = _fit_depth(depth.astype(np.float32), box, fitted.shape[:2], "cover")
+    shrink = fitted.shape[1] > size[0]
+    small = cv2.resize(fitted, size, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    small_codes = resize_depth(values, size[::-1], nearer="larger")
+    return np.ascontiguousarray(small), small_codes.astype(depth.dtype)
 
 
 def _check_frame(

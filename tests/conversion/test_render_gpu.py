@@ -269,3 +269,23 @@ def test_no_display_is_backend_unavailable(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(BackendUnavailableError, match="DISPLAY"), offscreen_context():
         pass
+
+
+def test_fit_frame_fits_like_the_converter() -> None:
+    from conversion.pipeline import convert
+    from conversion.render.gpu_mesh import fit_frame
+
+    rng = np.random.default_rng(8)
+    picture = rng.integers(0, 256, (300, 500, 3), dtype=np.uint8)  # wider than 3:4: cropped
+    codes = np.zeros((300, 500), np.uint8)
+    codes[:, 251] = 255  # a one-pixel pole in the middle survives the shrink
+    geometry = rgbd_geometry("lkg-portrait", views=2)
+    colour, small_codes = fit_frame(picture, codes, geometry)
+    result = convert(picture, profile="lkg-portrait", depth=codes, depth_kind="inverse", views=2)
+    np.testing.assert_array_equal(colour, result.picture)
+    assert small_codes.shape == (560, 420) and small_codes.dtype == np.uint8
+    assert np.all(small_codes.max(axis=1) == 255)
+    with pytest.raises(InputError, match="uint8"):
+        fit_frame(picture.astype(np.float32), codes, geometry)
+    with pytest.raises(InputError, match="codes"):
+        fit_frame(picture, codes.astype(np.float32), geometry)
