@@ -1138,13 +1138,17 @@ class GpuInterlacer:
         tiles = np.array([(g.tile_width, g.tile_height) for g in layouts], int32)
         gl.glUniform2iv(where("u_tile_size"), 2, tiles.ravel())
         gl.glUniform1iv(where("u_quilt_height"), 2, np.array([g.height for g in layouts], int32))
-        matrices = np.zeros((2, 3, 3), dtype=np.float32)
+        luma = np.zeros(2, dtype=np.float32)
+        chroma = np.zeros((2, 4), dtype=np.float32)
         offsets = np.zeros((2, 3), dtype=np.float32)
         for index, slot in enumerate(self._slots):
             if slot.matrix is not None and slot.offset is not None:
-                matrices[index], offsets[index] = slot.matrix, slot.offset
-        # Row-major numpy matrices: transposed on upload (GL matrices are column-major).
-        gl.glUniformMatrix3fv(where("u_yuv_matrix"), 2, gl.GL_TRUE, matrices.ravel())
+                m = slot.matrix  # rows R, G, B; columns Y, U, V (R has no U, B no V term)
+                luma[index] = m[0, 0]
+                chroma[index] = (m[0, 2], m[1, 1], m[1, 2], m[2, 1])
+                offsets[index] = slot.offset
+        gl.glUniform1fv(where("u_yuv_luma"), 2, luma)
+        gl.glUniform4fv(where("u_yuv_chroma"), 2, chroma.ravel())
         gl.glUniform3fv(where("u_yuv_offset"), 2, offsets.ravel())
         gl.glUniform1f(where("u_mix"), mix)
         if self._lut3d is not None:

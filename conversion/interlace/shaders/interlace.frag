@@ -45,7 +45,11 @@ uniform int u_columns[2];
 uniform float u_inv_columns[2];    // 1/columns (a multiply: division is slow on llvmpipe)
 uniform ivec2 u_tile_size[2];
 uniform int u_quilt_height[2];
-uniform mat3 u_yuv_matrix[2];      // codes: rgb = M·(yuv − offset)
+// codes: R = l·(Y − y0) + a·(V − c0), G = l·(Y − y0) + b·(U − c0) + c·(V − c0),
+// B = l·(Y − y0) + d·(U − c0), with u_yuv_chroma = (a, b, c, d) and offsets (y0, c0, c0):
+// written out (not a mat3) so that each output channel fetches only the planes it uses.
+uniform float u_yuv_luma[2];
+uniform vec4 u_yuv_chroma[2];
 uniform vec3 u_yuv_offset[2];
 uniform sampler2D u_slot0_plane0;  // RGB, or Y
 uniform sampler2D u_slot0_plane1;  // U (Cb)
@@ -123,8 +127,10 @@ vec3 yuv_codes(sampler2D y_plane, sampler2D u_plane, sampler2D v_plane, ivec2 p,
                int slot) {
     vec3 yuv = codes_of(vec3(texelFetch(y_plane, p, 0).r,
                              texelFetch(u_plane, chroma, 0).r,
-                             texelFetch(v_plane, chroma, 0).r));
-    vec3 rgb = u_yuv_matrix[slot] * (yuv - u_yuv_offset[slot]);
+                             texelFetch(v_plane, chroma, 0).r)) - u_yuv_offset[slot];
+    vec4 k = u_yuv_chroma[slot];
+    float luma = u_yuv_luma[slot] * yuv.x;
+    vec3 rgb = vec3(luma + k.x * yuv.z, luma + k.y * yuv.y + k.z * yuv.z, luma + k.w * yuv.y);
     return clamp(floor(rgb + 0.5), 0.0, 255.0);
 }
 
