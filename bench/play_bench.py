@@ -136,6 +136,21 @@ def blit_floor(window, frame: NDArray[np.uint8]) -> tuple[float, float]:  # type
     return redraw, present
 
 
+def decode_ms(path: Path) -> dict[str, float]:
+    """Median ms per frame to decode the whole file to planes and to RGB (no display)."""
+    from conversion.video_io import read_frames
+
+    result = {}
+    for output in ("planes", "rgb"):
+        times, last = [], time.perf_counter()
+        for _ in read_frames(path, output=output):  # type: ignore[arg-type]
+            now = time.perf_counter()
+            times.append((now - last) * 1000.0)
+            last = now
+        result[output] = round(float(np.median(times[1:])), 2)
+    return result
+
+
 def interlace_error(captured: NDArray[np.uint8], expected: NDArray[np.uint8]) -> tuple[float, int]:
     """Share of subpixels that differ, and the largest difference in code values."""
     difference = np.abs(captured.astype(np.int16) - expected.astype(np.int16))
@@ -189,12 +204,14 @@ def main(argv: list[str] | None = None) -> int:
 
         write_image(still_path, still)
         print(f"media made in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+        decoding = {name: decode_ms(path) for name, path in videos.items()}
         reference = interlace_reference(still, params, QuiltLayout(8, 6, 3360, 3360, 0.75))
         reference_linear = interlace_reference(
             still, params, QuiltLayout(8, 6, 3360, 3360, 0.75), filter="linear"
         )
         with x_display(*PORTRAIT_PANEL):
             report = run_cases(args, profile, videos, still_path, reference, reference_linear)
+        report["decode_ms_per_frame"] = decoding
     print_report(report)
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
@@ -287,6 +304,11 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
         f"floor (1536x2048 frame): blit + swap {floor['redraw_ms']:.2f} ms, "
         f"upload + blit + swap {floor['present_ms']:.2f} ms"
     )
+    for name, times in report.get("decode_ms_per_frame", {}).items():
+        print(
+            f"decode floor {name}: {times['planes']:.1f} ms/frame to planes, "
+            f"{times['rgb']:.1f} ms/frame to RGB (at most {1000 / times['planes']:.1f} fps)"
+        )
     print("still 3360x3360 8x6 quilt, draw + swap (p50), x blit, subpixels != reference:")
     for name, row in report["still_quilt"].items():
         print(

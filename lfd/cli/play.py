@@ -239,8 +239,15 @@ def _play_items(
     audio_noted = False
     with PanelWindow(monitor, title="lfd play") as window:
         player = Player(window, profile, interlacer=options["interlacer"], filter=options["filter"])
-        for line in player.notes:
-            note(line)
+        noted = 0
+
+        def new_notes() -> None:
+            nonlocal noted
+            for line in player.notes[noted:]:
+                note(line)
+            noted = len(player.notes)
+
+        new_notes()
         info = window.gl_info
         renderer = f"{info.renderer} (OpenGL {info.version})" if info else "unknown renderer"
         try:
@@ -277,6 +284,7 @@ def _play_items(
                             transition=None if first else options["transition"] or None,
                         )
                     first = False
+                    new_notes()
                     stop = result.stop
                     if result.error is not None:
                         broken = (

@@ -214,6 +214,7 @@ class Player:
         self.tone = profile.colour if tone else None
         #: One-line remarks for the user (the CPU fallback, audio skipped, ...).
         self.notes: list[str] = []
+        self._wanted = interlacer
         self.interlacer = self._choose_interlacer(interlacer)
         self.stats = PlaybackStats(
             interlacer=self.interlacer, renderer=info.renderer if info else ""
@@ -334,19 +335,34 @@ class Player:
             image = _rgb_of(frame)
             return _Prepared(lambda: self._present_image(image), image)
         slot = 1 - self._slot if other_slot else self._slot
-        if source.kind == "rgbd" and self.interlacer == "gpu" and self.rgbd_renderer == "gpu":
-            self.window.make_current()
+        if self.interlacer == "gpu":
+            try:
+                return self._prepare_gpu(source, frame, slot)
+            except BackendUnavailableError as error:
+                if self._wanted != "auto":
+                    raise
+                # The context claimed 3.3 but the shader cannot run: the CPU from now on.
+                self.interlacer = self.stats.interlacer = "cpu"
+                self.notes.append(f"the GPU interlacer failed ({error}): interlacing on the CPU")
+        if source.kind == "rgbd":
+            quilt, layout = self._rgbd_quilt(source, _rgb_of(frame))
+        else:
+            quilt, layout = (_rgb_of(frame) if rgb is None else rgb), source.layout
+        panel = self._cpu_panel(quilt, layout)
+        return _Prepared(lambda: self._present_image(panel), panel)
+
+    def _prepare_gpu(self, source: MediaSource, frame: MediaFrame, slot: int) -> _Prepared:
+        """Upload (or render, for RGB-D on a hardware GPU) into ``slot`` of the GPU pass."""
+        self.window.make_current()
+        if source.kind == "rgbd" and self.rgbd_renderer == "gpu":
             self._gpu_rgbd(source, _rgb_of(frame), slot)
             return _Prepared(lambda: self._present_slot(slot), None, slot)
         if source.kind == "rgbd":
             quilt, layout = self._rgbd_quilt(source, _rgb_of(frame))
             planes = None
         else:
-            quilt, layout, planes = rgb, source.layout, frame.video if rgb is None else None
-        if self.interlacer == "cpu":
-            panel = self._cpu_panel(_rgb_of(frame) if quilt is None else quilt, layout)
-            return _Prepared(lambda: self._present_image(panel), panel)
-        self.window.make_current()
+            quilt, layout = frame.rgb, source.layout
+            planes = frame.video if quilt is None else None
         if planes is not None:
             self._gpu_pass.upload_planes(planes, layout, slot)
         else:
@@ -681,12 +697,18 @@ def _cover(image: NDArray[np.uint8], aspect: float) -> NDArray[np.uint8]:
 
 
 def _rgb_of(frame: MediaFrame) -> NDArray[np.uint8]:
+    """The frame's RGB; planes (decoded for a GPU that then failed) converted by the formula."""
     if frame.rgb is not None:
         return frame.rgb
-    to_rgb = getattr(frame.video, "to_rgb", None)
-    if to_rgb is None:
-        raise InputError("a frame came without RGB pixels")
-    return np.asarray(to_rgb())
+    planes = getattr(frame.video, "planes", None)
+    if planes is None:
+        raise InputError("a frame came without pixels")
+    from conversion.interlace.gpu import yuv_to_rgb_reference
+
+    video = frame.video
+    return yuv_to_rgb_reference(
+        *planes, matrix=video.matrix, range="pc" if video.full_range else "tv"
+    )
 
 
 def _ended_early(source: MediaSource, last_pts: float | None) -> str | None:
