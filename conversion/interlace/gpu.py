@@ -176,7 +176,9 @@ _UNITS = {
     "u_lut3d": 8,
     "u_tone": 9,
 }
-_FORMAT_RGB, _FORMAT_YUV420, _FORMAT_YUV444 = 0, 1, 2
+_FORMAT_RGB, _FORMAT_YUV420, _FORMAT_YUV444, _FORMAT_RGB_BYTES = 0, 1, 2, 3
+#: Formats whose plane 0 holds RGB (so an RGB upload can reuse it).
+_RGB_FORMATS = (_FORMAT_RGB, _FORMAT_RGB_BYTES)
 
 
 # --------------------------------------------------------------------------- shader text
@@ -931,14 +933,22 @@ class GpuInterlacer:
             )
         self._check_quilt_size(quilt.shape[1], quilt.shape[0])
         gl = self._gl
-        previous = target.planes[0]
-        if target.format != _FORMAT_RGB:
-            for plane in target.planes:
-                _delete(gl, plane)
-            previous = None
-        plane = _upload_2d(gl, previous, quilt, gl.GL_RGB8, gl.GL_RGB, gl.GL_UNSIGNED_BYTE)
+        # The bytes as an R8 texture 3W wide: a plain copy for the driver (Mesa converts an
+        # RGB8 upload texel by texel: ~50 ms for a 3360² quilt against 8 ms), same texels.
+        # Quilts wider than a third of the texture limit go in as RGB8.
+        as_bytes = 3 * quilt.shape[1] <= self._max_texture
+        layout_format = _FORMAT_RGB_BYTES if as_bytes else _FORMAT_RGB
+        previous = target.planes[0] if target.format == layout_format else None
+        if previous is None:
+            for old_plane in target.planes:
+                _delete(gl, old_plane)
+        if as_bytes:
+            rows = quilt.reshape(quilt.shape[0], quilt.shape[1] * 3)
+            plane = _upload_2d(gl, previous, rows, gl.GL_R8, gl.GL_RED, gl.GL_UNSIGNED_BYTE)
+        else:
+            plane = _upload_2d(gl, previous, quilt, gl.GL_RGB8, gl.GL_RGB, gl.GL_UNSIGNED_BYTE)
         target.planes = (plane, None, None)
-        target.format, target.external, target.bottom_up = _FORMAT_RGB, 0, False
+        target.format, target.external, target.bottom_up = layout_format, 0, False
         target.filled = True
 
     def upload_yuv(
@@ -983,7 +993,7 @@ class GpuInterlacer:
         self._check_quilt_size(y.shape[1], y.shape[0])
         gl = self._gl
         old = target.planes
-        if target.format == _FORMAT_RGB and old[0] is not None:
+        if target.format in _RGB_FORMATS and old[0] is not None:
             _delete(gl, old[0])
             old = (None, None, None)
         planes = tuple(

@@ -12,7 +12,8 @@
 //   CELLS          1: Gen3 subpixel cells (u_cell_mode, u_cell_count), 0: RGB stripe
 //   FILTER_LINEAR  1: blend the two nearest views, 0: nearest view
 //   DRAW           0: slot 0 only, 1: slot 1 only, 2: both, blended by u_mix
-//   SLOTn_FORMAT   0: RGB texture, 1: Y U V planes 4:2:0, 2: 4:4:4   (n = 0, 1)
+//   SLOTn_FORMAT   0: RGB texture, 1: Y U V planes 4:2:0, 2: 4:4:4, 3: the RGB bytes in
+//                  an R8 texture three times as wide (uploads as a plain copy)   (n = 0, 1)
 //   SLOTn_BOTTOM_UP 1: texture row 0 is the quilt's bottom row (rendered by GL)
 //   LUT3D, TONE    1: apply the 3D LUT / the per-channel tone table
 
@@ -141,6 +142,11 @@ vec3 slot0_codes(ivec2 p) {
 #endif
 #if SLOT0_FORMAT == 0
     return codes_of(texelFetch(u_slot0_plane0, p, 0).rgb);
+#elif SLOT0_FORMAT == 3
+    int x3 = 3 * p.x;
+    return codes_of(vec3(texelFetch(u_slot0_plane0, ivec2(x3, p.y), 0).r,
+                         texelFetch(u_slot0_plane0, ivec2(x3 + 1, p.y), 0).r,
+                         texelFetch(u_slot0_plane0, ivec2(x3 + 2, p.y), 0).r));
 #else
     return yuv_codes(u_slot0_plane0, u_slot0_plane1, u_slot0_plane2, p,
                      SLOT0_FORMAT == 1 ? p >> 1 : p, 0);
@@ -153,6 +159,11 @@ vec3 slot1_codes(ivec2 p) {
 #endif
 #if SLOT1_FORMAT == 0
     return codes_of(texelFetch(u_slot1_plane0, p, 0).rgb);
+#elif SLOT1_FORMAT == 3
+    int x3 = 3 * p.x;
+    return codes_of(vec3(texelFetch(u_slot1_plane0, ivec2(x3, p.y), 0).r,
+                         texelFetch(u_slot1_plane0, ivec2(x3 + 1, p.y), 0).r,
+                         texelFetch(u_slot1_plane0, ivec2(x3 + 2, p.y), 0).r));
 #else
     return yuv_codes(u_slot1_plane0, u_slot1_plane1, u_slot1_plane2, p,
                      SLOT1_FORMAT == 1 ? p >> 1 : p, 1);
