@@ -30,8 +30,9 @@ Exactness
 
 Sources
 -------
-Two slots, each an RGB8 texture uploaded from an ``(H, W, 3)`` uint8 quilt
-(:meth:`GpuInterlacer.upload_rgb`), three 8-bit planes Y, U, V (4:2:0 with U, V at
+Two slots, each an ``(H, W, 3)`` uint8 quilt (:meth:`GpuInterlacer.upload_rgb`: its
+bytes as an R8 texture ``3W`` wide, a plain copy for the driver; RGB8 when ``3W`` exceeds
+the texture limit), three 8-bit planes Y, U, V (4:2:0 with U, V at
 ``ceil(W/2) × ceil(H/2)``, or 4:4:4; :meth:`GpuInterlacer.upload_yuv`), converted to RGB in
 the shader, or a texture someone else owns (:meth:`GpuInterlacer.attach_texture`, e.g. a
 quilt rendered on the GPU). ``draw(..., mix=m)`` interlaces both and blends the two
