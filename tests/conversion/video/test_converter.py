@@ -97,3 +97,23 @@ def test_bad_frames_and_options_are_refused(tiny_profile: Path) -> None:
         VideoConverter(profile=str(tiny_profile), views=1)
     with pytest.raises(InputError, match="look-ahead"):
         VideoConverter(profile=str(tiny_profile), lookahead=-1)
+
+
+def test_memory_does_not_grow_with_the_length(tiny_profile: Path, scene_frames) -> None:
+    import tracemalloc
+
+    rgb, z = scene_frames
+    warm = VideoConverter(profile=str(tiny_profile), lookahead=0)
+    for k in range(2):  # load the kernels and libraries before measuring
+        warm.push(rgb[k], depth=z[k], depth_kind="metric")
+    peaks = []
+    for count in (8, 24):
+        converter = VideoConverter(profile=str(tiny_profile), lookahead=3)
+        tracemalloc.start()
+        for k in range(count):
+            # Outputs dropped, as the pipeline does once they are encoded.
+            converter.push(rgb[k % len(rgb)], depth=z[k % len(z)], depth_kind="metric")
+        converter.flush()
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    assert peaks[1] < 1.2 * peaks[0]
