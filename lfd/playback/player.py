@@ -505,8 +505,6 @@ class Player:
             reader_drops = source.frames_dropped
             self.stats.dropped(reader_drops)
             self.stats.decoder = source.decoder
-            if error is None and stop_reason == "end":
-                error = _ended_early(source, last_pts)
         if error is not None:
             stop_reason = "error"
         self.stats.last_pts_s = last_pts
@@ -709,15 +707,3 @@ def _rgb_of(frame: MediaFrame) -> NDArray[np.uint8]:
     return yuv_to_rgb_reference(
         *planes, matrix=video.matrix, range="pc" if video.full_range else "tv"
     )
-
-
-def _ended_early(source: MediaSource, last_pts: float | None) -> str | None:
-    """A one-line note when a video stopped well before its declared duration."""
-    duration, rate = source.duration_s, source.frame_rate
-    if duration is None or duration <= 0:
-        return None
-    slack = 3.0 / rate if rate else 0.2
-    shown = 0.0 if last_pts is None else last_pts
-    if shown + slack < duration:
-        return f"the stream ended at {shown:.2f} s of its {duration:.2f} s (truncated or corrupt)"
-    return None
