@@ -31,12 +31,12 @@ uniforms: positions from :func:`conversion.geometry.camera_rig`, disparity from
 tabulated for every depth code on the CPU (a 256- or 65536-entry table, exact for 8- and
 16-bit RGB-D depth).
 
-Texture layout: bottom-up, as GL renders: texel row 0 of
-:attr:`GpuRgbdRenderer.quilt_texture` is the quilt's **bottom** row (hand it to
-:meth:`conversion.interlace.gpu.GpuInterlacer.attach_texture` with its default
-``bottom_up=True``); view 0 (the leftmost camera) is the bottom-left tile
-(:func:`conversion.quilt.tile_origin`). :meth:`GpuRgbdRenderer.read_quilt` returns the
-quilt top row first, as everything else in lfd holds images.
+Texture layout: top row first, as a ``glTexImage2D`` upload of the quilt array would be:
+texel row ``r`` of :attr:`GpuRgbdRenderer.quilt_texture` is row ``r`` of the quilt image
+(row 0 = top; :attr:`GpuRgbdRenderer.bottom_up` is False: hand it to
+:meth:`conversion.interlace.gpu.GpuInterlacer.attach_texture` as
+``bottom_up=renderer.bottom_up``); view 0 (the leftmost camera) is the bottom-left tile
+(:func:`conversion.quilt.tile_origin`).
 
 Public API
 ----------
@@ -459,6 +459,8 @@ class GpuRgbdRenderer:
             raise InputError(f"fill inset must be 0..8 pixels, not {fill_inset!r}")
         self.fill_inset = int(fill_inset)
         self.views_rendered = 0
+        #: Texel row 0 of :attr:`quilt_texture` is the quilt's top row (not GL's bottom-up).
+        self.bottom_up = False
         gl = _gl()
         try:
             self._program = self._link()
@@ -677,8 +679,7 @@ class GpuRgbdRenderer:
             0, 0, self.layout.width, self.layout.height, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE
         )
         gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, previous)
-        rows = np.frombuffer(data, np.uint8).reshape(self.layout.height, self.layout.width, 4)
-        return rows[::-1]  # bottom-up framebuffer to a top-row-first image
+        return np.frombuffer(data, np.uint8).reshape(self.layout.height, self.layout.width, 4)
 
     def read_quilt(self) -> NDArray[np.uint8]:
         """The quilt as drawn: ``(layout.height, layout.width, 3)`` uint8, row 0 = top."""

@@ -289,3 +289,38 @@ def test_fit_frame_fits_like_the_converter() -> None:
         fit_frame(picture.astype(np.float32), codes, geometry)
     with pytest.raises(InputError, match="codes"):
         fit_frame(picture, codes.astype(np.float32), geometry)
+
+
+def test_quilt_texture_feeds_the_gpu_interlacer(gl_context: None) -> None:
+    from conversion.interlace.gpu import GpuInterlacer, OffscreenTarget
+    from lfd.profiles.render import RenderParameters
+
+    params = RenderParameters(
+        width=64,
+        height=48,
+        pitch=5.3,
+        tilt=-0.12,
+        subp=1 / 192,
+        center=0.1,
+        inv_view=0,
+        red_index=0,
+        blue_index=2,
+    )
+    rng = np.random.default_rng(9)
+    rgb, disparity = _random_scene(rng, 12, 20)
+    layout = QuiltLayout.from_tiles(3, 2, 20, 12)
+    renderer = GpuRgbdRenderer(layout)
+    interlacer = GpuInterlacer(params, layout)
+    target = OffscreenTarget(params.width, params.height)
+    try:
+        renderer.render(rgb, disparity, np.linspace(-1, 1, 6))
+        interlacer.upload_rgb(renderer.read_quilt(), slot=0)
+        uploaded = target.draw(interlacer)
+        interlacer.attach_texture(renderer.quilt_texture, slot=0, bottom_up=renderer.bottom_up)
+        # The texture as drawn is the quilt as read back: the same panel image.
+        np.testing.assert_array_equal(target.draw(interlacer), uploaded)
+        assert len(np.unique(uploaded.reshape(-1, 3), axis=0)) > 100  # not a blank panel
+    finally:
+        target.release()
+        interlacer.release()
+        renderer.release()

@@ -40,7 +40,7 @@ ivec3 colour_at(int x, int y) {
 
 void main() {
     int width = source_size.x;
-    int y = source_size.y - 1 - int(gl_FragCoord.y - tile_bottom);
+    int y = int(gl_FragCoord.y - tile_bottom);
     float p = position;
     float c = gl_FragCoord.x - 0.5 - tile_left;
     float best_key = -1.0e30;

@@ -58,20 +58,19 @@ void main() {
     int tile_row = view / quilt_columns;
     int tile_column = view - tile_row * quilt_columns;
     float origin_x = float(tile_column * width);
-    // Bottom-up, as GL renders: framebuffer row 0 is the quilt's bottom row, so the tile
-    // of view v starts tile_row tiles up, and image row y (0 = top) of the frame lands on
-    // framebuffer row origin_y + height - 1 - y.
-    float origin_y = float(tile_row * height);
+    // Top row first: framebuffer row r holds quilt image row r (as a glTexImage2D upload
+    // of the quilt array would), so the tile of view v starts (tile_row + 1) tiles below
+    // the image's top, and image row y (0 = top) of the frame is framebuffer row origin_y + y.
+    float origin_y = float(quilt_size.y - (tile_row + 1) * height);
     first_column = x0;
     end_column = x1;
     position = p;
     shift_range = vec2(shift_low, shift_high);
     tile_left = origin_x;
     tile_bottom = origin_y;
-    // A triangle strip over image rows y0 .. y1 - 1: (low, top) (high, top) (low, bottom)
-    // (high, bottom).
+    // A triangle strip over image rows y0 .. y1 - 1: (low, y0) (high, y0) (low, y1) (high, y1).
     float window_x = origin_x + ((gl_VertexID & 1) == 1 ? high : low) + 0.5;
-    float window_y = origin_y + float(height - ((gl_VertexID >> 1) == 1 ? y1 : y0));
+    float window_y = origin_y + float((gl_VertexID >> 1) == 1 ? y1 : y0);
     gl_Position = vec4(
         2.0 * window_x / float(quilt_size.x) - 1.0,
         2.0 * window_y / float(quilt_size.y) - 1.0,
