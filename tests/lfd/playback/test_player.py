@@ -3,7 +3,6 @@ crossfades, stop requests, idling, and a monitor that goes away."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import threading
 import time
@@ -41,18 +40,12 @@ GPU_TOLERANCE = 0.001
 
 
 @pytest.fixture
-def server() -> Iterator[XvfbServer]:
+def server(monkeypatch: pytest.MonkeyPatch) -> Iterator[XvfbServer]:
     with start_xvfb(2 * PANEL_SIZE[0], PANEL_SIZE[1], monitors=(LEFT, RIGHT)) as running:
-        saved = {key: os.environ.get(key) for key in running.env}
-        os.environ.update(running.env)
-        try:
-            yield running
-        finally:
-            for key, value in saved.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
+        for key, value in running.env.items():
+            monkeypatch.setenv(key, value)
+        monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+        yield running
 
 
 def open_window() -> PanelWindow:
