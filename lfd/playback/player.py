@@ -590,6 +590,9 @@ class Player:
                             f"no frame decoded for {STALL_S:g} s (the decoder stalled)"
                         )
                         return "error", last_pts, shown_from
+                    waited = 0.0 if shown_from is None else time.monotonic() - shown_from
+                    if seconds is not None and waited >= seconds:
+                        return "seconds", last_pts, shown_from
                     if (reason := self._stop_reason(stop, 0.0)) is not None:
                         return reason, last_pts, shown_from
                     continue
