@@ -267,23 +267,25 @@ class VideoConverter:
         index = self._count
         self._count += 1
         picture, box = self._fit_picture(frame)
-        if depth is not None:
-            values = self._fit_depth(
-                np.asarray(depth, dtype=np.float32), depth_kind, box, frame.shape[:2]
-            )
-            kind = depth_kind
-        else:
-            estimate = estimate_depth(picture, self.depth_model)
-            values, kind = estimate.values, estimate.kind
-            for note in estimate.warnings:
-                if note not in self.warnings:
-                    self.warnings.append(note)
-        inverse = to_inverse(values, kind)
         cut = self._detector.update(picture).cut or index == 0
         tracking = None
         if self.temporal and not cut and self._previous_picture is not None:
             tracking = self._tracker.track(self._previous_picture, picture)
         self._previous_picture = picture
+        held = self._aligner.previous
+        if depth is not None:
+            values = self._fit_depth(
+                np.asarray(depth, dtype=np.float32), depth_kind, box, frame.shape[:2]
+            )
+            inverse = to_inverse(values, depth_kind)
+        elif tracking is not None and tracking.static and held is not None:
+            inverse = held  # the same picture: no estimation (the aligner keeps its depth)
+        else:
+            estimate = estimate_depth(picture, self.depth_model)
+            inverse = to_inverse(estimate.values, estimate.kind)
+            for note in estimate.warnings:
+                if note not in self.warnings:
+                    self.warnings.append(note)
         static = tracking is not None and tracking.static
         motion = None
         if self.temporal:

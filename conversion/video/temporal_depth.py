@@ -287,6 +287,11 @@ class DepthAligner:
         #: ``(scale, shift, inliers)`` of the last fit (``None`` after a reset).
         self.last_fit: tuple[float, float, float] | None = None
 
+    @property
+    def previous(self) -> NDArray[np.float32] | None:
+        """The last aligned inverse depth (None after a reset, and with ``exact``)."""
+        return self._previous
+
     def reset(self) -> None:
         """Forget the previous frame (at a scene cut)."""
         self._previous = None

@@ -34,11 +34,22 @@ def test_per_frame_baseline_is_the_still_converter(tiny_profile: Path, scene_fra
     np.testing.assert_array_equal(frame.views, still.views)
 
 
-def test_a_held_frame_reuses_its_views(tiny_profile: Path, scene_frames) -> None:
+def test_a_held_frame_reuses_its_views(tiny_profile: Path, scene_frames, monkeypatch) -> None:
+    import conversion.depth
+
+    estimated = []
+    real_estimate = conversion.depth.estimate_depth
+
+    def counting(image, backend="auto", **options):
+        estimated.append(backend)
+        return real_estimate(image, backend, **options)
+
+    monkeypatch.setattr(conversion.depth, "estimate_depth", counting)
     rgb, _ = scene_frames
     frames = [*rgb[:6], *[rgb[5]] * 40]
     converter = VideoConverter(profile=str(tiny_profile), lookahead=4)
     out = _run(converter, frames)
+    assert len(estimated) == 6  # a held frame needs no new depth
     assert [f.index for f in out] == list(range(len(frames)))
     held = out[6:]
     assert sum(f.reused for f in held) >= len(held) - 12  # once the range has settled
