@@ -106,11 +106,17 @@ def kiosk(
         return _install_service(
             playlist, profile_name, display, stats_path, cpu, ports, emulate, seconds
         )
-    if stats_path is not None and stats_path.resolve() == playlist.resolve():
-        raise InputError("--stats would overwrite the playlist", path=str(stats_path))
+    from lfd.files import check_not_input
     from lfd.kiosk.runner import Kiosk, KioskOptions
 
-    load_playlist(playlist)  # refuse a bad playlist before any window opens
+    # Refuse a bad playlist, or statistics that would overwrite an input, before any window.
+    items = load_playlist(playlist).items
+    if stats_path is not None:
+        if stats_path.exists() and stats_path.resolve() == playlist.resolve():
+            raise InputError("--stats would overwrite the playlist", path=str(stats_path))
+        check_not_input([stats_path], [playlist, *(item.source for item in items)])
+        if not stats_path.parent.is_dir():
+            raise InputError("the folder for --stats does not exist", path=str(stats_path))
     runner = Kiosk(
         KioskOptions(
             playlist=playlist,

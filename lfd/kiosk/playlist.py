@@ -252,18 +252,10 @@ def _validation_error(error: ValidationError, path: Path, prefix: str = "") -> I
 
 
 def _read_text(path: Path) -> str:
-    try:
-        size = path.stat().st_size
-        if size > MAX_PLAYLIST_BYTES:
-            raise InputError(
-                f"a playlist file of {size} bytes is too large (at most {MAX_PLAYLIST_BYTES})",
-                path=str(path),
-            )
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("no such playlist file or folder", path=str(path)) from None
-    except OSError as error:
-        raise InputError(f"cannot read the playlist: {error.strerror}", path=str(path)) from None
+    from lfd.files import read_regular_file
+
+    # A regular file of bounded size only: a FIFO or a device must not hang the kiosk.
+    data = read_regular_file(path, max_bytes=MAX_PLAYLIST_BYTES)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
@@ -497,6 +489,8 @@ def load_playlist(
     path = Path(path)
     if path.is_dir():
         return _load_folder(path, folder_transition or Transition())
+    if not path.exists():
+        raise InputError("no such playlist file or folder", path=str(path))
     suffix = path.suffix.lower()
     if suffix == ".json":
         return _load_json(path)

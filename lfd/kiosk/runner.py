@@ -36,6 +36,7 @@ import json
 import math
 import os
 import signal
+import stat
 import sys
 import threading
 import time
@@ -368,6 +369,7 @@ class Kiosk:
         self._last_poll = {"reload": 0.0, "stats": 0.0}
         self._stop_requested: str | None = None
         self._nothing_playable_logged = False
+        self._stats_problem: str | None = None
 
     # -- logging and stats
 
@@ -432,7 +434,14 @@ class Kiosk:
                 self.options.stats_path, json.dumps(self.stats_dict(), indent=2) + "\n"
             )
         except OSError as error:
-            self.log(f"cannot write the statistics file: {error.strerror or error}")
+            problem = f"cannot write the statistics file: {error.strerror or error}"
+            if problem != self._stats_problem:  # once per change, not every few seconds
+                self.log(problem)
+            self._stats_problem = problem
+        else:
+            if self._stats_problem is not None:
+                self.log("the statistics file is written again")
+            self._stats_problem = None
 
     # -- the loop's housekeeping
 
@@ -570,6 +579,10 @@ class Kiosk:
     def _play_item_once(self, item: PlaylistItem) -> bool:
         if item.kind is None:
             self._set_error(item, "not a playable file (unknown extension)")
+            return False
+        problem = _not_a_regular_file(item.source)
+        if problem is not None:  # a FIFO or a device would block the decoder, not fail
+            self._set_error(item, problem)
             return False
         from lfd.output.window import WindowLostError
         from lfd.playback.sources import open_media
@@ -785,6 +798,21 @@ def _next_index(playlist: Playlist | None, played: PlaylistItem) -> int:
         if item.source == played.source:
             return position + 1
     return 0
+
+
+def _not_a_regular_file(path: Path) -> str | None:
+    """Why ``path`` cannot be an item (missing, a folder, a FIFO or device), or None."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return f"{path}: no such file"
+    except OSError as error:
+        return f"{path}: {error.strerror or error}"
+    if stat.S_ISDIR(mode):
+        return f"{path}: is a folder, not a file"
+    if not stat.S_ISREG(mode):
+        return f"{path}: not a regular file (a device, pipe or socket)"
+    return None
 
 
 def _one_line(error: BaseException) -> str:

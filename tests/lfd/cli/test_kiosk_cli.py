@@ -88,6 +88,13 @@ def test_stats_may_not_overwrite_the_playlist(tmp_path: Path) -> None:
     assert path.read_text() == '{"version": 1, "items": []}'
 
 
+def test_stats_in_a_missing_folder_is_refused_at_start(tmp_path: Path) -> None:
+    path = tmp_path / "p.json"
+    path.write_text('{"version": 1, "items": []}')
+    result = run_lfd("kiosk", str(path), "--stats", str(tmp_path / "no" / "stats.json"))
+    assert_one_line_error(result, "--stats", "does not exist")
+
+
 def test_install_service_writes_the_unit_and_says_how_to_start_it(tmp_path: Path) -> None:
     playlist = tmp_path / "show"
     playlist.mkdir()

@@ -8,6 +8,7 @@ kiosk shows is read back with ``xwd -root`` and compared with the item pixel for
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import time
 from collections.abc import Iterator
@@ -174,8 +175,16 @@ def test_a_missing_file_in_a_json_playlist_is_one_line_once(
     playlist = tmp_path / "p.json"
     write_json_atomically(
         playlist,
-        {"version": 1, "items": [{"source": "a.png", "duration": 0.2}, {"source": "gone.png"}]},
+        {
+            "version": 1,
+            "items": [
+                {"source": "a.png", "duration": 0.2},
+                {"source": "gone.png"},
+                {"source": "pipe.png"},
+            ],
+        },
     )
+    os.mkfifo(tmp_path / "pipe.png")  # a decoder would wait on it forever
     stats_path = tmp_path / "stats.json"
     process = kiosk(playlist, profile, server, "--stats", str(stats_path), "--seconds", "4")
     try:
@@ -184,6 +193,7 @@ def test_a_missing_file_in_a_json_playlist_is_one_line_once(
         process.kill()
     process.terminate()
     assert process.count(r"skipping gone\.png: .*no such file") == 1
+    assert process.count(r"skipping pipe\.png: .*not a regular file") == 1
     rows = json.loads(stats_path.read_text())["items"]
     assert rows[0]["times_shown"] >= 5
     assert rows[1] == {

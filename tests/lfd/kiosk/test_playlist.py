@@ -134,6 +134,20 @@ def test_bad_files_are_one_line_errors(tmp_path: Path, text: str, words: str) ->
     assert words in str(caught.value) and str(path) in str(caught.value)
 
 
+def test_a_fifo_or_device_playlist_is_refused_without_blocking(tmp_path: Path) -> None:
+    fifo = tmp_path / "playlist.json"
+    os.mkfifo(fifo)  # nobody writes to it: reading would wait forever
+    with pytest.raises(InputError, match="not a regular file"):
+        load_playlist(fifo)
+    with pytest.raises(InputError, match="not a regular file"):
+        load_playlist(_link_to_dev_zero(tmp_path / "zero.m3u"))
+
+
+def _link_to_dev_zero(link: Path) -> Path:
+    link.symlink_to("/dev/zero")  # endless bytes: a naive read never returns
+    return link
+
+
 def test_missing_and_unknown_paths(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no such playlist"):
         load_playlist(tmp_path / "nope.json")
