@@ -229,3 +229,50 @@ def test_monitor_removed_and_restored_elsewhere(server: XvfbServer, tmp_path: Pa
     finally:
         process.kill()
     assert process.count(r"went away") == 1
+
+
+def test_a_hung_frame_loop_stops_the_watchdog(
+    server: XvfbServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The pings come from the player's frame loop: while it hangs, systemd hears nothing."""
+    from lfd.kiosk.runner import Kiosk, KioskOptions
+    from lfd.playback.player import Player
+
+    for key, value in server.env.items():
+        monkeypatch.setenv(key, value)
+    listener = NotifyListener(tmp_path / "notify")
+    monkeypatch.setenv("NOTIFY_SOCKET", str(listener.path))
+    monkeypatch.setenv("WATCHDOG_USEC", "200000")  # a ping every 0.1 s
+    profile = small_profile(tmp_path)
+    noise_png(tmp_path / "a.png", *SIZE, seed=1)
+    playlist = tmp_path / "p.json"
+    write_json_atomically(playlist, {"version": 1, "items": [{"source": "a.png", "duration": 0.3}]})
+    hangs: list[tuple[float, float]] = []
+    calls: list[float] = []
+    play = Player.play
+
+    def hanging_play(self: Player, source: object, **options: object) -> object:
+        calls.append(time.monotonic())
+        if len(calls) == 4:  # after three items (0.9 s) of normal play
+            begin = time.monotonic()
+            time.sleep(1.5)  # a decoder or GL call that does not return: no stop checks
+            hangs.append((begin, time.monotonic()))
+        return play(self, source, **options)
+
+    monkeypatch.setattr(Player, "play", hanging_play)
+    lines: list[str] = []
+    kiosk = Kiosk(
+        KioskOptions(playlist=playlist, profile=str(profile), seconds=3.5), log=lines.append
+    )
+    try:
+        assert kiosk.run() == "time limit"
+    finally:
+        listener.close()
+    assert len(hangs) == 1, lines
+    begin, end = hangs[0]
+    pings = listener.times("WATCHDOG")
+    assert not [t for t in pings if begin + 0.05 < t < end - 0.05]  # silent while hung
+    before = [t for t in pings if t < begin]
+    after = [t for t in pings if t > end]
+    assert len(before) >= 3 and len(after) >= 3  # and alive on both sides
+    assert statistics.median(np.diff(before)) < 0.2
