@@ -124,6 +124,11 @@ class VideoConverter:
         DIS preset (:class:`~conversion.video.temporal_depth.FlowTracker`).
     fill_window
         Frames the background memory keeps a pixel unseen.
+    estimate_every
+        For frames without given depth: run the depth backend on every ``n``-th frame of a
+        shot and carry the aligned depth along the flow in between, while the flow tracks
+        at least 80 % of the pixels (default: 1 for the heuristic, which is cheap; 4 for a
+        model backend).
     """
 
     def __init__(
@@ -141,6 +146,7 @@ class VideoConverter:
         blend: float = 0.5,
         flow_preset: str = "fast",
         fill_window: int = 30,
+        estimate_every: int | None = None,
     ) -> None:
         from conversion.geometry import camera_rig, depth_budget
         from conversion.pipeline import MAX_VIEWS, _quilt_layout
@@ -171,6 +177,15 @@ class VideoConverter:
         self.aspect = float(preset.aspect)
         self.fit = fit
         self.depth_model = depth_model
+        if estimate_every is None:
+            from conversion.depth import best_backend
+
+            resolved = best_backend() if depth_model == "auto" else depth_model
+            estimate_every = 1 if resolved == "heuristic" else 4
+        if estimate_every < 1:
+            raise InputError(f"estimate_every must be ≥ 1 frame, not {estimate_every!r}")
+        self.estimate_every = int(estimate_every)
+        self._since_estimate = 0
         self.temporal = bool(temporal)
         self.exact_depth = bool(exact_depth)
         panel_width_in = display.panel.width / display.panel.dpi
@@ -258,7 +273,7 @@ class VideoConverter:
         list[ConvertedFrame]
         """
         from conversion.depth import estimate_depth
-        from conversion.video.temporal_depth import depth_range, to_inverse
+        from conversion.video.temporal_depth import depth_range, to_inverse, warp_backward
         from conversion.video.temporal_fill import background_motion
 
         frame = np.asarray(rgb)
@@ -280,7 +295,17 @@ class VideoConverter:
             inverse = to_inverse(values, depth_kind)
         elif tracking is not None and tracking.static and held is not None:
             inverse = held  # the same picture: no estimation (the aligner keeps its depth)
+        elif (
+            tracking is not None
+            and held is not None
+            and self._since_estimate + 1 < self.estimate_every
+            and float(tracking.trusted.mean()) >= 0.8
+        ):
+            # A pan or moving objects, well tracked: carry the depth along the flow.
+            self._since_estimate += 1
+            inverse = warp_backward(held, tracking.backward)
         else:
+            self._since_estimate = 0
             estimate = estimate_depth(picture, self.depth_model)
             inverse = to_inverse(estimate.values, estimate.kind)
             for note in estimate.warnings:

@@ -397,6 +397,7 @@ def convert_video(
     chunk_frames: int = DEFAULT_CHUNK_FRAMES,
     resume: bool = False,
     lookahead: int | None = None,
+    estimate_every: int | None = None,
     progress: Callable[[VideoProgress], None] | None = None,
 ) -> VideoConversion:
     """Convert a video into a quilt video, a panel video and/or per-view videos.
@@ -438,6 +439,9 @@ def convert_video(
         Continue an interrupted run of the same input and settings.
     lookahead
         The range EMA's look-ahead, frames (default 30).
+    estimate_every
+        Run the depth backend on every n-th frame, the flow carrying depth in between
+        (:class:`~conversion.video.converter.VideoConverter`).
     progress
         Called after every output frame with a :class:`VideoProgress`.
 
@@ -489,6 +493,7 @@ def convert_video(
         temporal=temporal,
         exact_depth=exact_depth,
         lookahead=lookahead,
+        estimate_every=estimate_every,
     )
     layout = converter.layout
     parameters = render_parameters(converter.display)
@@ -546,6 +551,7 @@ def convert_video(
         "preset": preset,
         "chunk": chunk_frames,
         "lookahead": converter.lookahead,
+        "estimate_every": converter.estimate_every,
     }
     first_output = outputs[0].path
     chunks = _Chunks.open(

@@ -5,7 +5,7 @@
     lfd convert VIDEO [--profile P] [--quilt OUT_qs{c}x{r}a{aspect}.mp4] [-o PANEL.mkv]
                 [--views-dir D] [--preview P.gif]
                 [--depth DEPTH_VIDEO [--depth-kind K] | --rgbd-input | --depth-model NAME]
-                [--exact-depth] [--per-frame] [--start T] [--end T] [--fps F]
+                [--exact-depth] [--estimate-every N] [--per-frame] [--start T] [--end T] [--fps F]
                 [--crf N] [--preset P] [--codec h264|hevc]
                 [--panel-codec h264|hevc|ffv1] [--pix-fmt yuv444p|rgb24] [--resume]
 
@@ -128,6 +128,11 @@ def _progress_printer() -> Any:
     show_default=True,
 )
 @click.option("--exact-depth", is_flag=True, help="The depth is measured: no temporal alignment.")
+@click.option(
+    "--estimate-every", type=click.IntRange(1, 1000), default=None,
+    help="Run the depth model on every N-th frame; the flow carries depth in between "
+    "(default: 1 for the heuristic, 4 for a model).",
+)  # fmt: skip
 @click.option("--per-frame", is_flag=True, help="Convert every frame on its own (no temporal).")
 @click.option("--views", "view_count", type=click.IntRange(2, 256), default=None)
 @click.option("--depthiness", type=click.FloatRange(0, 100), default=1.0, show_default=True)
@@ -168,6 +173,7 @@ def convert_video(
     rgbd_near: str,
     depth_model: str,
     exact_depth: bool,
+    estimate_every: int | None,
     per_frame: bool,
     view_count: int | None,
     depthiness: float,
@@ -204,6 +210,7 @@ def convert_video(
         rgbd_near=rgbd_near,
         depth_model=depth_model,
         exact_depth=exact_depth,
+        estimate_every=estimate_every,
         temporal=not per_frame,
         depthiness=depthiness,
         fit=fit,

@@ -128,3 +128,25 @@ def test_memory_does_not_grow_with_the_length(tiny_profile: Path, scene_frames) 
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
     assert peaks[1] < 1.2 * peaks[0]
+
+
+def test_a_model_runs_every_few_frames_and_the_flow_carries_depth(
+    tiny_profile: Path, scene_frames, monkeypatch
+) -> None:
+    import conversion.depth
+
+    estimated = []
+    real_estimate = conversion.depth.estimate_depth
+
+    def counting(image, backend="auto", **options):
+        estimated.append(backend)
+        return real_estimate(image, "heuristic", **options)
+
+    monkeypatch.setattr(conversion.depth, "estimate_depth", counting)
+    rgb, _ = scene_frames
+    converter = VideoConverter(profile=str(tiny_profile), lookahead=3, estimate_every=4)
+    out = _run(converter, list(rgb))
+    assert len(out) == 20 and 5 <= len(estimated) <= 8  # every 4th frame, more if lost
+    assert all(np.isfinite(f.normalised_depth).all() for f in out)
+    with pytest.raises(InputError, match="estimate_every"):
+        VideoConverter(profile=str(tiny_profile), estimate_every=0)
