@@ -1,25 +1,29 @@
 """The kiosk: a playlist on the panel for months, through edits, broken files and unplugged cables.
 
-One frame loop runs everything that must keep moving, so that when it stops, everything stops
-(and systemd's watchdog notices): each iteration presents or holds a frame, pumps window
-events, feeds the watchdog (:class:`~lfd.kiosk.notify.Heartbeat`), polls the panel's monitor
-(RandR, every :data:`MONITOR_POLL_S`), fingerprints the playlist (every ``reload_poll_s``),
-and rewrites the statistics file (every ``stats_every_s``). Only the panel check (USB/serial
-probing, which may block for a reply timeout) runs on a thread of its own.
+Frames are drawn by :class:`lfd.playback.player.Player` (the GPU or CPU interlacer, RGB-D,
+crossfades, the statistics of ``lfd play``). The kiosk hands each :meth:`Player.play` a
+``stop`` event (:class:`_LoopTick`) whose ``is_set()`` the player's frame loop asks on every
+frame of a video and every 50 ms of a still; that call runs the kiosk's housekeeping: it feeds
+the watchdog (:class:`~lfd.kiosk.notify.Heartbeat`), fingerprints the playlist (every
+``reload_poll_s``), rewrites the statistics file (every ``stats_every_s``) and honours
+SIGTERM/SIGINT and ``--seconds``. So one loop keeps everything moving, and when it hangs the
+watchdog pings stop and systemd restarts the kiosk. Only the panel check (USB/serial probing,
+which may wait on reply timeouts) runs on a thread of its own.
 
 Behaviour, item by item:
 
-- an item is opened (:func:`lfd.playback.sources.open_media`) before the previous one stops
-  showing, so the screen keeps the last frame until the next one is ready: no black frame
-  between items, and none on a hot reload;
-- a broken item (missing, corrupt, unsupported, a stream that breaks) is skipped; its one-line
-  reason is logged when it first appears and again only when it changes (or clears), never
-  once per loop;
+- an item is opened (:func:`lfd.playback.sources.open_media`) while the previous frame stays
+  on screen, so there is no black frame between items, nor on a hot reload;
+- a broken item (missing, corrupt, unsupported, a FIFO or device, a stream that breaks) is
+  skipped; its one-line reason is logged when it first appears and again only when it changes
+  (or clears), never once per loop;
 - an edited playlist, or an added, changed or removed file, is picked up at the next item
   boundary (a ``stat`` of each file, no reading, no extra dependency); a playlist edit that
   does not parse is logged once and the previous list keeps playing;
-- when the panel's monitor goes away the window closes and the kiosk waits, polling RandR;
-  when it returns (anywhere on the desktop) the window reopens on it with the current frame.
+- when the panel's monitor goes away (the window's ``check_monitor`` raises
+  :class:`~lfd.output.window.WindowLostError`) the window closes and the kiosk waits, polling
+  RandR every :data:`MONITOR_POLL_S`; when the monitor returns (anywhere on the desktop) a
+  new window opens there and the interrupted item plays again from its start.
 
 Logs are one line per state change, ``lfd kiosk: <event>`` on stderr (journald keeps them),
 never one per frame.
@@ -27,6 +31,7 @@ never one per frame.
 Public API
 ----------
 - :class:`KioskOptions`, :class:`Kiosk` (:meth:`Kiosk.run`), :class:`ItemRecord`.
+- :class:`WindowedStats`: the player's statistics over the latest frames (bounded memory).
 - :func:`choose_profile`: the profile by the detected panel's serial, else ``--profile``.
 """
 

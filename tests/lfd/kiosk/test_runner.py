@@ -65,3 +65,30 @@ def test_after_a_reload_play_continues_after_the_item_that_played(tmp_path: Path
     assert _next_index(new, item("a.png")) == 1
     assert _next_index(new, item("b.png")) == 3  # past the end: the loop wraps
     assert _next_index(new, item("gone.png")) == 0
+
+
+def test_profile_order_store_then_option_then_template_with_a_logged_warning(
+    tmp_path: Path,
+) -> None:
+    from lfd.errors import DeviceNotFoundError
+    from lfd.kiosk.runner import choose_profile
+    from lfd.profiles.store import ProfileStore
+    from tests.lfd.kiosk.harness import small_profile
+
+    lines: list[str] = []
+    profile, panel = choose_profile("LKG-P99999", log=lines.append)  # no unit stored
+    assert panel is None and profile.identity.model == "lkg-portrait"
+    assert any(line.startswith("warning: no stored profile for LKG-P99999") for line in lines)
+    with pytest.raises(DeviceNotFoundError, match="no panel detected and no --profile"):
+        choose_profile(None, log=lines.append)
+    # An emulated unit whose serial is in the store: the stored profile wins over --profile.
+    from lfd.profiles.io import load_profile_file
+
+    stored = load_profile_file(small_profile(tmp_path, serial="LKG-PSTORE01"))
+    ProfileStore().save(stored)
+    lines.clear()
+    spec = tmp_path / "unit.json"
+    spec.write_text('{"protocol": "gen1", "profile": "lkg-portrait", "serial": "LKG-PSTORE01"}')
+    profile, panel = choose_profile("lkg-go", emulate=(str(spec),), log=lines.append)
+    assert panel is not None and profile.panel.width == 160
+    assert lines == [f"profile: LKG-PSTORE01 from the store (detected panel {panel.url})"]
