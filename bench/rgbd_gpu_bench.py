@@ -408,31 +408,38 @@ def chart(result: dict[str, Any], path: Path) -> None:
     left.legend(fontsize=8)
     left.grid(alpha=0.3)
     speed = result["portrait"]
-    for label, key, colour in (
-        ("gpu mesh (llvmpipe)", "gpu mesh, ms/view", "tab:green"),
+    bars = [
         (
-            "cpu converter (splat + layered)",
-            "cpu converter render + layered fill, ms/view",
+            "gpu mesh (llvmpipe), "
+            f"{speed['psnr gpu vs cpu converter views, border strips left out, dB']:.1f} dB "
+            "vs the CPU's views",
+            speed["gpu mesh, ms/view"],
+            "tab:green",
+        ),
+        (
+            "gpu floor: textured draw of the quilt",
+            speed["gpu floor (llvmpipe textured draw of the quilt), ms/view"],
+            "lightgreen",
+        ),
+        (
+            "cpu converter: splat + layered fill",
+            speed["cpu converter render + layered fill, ms/view"],
             "tab:blue",
         ),
-        ("cpu splat alone", "cpu splat alone, ms/view", "tab:cyan"),
-    ):
-        y = (
-            speed["psnr gpu vs cpu converter views, border strips left out, dB"]
-            if "gpu" in label
-            else 99.0
-        )
-        right.scatter(speed[key], min(y, 99.0), color=colour, s=80, label=label)
-    right.axvline(
-        speed["gpu floor (llvmpipe textured draw of the quilt), ms/view"], color="tab:green", ls=":"
-    )
-    right.axvline(speed["cpu floor (copy of the views' bytes), ms/view"], color="tab:blue", ls=":")
+        ("cpu splat alone (holes unfilled)", speed["cpu splat alone, ms/view"], "tab:cyan"),
+        (
+            "cpu floor: copy of the views",
+            speed["cpu floor (copy of the views' bytes), ms/view"],
+            "lightblue",
+        ),
+    ]
+    right.barh(range(len(bars)), [b[1] for b in bars], color=[b[2] for b in bars])
+    right.set_yticks(range(len(bars)), [b[0] for b in bars], fontsize=8)
+    right.invert_yaxis()
     right.set_xscale("log")
     right.set_xlabel("time per view, ms (log)")
-    right.set_ylabel("PSNR against the CPU converter's views, dB (CPU: itself, shown at 99)")
-    right.set_title("Looking Glass Portrait: 48 views of 420x560")
-    right.legend(fontsize=8)
-    right.grid(alpha=0.3)
+    right.set_title("Portrait: 48 views of 420x560 from a 1536x2048 frame", fontsize=10)
+    right.grid(alpha=0.3, axis="x")
     figure.tight_layout()
     temporary = path.with_name(f".{path.stem}.tmp{path.suffix}")
     figure.savefig(temporary, dpi=90)
@@ -452,33 +459,8 @@ def _machine() -> str:
     return f"{model} (model {number}), {os.cpu_count()} CPUs, load average {load}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
-    parser.add_argument("--scenes", type=int, default=None, help="2005/2006 scenes (default all)")
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument(
-        "--chart", type=Path, default=REPO / "docs" / "rgbd_gpu_quality_vs_time.png"
-    )
-    parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args(argv)
-    from conversion.render.gpu_mesh import offscreen_context
-
-    with _display(), offscreen_context():
-        from OpenGL import GL
-
-        renderer_name = GL.glGetString(GL.GL_RENDERER).decode()
-        gpu = GpuRun()
-        try:
-            result = {
-                "machine": _machine(),
-                "gl_renderer": renderer_name,
-                "date": time.strftime("%Y-%m-%d"),
-                "quality": quality(args.data, args.scenes, gpu, args.repeat),
-                "portrait": portrait(gpu, args.repeat),
-            }
-        finally:
-            gpu.release()
+def _report(result: dict[str, Any]) -> None:
+    """Print the tables of a run."""
     print(f"machine: {result['machine']}; GL renderer: {result['gl_renderer']}; {result['date']}")
     rows = result["quality"]["scenes"]
     methods = (*GPU_METHODS, *CPU_METHODS)
@@ -516,6 +498,43 @@ def main(argv: list[str] | None = None) -> int:
         kind = "gpu" if key.startswith("gpu") else "cpu"
         ratio = f" ({value / floors[kind]:.1f}x floor)" if "ms/view" in key else ""
         print(f"- {key}: {value:.2f}{ratio}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--scenes", type=int, default=None, help="2005/2006 scenes (default all)")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--chart", type=Path, default=REPO / "docs" / "rgbd_gpu_quality_vs_time.png"
+    )
+    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
+    args = parser.parse_args(argv)
+    if args.from_json is not None:
+        result = json.loads(args.from_json.read_text())
+        _report(result)
+        if args.chart:
+            chart(result, args.chart)
+        return 0
+    from conversion.render.gpu_mesh import offscreen_context
+
+    with _display(), offscreen_context():
+        from OpenGL import GL
+
+        renderer_name = GL.glGetString(GL.GL_RENDERER).decode()
+        gpu = GpuRun()
+        try:
+            result = {
+                "machine": _machine(),
+                "gl_renderer": renderer_name,
+                "date": time.strftime("%Y-%m-%d"),
+                "quality": quality(args.data, args.scenes, gpu, args.repeat),
+                "portrait": portrait(gpu, args.repeat),
+            }
+        finally:
+            gpu.release()
+    _report(result)
     if args.chart:
         chart(result, args.chart)
         print(f"chart: {args.chart}")
