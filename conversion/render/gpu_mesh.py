@@ -385,6 +385,41 @@ def _check_frame(
     return colour, np.ascontiguousarray(depth_array), where, nearness_lut(depth_array, geometry)
 
 
+def _check_context(layout: QuiltLayout) -> None:
+    """A current OpenGL ≥ 3.3 context that can hold the quilt, or a one-line error."""
+    gl = _gl()
+    try:
+        version = gl.glGetString(gl.GL_VERSION)
+    except gl.GLError:
+        version = None
+    if not version:
+        raise BackendUnavailableError(
+            "opengl",
+            reason="no current OpenGL context (make one current, e.g. offscreen_context())",
+        )
+    text = version.decode(errors="replace") if isinstance(version, bytes) else str(version)
+    numbers = text.split(" ", 1)[0].split(".")
+    if not (len(numbers) >= 2 and numbers[0].isdigit() and numbers[1][:1].isdigit()):
+        raise BackendUnavailableError("opengl", reason=f"unreadable OpenGL version {text!r}")
+    if (int(numbers[0]), int(numbers[1][:1])) < (3, 3):
+        raise BackendUnavailableError("opengl", reason=f"OpenGL {text} is below 3.3")
+    largest = min(
+        int(gl.glGetIntegerv(gl.GL_MAX_TEXTURE_SIZE)),
+        int(gl.glGetIntegerv(gl.GL_MAX_RENDERBUFFER_SIZE)),
+    )
+    if max(layout.width, layout.height) > largest:
+        raise InputError(
+            f"a {layout.width}x{layout.height} quilt is larger than this GPU's "
+            f"{largest}x{largest} texture limit"
+        )
+
+
+def _info_log(log: bytes | str) -> str:
+    """The first line of a shader or program log."""
+    text = (log.decode(errors="replace") if isinstance(log, bytes) else str(log)).strip()
+    return text.splitlines()[0] if text else "?"
+
+
 def _block_bounds(
     values: NDArray[Any], group_size: int, band_rows: int
 ) -> tuple[NDArray[Any], NDArray[Any]]:
@@ -459,6 +494,8 @@ class GpuRgbdRenderer:
             raise InputError(f"fill inset must be 0..8 pixels, not {fill_inset!r}")
         self.fill_inset = int(fill_inset)
         self.views_rendered = 0
+        self._program = 0
+        _check_context(layout)
         #: Texel row 0 of :attr:`quilt_texture` is the quilt's top row (not GL's bottom-up).
         self.bottom_up = False
         gl = _gl()
@@ -536,22 +573,16 @@ class GpuRgbdRenderer:
             gl.glShaderSource(shader, (folder / name).read_text(encoding="utf-8"))
             gl.glCompileShader(shader)
             if not gl.glGetShaderiv(shader, gl.GL_COMPILE_STATUS):
-                log = gl.glGetShaderInfoLog(shader).decode(errors="replace").strip()
-                raise BackendUnavailableError(
-                    "opengl",
-                    reason=f"{name} does not compile: {log.splitlines()[0] if log else '?'}",
-                )
+                log = _info_log(gl.glGetShaderInfoLog(shader))
+                raise BackendUnavailableError("opengl", reason=f"{name} does not compile: {log}")
             gl.glAttachShader(program, shader)
             shaders.append(shader)
         gl.glLinkProgram(program)
         for shader in shaders:
             gl.glDeleteShader(shader)
         if not gl.glGetProgramiv(program, gl.GL_LINK_STATUS):
-            log = gl.glGetProgramInfoLog(program).decode(errors="replace").strip()
-            raise BackendUnavailableError(
-                "opengl",
-                reason=f"the RGB-D shaders do not link: {log.splitlines()[0] if log else '?'}",
-            )
+            log = _info_log(gl.glGetProgramInfoLog(program))
+            raise BackendUnavailableError("opengl", reason=f"the RGB-D shaders do not link: {log}")
         return int(program)
 
     def _upload(self, name: str, array: NDArray[Any]) -> None:
@@ -614,6 +645,8 @@ class GpuRgbdRenderer:
             bad positions, integer codes without a geometry (as the CPU renderer).
         """
         gl = _gl()
+        if not self._program:
+            raise BackendUnavailableError("opengl", reason="this GpuRgbdRenderer was released")
         tile = (self.layout.tile_width, self.layout.tile_height)
         colour, values, where, lut = _check_frame(
             rgb, depth, positions, geometry, tile, self.layout.view_count

@@ -324,3 +324,22 @@ def test_quilt_texture_feeds_the_gpu_interlacer(gl_context: None) -> None:
         target.release()
         interlacer.release()
         renderer.release()
+
+
+def test_no_context_too_large_and_released_are_one_line_errors(gl_context: None) -> None:
+    import glfw
+
+    layout = QuiltLayout.from_tiles(2, 1, 8, 8)
+    current = glfw.get_current_context()
+    glfw.make_context_current(None)
+    try:
+        with pytest.raises(BackendUnavailableError, match="no current OpenGL context"):
+            GpuRgbdRenderer(layout)
+    finally:
+        glfw.make_context_current(current)
+    with pytest.raises(InputError, match="texture limit"):
+        GpuRgbdRenderer(QuiltLayout.from_tiles(8, 1, 40000, 8))
+    renderer = GpuRgbdRenderer(layout)
+    renderer.release()
+    with pytest.raises(BackendUnavailableError, match="released"):
+        renderer.render(np.zeros((8, 8, 3), np.uint8), np.zeros((8, 8), np.float32), [0.0])
