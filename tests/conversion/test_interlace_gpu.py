@@ -221,6 +221,25 @@ def test_real_calibrations_match_the_reference(gl_window: GlWindow, shared_data:
     assert worst < MAX_MISMATCH
 
 
+#: Shipped model templates for models no real calibration in the shared data covers: the Go,
+#: the 16" Gen3 portrait (Gen3 cell pattern mode 4, as its template has) and the 65" Gen2
+#: (8K, the largest pitch', 2339.5 lenticules: the far edge of fp32). The 4K Gen1/Gen2 lens
+#: is covered by the real LKG-APW92011 calibration.
+TEMPLATES = ("lkg-go", "lkg-16-gen3-portrait", "lkg-65-gen2")
+
+
+def test_model_templates_match_the_reference(gl_window: GlWindow) -> None:
+    from lfd.profiles import resolve_profile
+
+    for seed, model in enumerate(TEMPLATES):
+        params = render_parameters(resolve_profile(model))
+        layout = small_layout(params, 5, 9)
+        quilt = random_quilt(layout, 100 + seed)
+        image = interlace(quilt, params, layout, method="gpu")
+        assert_matches_reference(image, quilt, params, layout, "nearest")
+    assert params.pitch > 2000 and params.width == 7680
+
+
 @settings(
     max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
@@ -416,7 +435,9 @@ def test_two_slots_mix_and_an_attached_texture(gl_window: GlWindow, shared_data:
 
 def test_tone_and_3d_lut_match_the_cpu_path(gl_window: GlWindow, shared_data: Path) -> None:
     gl_window.current()
-    params = real_calibrations(shared_data)["LKG-PORT-05935"]
+    portrait = real_calibrations(shared_data)["LKG-PORT-05935"]
+    # The colour steps act per subpixel: a quarter of the Portrait (its lens) is enough.
+    params = RenderParameters(**{**_fields(portrait), "width": 384, "height": 512})
     layout = small_layout(params, 8, 6)
     quilt = random_quilt(layout, 4)
     tone = ToneResponse(
