@@ -423,6 +423,17 @@ def test_two_slots_mix_and_an_attached_texture(gl_window: GlWindow, shared_data:
         interlacer.attach_texture(owned, slot=1, bottom_up=True)
         # The same quilt through the attached texture: the same read-back as uploaded.
         np.testing.assert_array_equal(target.draw(interlacer, mix=1.0), shown[1])
+        # A crossfade from the RGB quilt to a video frame's planes (two formats at once).
+        rng = np.random.default_rng(13)
+        height, width = second_layout.height, second_layout.width
+        y = rng.integers(0, 256, (height, width), dtype=np.uint8)
+        u, v = (rng.integers(0, 256, (height // 2, width // 2), dtype=np.uint8) for _ in "uv")
+        interlacer.upload_yuv(y, u, v, slot=1)
+        video = target.draw(interlacer, mix=1.0)
+        converted = yuv_to_rgb_reference(y, u, v)
+        assert_matches_reference(video, converted, params, second_layout, "nearest")
+        expected = np.floor(0.5 * shown[0] + 0.5 * video + 0.5)
+        np.testing.assert_array_equal(target.draw(interlacer, mix=0.5), expected)
         interlacer.release()
         assert gl.glIsTexture(owned)  # not ours to delete
     finally:
