@@ -25,6 +25,7 @@ flat in int first_column;
 flat in int end_column;
 flat in float position;
 flat in vec2 shift_range;           // least, greatest p * d over the block
+flat in int ordered;                // 1: all the block's pixels joined (one covers c)
 flat in float tile_left;
 flat in float tile_bottom;
 
@@ -85,6 +86,9 @@ void main() {
                 best_key = key;
                 best_x = x;
                 best_w = w;
+            }
+            if (ordered == 1) {
+                break;
             }
         }
         if (!next_joined && c >= t + 0.5 && (!has_next || c < t_next - 0.5)) {

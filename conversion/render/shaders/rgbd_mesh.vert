@@ -14,11 +14,13 @@ uniform int quilt_columns;
 uniform int group_size;                // source columns per quad
 uniform int band_rows;                 // source rows per quad
 uniform float positions[256];          // camera positions, view 0 first
+uniform float gap;                     // surface-joining threshold, px
 
 flat out int first_column;
 flat out int end_column;
 flat out float position;
 flat out vec2 shift_range;
+flat out int ordered;
 flat out float tile_left;
 flat out float tile_bottom;
 
@@ -66,6 +68,9 @@ void main() {
     end_column = x1;
     position = p;
     shift_range = vec2(shift_low, shift_high);
+    // Every neighbour pair of the block (columns x0..x1) differs by at most the range:
+    // below the gap, all are joined, their footprints are disjoint and in order.
+    ordered = shift_high - shift_low < gap ? 1 : 0;
     tile_left = origin_x;
     tile_bottom = origin_y;
     // A triangle strip over image rows y0 .. y1 - 1: (low, y0) (high, y0) (low, y1) (high, y1).
