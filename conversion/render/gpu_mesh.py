@@ -3,26 +3,33 @@
 The CPU converter renders every view as a per-row warp: source pixel ``x`` of row ``y``
 lands at ``t = x − p·d[y, x]`` (:func:`conversion.geometry.view_shifts`), z-buffered,
 sub-pixel, cracks closed, holes where a depth edge opens (:mod:`conversion.render.splat`).
-Here the same rule is drawn as a **displaced grid mesh**, one draw for all views
-(instanced: one instance per view and row):
+Here the same rule is drawn as a **displaced mesh**, in one instanced draw for all views:
 
-- **Surface quads.** One quad per depth pixel and view, one row high, moved along its row
-  by the shift. Its left end is ``t_x`` when the pixel is joined to its left neighbour
-  (``|p·Δd| < gap``), else ``t_x − 0.5``; its right end ``t_{x+1}`` when joined to the right
-  neighbour, else ``t_x + 0.5``. The rasteriser's half-open coverage (pixel centre
-  ``c + 0.5`` in ``[left + 0.5, right + 0.5)``) is the CPU's ``ceil`` rule. The fragment
-  shader interpolates colour (the CPU's 16-bit fixed-point weights, on integer colours)
-  and nearness at the pixel centre, and the depth test keeps the nearest surface; ties
-  keep the first drawn quad, the leftmost source pixel, as the CPU does.
-- **Fill quads** (the disocclusions). Where an unjoined pair ``x, x+1`` opens a gap, a quad
-  spans it in the colour of the *farther* of the two (the background side stretched),
-  and the parts of the view outside the source frame repeat the row's edge pixel. Fills
-  live in the back half of the depth range, so a fill never covers a surface; alpha is 0
-  there (the hole mask, :meth:`GpuRgbdRenderer.read_holes`). Why this fill: the CPU
-  converter's ``layered`` fill shows, in every view, the background inpainted once behind
-  the foreground, moving with the background; stretching the background-side pixel is
-  that rule's one-pixel version (consistent between views, no CPU work per frame).
-  Measured against the CPU converter's views in ``bench/rgbd_gpu_bench.py``.
+- **Blocks.** One quad per view and block of ``group_size × band_rows`` source pixels
+  (16 × 8), spanning everything the block's pixels cover once each is moved by ``−p·d``
+  along its row (the block's disparity range, computed on the CPU, bounds that). Quads go
+  out block after block, leftmost first, per row band and view. Blocks rather than one
+  quad per pixel because llvmpipe shades vertices on one thread: per-pixel quads cost
+  about 10× more there (measured, ``docs/benchmarks.md``).
+- **Surfaces.** The fragment shader resolves the pixels of its row in the block with the
+  CPU splat's rule: pixel ``x`` spans ``[t_x, t_{x+1})`` when joined to its right neighbour
+  (``|p·Δd| < gap``), else it ends at ``t_x + 0.5``; its left end is ``t_x`` when joined to
+  the left neighbour, else ``t_x − 0.5``. Target pixel ``c`` is covered when
+  ``left ≤ c < right`` (the CPU's ``ceil`` rule, decided in the shader, not by the
+  rasteriser). Colour (the CPU's 16-bit fixed-point weights, on integer colours) and
+  nearness are interpolated at ``c``, the nearest covering pixel wins and ties go to the
+  leftmost. Between blocks ``gl_FragDepth`` and the depth test decide, and ties keep the
+  first drawn, also the leftmost.
+- **Disocclusions.** Where no surface covers ``c``, the gap after an unjoined pixel takes
+  the colour of the *farther* of the pair, ``fill_inset`` pixels further from the edge
+  (past the mixed pixel there). The parts of the view outside the source frame repeat the
+  row's edge pixel. Fills live in the back half of the depth range, so a fill never covers
+  a surface; alpha is 0 there (the hole mask, :meth:`GpuRgbdRenderer.read_holes`). Why
+  this fill: the CPU converter's ``layered`` fill shows, in every view, the background
+  inpainted once behind the foreground, moving with the background. Stretching the
+  background side is the cheap version of that rule (consistent between views, no CPU
+  work per frame). On Middlebury it measures 33.25 dB against the photos, the CPU's
+  33.11 dB, on the same depth (``bench/rgbd_gpu_bench.py``).
 
 Camera geometry comes from the CPU converter's functions, evaluated on the CPU into
 uniforms: positions from :func:`conversion.geometry.camera_rig`, disparity from
@@ -51,10 +58,9 @@ Public API
 
 References
 ----------
-EYE3 eq. 1–6 via :mod:`conversion.geometry`; the OpenGL 3.3 core specification §3.6.1
-(polygon rasterisation: a fragment is produced where its centre is inside the polygon;
-points on a shared edge belong to exactly one polygon) and §2.1 (commands, including the
-primitives of one draw, take effect in order, so depth-test ties keep the first).
+EYE3 eq. 1–6 via :mod:`conversion.geometry`; the splat rule of
+:mod:`conversion.render.splat` (its references); the OpenGL 3.3 core specification §2.1
+(the primitives of one draw take effect in order, so depth-test ties keep the first drawn).
 """
 
 from __future__ import annotations
@@ -91,8 +97,9 @@ __all__ = [
 #: Views one render may draw (the size of the shader's position array).
 MAX_GPU_VIEWS = 256
 
-#: Source columns per quad: larger quads suit llvmpipe (fewer, bigger triangles); the
-#: fragment shader loops over the group (measured in bench/rgbd_gpu_bench.py).
+#: Source columns per quad: larger quads suit llvmpipe (fewer, bigger triangles) while the
+#: fragment shader only walks the few columns that can reach its pixel. Measured: 8×4
+#: blocks 24 ms, 16×8 blocks 17 ms of CPU per Portrait view (docs/benchmarks.md).
 DEFAULT_GROUP_SIZE = 16
 
 #: Source rows per quad (the quad spans the union of the rows' footprints).
