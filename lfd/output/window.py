@@ -46,6 +46,7 @@ References
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import signal
 import threading
@@ -532,7 +533,13 @@ class PanelWindow:
         exc: BaseException | None,
         traceback: TracebackType | None,
     ) -> None:
-        self.close()
+        if exc is None:
+            self.close()
+            return
+        # The error that ended the block is the one to report; a failing release after it
+        # (a context already broken by it) must not replace it.
+        with contextlib.suppress(TransportError):
+            self.close()
 
     @property
     def is_open(self) -> bool:

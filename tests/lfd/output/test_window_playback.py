@@ -94,3 +94,14 @@ def test_close_releases_the_window_even_when_a_release_step_fails(display: XvfbS
     with PanelWindow(monitor) as again:
         again.present(noise(3))
         assert np.array_equal(grab_root(display), noise(3))
+
+
+def test_a_failing_close_does_not_hide_the_error_that_ended_the_block(
+    display: XvfbServer,
+) -> None:
+    window = PanelWindow(
+        select_monitor(list_monitors(), "0"), panel_pass=FillPass((0, 0, 0), fail_release=True)
+    )
+    with pytest.raises(KeyError, match="the real problem"), window:
+        raise KeyError("the real problem")
+    assert not window.is_open
