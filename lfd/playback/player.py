@@ -8,9 +8,15 @@ Per item kind (:mod:`lfd.playback.sources`):
   :class:`~lfd.output.window.InterlacePass` and is interlaced straight into the window.
   ``"cpu"``: :func:`conversion.interlace.fast.interlace_fast` (numba) into a reused buffer,
   then the blit.
-- ``rgbd``: each frame is split (colour, depth; :func:`conversion.inputs.split_rgbd`) and its
-  views rendered by the EYE3 converter (:func:`conversion.pipeline.convert`, the same
-  camera geometry and hole filling as ``lfd convert``) into a quilt, then interlaced as above.
+- ``rgbd``: each frame is split (colour, depth). On a hardware GPU its views are drawn by
+  :class:`conversion.render.gpu_mesh.GpuRgbdRenderer` (the converter's rig and splat rule)
+  into a quilt texture attached to a slot; otherwise (``--cpu``, or a software rasteriser
+  where the mesh is slower, ``rgbd_renderer="auto"``) the EYE3 converter
+  (:func:`conversion.pipeline.convert`, the same views as ``lfd convert``) renders a quilt,
+  interlaced as above.
+
+With ``interlacer="auto"`` the GPU is used when the window has OpenGL 3.3; a GPU
+interlacer that still fails at first use switches the player to the CPU, with a note.
 
 Timing: a still is presented once and then only redrawn on an expose; the loop sleeps in
 the window's event wait (no busy loop). A video is paced by its presentation timestamps
@@ -22,8 +28,8 @@ are counted too.
 
 A crossfade (``transition=seconds``) blends the previous item's last panel image into the new
 item's first one, ``(1 − m)·A + m·B`` per subpixel (rounded), ``m`` rising linearly over the
-transition; the blended frames are presented with the blit on both interlacers (on the GPU
-path A and B are read back from the framebuffer first).
+transition at :data:`FADE_FPS`: GPU slot to GPU slot in the shader (the interlacer's
+``mix``), any other pair on the CPU (a GPU image read back first) and blitted.
 
 Window loss: every loop asks :meth:`PanelWindow.check_monitor` (at most once a second); when
 the panel's monitor is unplugged the player raises :class:`~lfd.output.window.WindowLostError`
@@ -33,11 +39,11 @@ the panel's monitor is unplugged the player raises :class:`~lfd.output.window.Wi
 Public API
 ----------
 - :class:`Player` ``(window, profile, *, interlacer="auto"|"gpu"|"cpu", filter="nearest",
-  tone=True)``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
+  tone=True, rgbd_renderer="auto"|"gpu"|"cpu")``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
   stop=None, transition=None) -> ItemResult``; :meth:`Player.capture` ``-> (H, W, 3) uint8``;
   :attr:`Player.stats` (:class:`~lfd.playback.stats.PlaybackStats`); :attr:`Player.notes`;
   :meth:`Player.release`.
-- :class:`ItemResult`: ``frames_presented, frames_dropped, stop, error, shown_s``.
+- :class:`ItemResult`: ``frames_presented, frames_dropped, stop, error, shown_s, last_pts_s``.
 - :func:`gl_version` ``(version_string) -> (major, minor)``; :data:`STOP_REASONS`.
 
 Example (the kiosk's use)::
