@@ -343,3 +343,19 @@ def test_no_context_too_large_and_released_are_one_line_errors(gl_context: None)
     renderer.release()
     with pytest.raises(BackendUnavailableError, match="released"):
         renderer.render(np.zeros((8, 8, 3), np.uint8), np.zeros((8, 8), np.float32), [0.0])
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 9), (7, 1), (3, 17)])
+def test_tiny_frames_and_16_bit_codes_match_the_cpu(gl_context: None, shape) -> None:
+    rng = np.random.default_rng(sum(shape))
+    rgb = rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
+    codes = rng.integers(0, 65536, shape, dtype=np.uint16)
+    geometry = rgbd_geometry("lkg-portrait", views=3, tile_size=(shape[1], shape[0]))
+    views, holes, _, _ = _gpu(rgb, codes, None, geometry=geometry, fill_inset=0)
+    disparity = nearness_lut(codes, geometry)[codes]
+    cpu = render_views(rgb, disparity, geometry.positions, method="reference")
+    expected = np.where(
+        cpu.holes[..., None], _fill_reference(rgb, disparity, geometry.positions, 0), cpu.views
+    )
+    np.testing.assert_array_equal(holes, cpu.holes)
+    np.testing.assert_array_equal(views, expected)
