@@ -280,7 +280,8 @@ def run_soak(minutes: float, time_scale: float, *, quiet: bool = False) -> SoakR
             say(f"kiosk {pid} playing; {result.playlist_minutes:g} min of playlist ahead")
             pending = sorted({fraction for fraction, _ in FAULTS.values()})
             next_sample = 0.0
-            while (elapsed := time.monotonic() - started) < total_s:
+            # Every fault is injected even when earlier ones took longer than planned.
+            while (elapsed := time.monotonic() - started) < total_s or pending:
                 if elapsed >= next_sample:
                     rss = rss_mib(pid)
                     if rss is None:
@@ -289,7 +290,18 @@ def run_soak(minutes: float, time_scale: float, *, quiet: bool = False) -> SoakR
                     next_sample += 1.0
                 if pending and elapsed >= pending[0] * total_s:
                     fraction = pending.pop(0)
-                    _inject(fraction, server, folder, playlist, stills, panel, process, result, say)
+                    _inject(
+                        fraction,
+                        server,
+                        folder,
+                        playlist,
+                        stills,
+                        panel,
+                        process,
+                        result,
+                        say,
+                        total_s,
+                    )
                     result.fault_times.update(
                         {
                             name: round(time.monotonic() - started, 1)
@@ -298,6 +310,12 @@ def run_soak(minutes: float, time_scale: float, *, quiet: bool = False) -> SoakR
                         }
                     )
                 time.sleep(0.1)
+            # Let the last faults show in the log (a no-op in a long run).
+            for _, pattern in FAULTS.values():
+                try:
+                    process.wait_for(pattern, 30)
+                except AssertionError:
+                    break
             result.alive_at_end = process.process.poll() is None
             say(f"alive at the end: {result.alive_at_end}; SIGTERM")
             result.exit_status = process.terminate()
@@ -339,7 +357,11 @@ def _inject(
     process: KioskProcess,
     result: SoakResult,
     say: Any,
+    total_s: float,
 ) -> None:
+    # How long the monitor and the panel stay away: 3 s and 2 s in the 3-minute run, less
+    # in a short one (the test), never under half a second.
+    away_s = max(0.5, min(3.0, total_s / 60.0))
     if fraction == 0.20:
         on_screen = wait_until(lambda: np.array_equal(panel_crop(server), stills["long.png"]), 60)
         (folder / "long.png").unlink()
@@ -359,7 +381,7 @@ def _inject(
         remove_monitor(server, "PANEL")
         say("removed monitor PANEL")
         process.wait_for(r"went away", 30, after=0)
-        time.sleep(3.0)
+        time.sleep(away_s)
         set_monitor(server, PANEL)
         returned = time.monotonic()
         shown = wait_until(lambda: panel_crop(server).any(), 60, step=0.01)
@@ -369,7 +391,7 @@ def _inject(
         panel.unplug()
         say("unplugged the panel")
         process.wait_for(r"unplugged", 30)
-        time.sleep(2.0)
+        time.sleep(max(0.5, away_s - 1.0))
         panel.plug()
         say("plugged the panel back")
         process.wait_for(r"plugged in", 30)

@@ -92,6 +92,12 @@ def test_hot_reload_without_a_black_frame_watchdog_and_clean_stop(
         process.wait_for(r"showing on monitor 1 PANEL 160x120\+200\+0")
         wait_for_pixels(server, first)
 
+        # A broken edit is refused once; the previous list plays on.
+        playlist.write_text('{"version": 1, "items": [{"source": "first.png", "duration": 1e999}]}')
+        process.wait_for(r"playlist edit refused, the previous list plays on: .*items\.0\.duration")
+        time.sleep(2.2)  # another fingerprint of the same broken file: no second line
+        assert np.array_equal(panel_pixels(server), first)
+
         second = noise_png(tmp_path / "second.png", *SIZE, seed=2)
         edited = time.monotonic()
         write_json_atomically(
@@ -114,13 +120,14 @@ def test_hot_reload_without_a_black_frame_watchdog_and_clean_stop(
         assert 0 < int(measured[1]) < 5000
         process.wait_for(r"reloaded, 1 items")
 
-        time.sleep(1.5)  # several watchdog periods
+        time.sleep(1.0)  # several watchdog periods
         assert process.terminate() == 0
     finally:
         process.kill()
         listener.close()
     assert process.count(r"stopping: SIGTERM") == 1
     assert process.count(r"reloaded") == 1  # one line per change, none per frame
+    assert process.count(r"edit refused") == 1
     ready, pings, stopping = (listener.times(key) for key in ("READY", "WATCHDOG", "STOPPING"))
     assert len(ready) == 1 and len(stopping) == 1
     assert ready[0] < pings[0] and pings[-1] <= stopping[0]
@@ -186,7 +193,7 @@ def test_a_missing_file_in_a_json_playlist_is_one_line_once(
     )
     os.mkfifo(tmp_path / "pipe.png")  # a decoder would wait on it forever
     stats_path = tmp_path / "stats.json"
-    process = kiosk(playlist, profile, server, "--stats", str(stats_path), "--seconds", "4")
+    process = kiosk(playlist, profile, server, "--stats", str(stats_path), "--seconds", "2.5")
     try:
         assert process.process.wait(timeout=60) == 1  # some item failed
     finally:

@@ -1,4 +1,4 @@
-"""A short soak (about 20 real seconds at 10x): every fault injected, each logged exactly once.
+"""A short soak (about 15 real seconds at 10x): every fault injected, each logged exactly once.
 
 The long run is the benchmark (``python -m bench.kiosk_soak --minutes 3 --time-scale 10``);
 this is the same code on a short clock, so the soak itself cannot rot.
@@ -10,7 +10,7 @@ from bench.kiosk_soak import FAULTS, run_soak
 
 
 def test_short_soak_survives_every_fault_and_logs_each_once() -> None:
-    result = run_soak(minutes=0.3, time_scale=10, quiet=True)
+    result = run_soak(minutes=0.25, time_scale=10, quiet=True)
     assert result.alive_at_end, result.log
     assert result.exit_status == 0
     assert result.fault_log_counts == dict.fromkeys(FAULTS, 1), result.log
