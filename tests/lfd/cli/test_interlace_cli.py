@@ -188,8 +188,8 @@ def test_errors_are_one_line_with_exit_2(tmp_path: Path, profile, capsys) -> Non
     assert main(["interlace", str(plain), "-p", "x", "-o", out, "--cols", "2"]) == 2
     assert "--cols and --rows" in capsys.readouterr().err
 
-    assert main(["interlace", str(plain), "-p", "x", "-o", out, "--method", "gpu"]) == 2
-    assert "gpu" in capsys.readouterr().err
+    assert main(["interlace", str(plain), "-p", "x", "-o", out, "--method", "warp"]) == 2
+    assert "warp" in capsys.readouterr().err
 
     big = write_image(tmp_path / "small_qs9x9.png", np.zeros((8, 8, 3), np.uint8))
     assert main(["interlace", str(big), "-p", "x", "-o", out]) == 2
