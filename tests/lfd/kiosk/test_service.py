@@ -33,6 +33,7 @@ def test_unit_is_a_notify_service_with_watchdog_and_restart() -> None:
     assert service["Type"] == "notify"
     assert service["WatchdogSec"] == "30"
     assert service["Restart"] == "on-failure"
+    assert unit["Unit"]["StartLimitIntervalSec"] == "0"  # never gives up restarting
     assert service["Environment"] == "DISPLAY=:0"
     assert shlex.split(service["ExecStart"]) == [
         sys.executable,
