@@ -128,22 +128,19 @@ def play(
     Videos are decoded on their own thread and paced by their timestamps; late frames are
     dropped and counted. Without OpenGL 3.3 it interlaces on the CPU, with a note.
     """
+    # Heavy modules (numpy, OpenCV, PyAV, GLFW, PyOpenGL) load only when the command runs.
     from lfd.errors import InputError
+    from lfd.files import check_not_input
+    from lfd.output.screens import list_monitors, require_graphical_session, select_monitor
+    from lfd.playback.sources import media_items, open_media, parse_quilt_option
 
     if seconds is not None and frames is not None:
         raise InputError("give either --seconds or --frames, not both")
-    from lfd.output.screens import list_monitors, require_graphical_session, select_monitor
-    from lfd.playback.sources import media_items, parse_quilt_option
-
     if quilt_layout is not None:
-        parse_quilt_option(quilt_layout)  # a bad value fails before any window opens
-    from lfd.files import check_not_input
-
+        parse_quilt_option(quilt_layout)  # a bad value fails before anything is read
     items = media_items(input_path)
     sidecars = [item.with_name(item.name + ".json") for item in items]
     check_not_input([capture, stats_path], [input_path, *items, *sidecars])
-    from lfd.playback.sources import open_media
-
     profile, panel = _resolve_profile(profile_name, emulate)
     panel_size = (profile.panel.width, profile.panel.height)
     # The first item is read and classified before any window: a bad input says so first.
