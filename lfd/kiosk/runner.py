@@ -416,8 +416,10 @@ class Kiosk:
             "uptime_s": round(time.monotonic() - self.started, 2),
             "time_scale": self.scale,
             **frames,
+            # Every item of the current list, in order, once (not yet played: times_shown 0).
             "items": [
-                self.records[key].as_dict() for key in dict.fromkeys(current) if key in self.records
+                self.records.setdefault(key, ItemRecord(key)).as_dict()
+                for key in dict.fromkeys(current)
             ],
             "monitor": {
                 "name": getattr(self._monitor, "name", None),
