@@ -139,8 +139,10 @@ class ToneSettings:
     lut_size
         Entries of a LUT model.
     max_black_clipped
-        Largest share of the black frame's pixels at code 0 in a channel (noise clipped
-        at the camera's zero reads the dark tones too dark).
+        Largest share of the black frame's pixels at code 0 in a channel. Noise clipped
+        at the camera's zero raises a box's mean; boxes with clipped pixels are measured
+        by their median instead, which holds while under half of a box is clipped
+        (:func:`_samples`), so beyond 0.45 over the region too many boxes are lost.
     max_additivity
         Largest difference, as a share of white, between the grey ramp and the sum of
         the three channel ramps (JPEG damage, dynamic contrast, auto white balance).
@@ -153,7 +155,7 @@ class ToneSettings:
     monotonic_sigma: float = 4.0
     gamma_max_delta_e: float = 0.5
     lut_size: int = 256
-    max_black_clipped: float = 0.3
+    max_black_clipped: float = 0.45
     max_additivity: float = 0.01
 
 
@@ -406,12 +408,37 @@ def _region(
 
 
 def _samples(linear: NDArray[np.float32], region: _Region) -> NDArray[np.float64]:
-    """Box means at the sample points, ``(K, 3)``."""
+    """Box estimates of the light at the sample points, ``(K, 3)`` (NaN: none possible).
+
+    A box's mean, unless noise clipped at the camera's zero code reaches it: clipping
+    raises the mean, while the median of symmetric noise (read noise, shot noise at more
+    than a few electrons) stays where it was as long as fewer than half the box's pixels
+    are clipped. So a box with clipped pixels gives its median (the lower efficiency
+    shows as a larger spread, and so a larger σ of that code), and one that is half
+    clipped or more gives nothing: the data do not support a value there.
+    """
     import cv2
 
-    smoothed = cv2.boxFilter(linear, -1, (region.box, region.box), normalize=True)
+    size = (region.box, region.box)
+    smoothed = cv2.boxFilter(linear, -1, size, normalize=True)
     values = cv2.remap(smoothed, region.map_x, region.map_y, cv2.INTER_LINEAR)
-    return values.reshape(-1, 3).astype(np.float64)
+    values = values.reshape(-1, 3).astype(np.float64)
+    zero = cv2.boxFilter((linear <= 0).astype(np.float32), -1, size, normalize=True)
+    clipped = cv2.remap(zero, region.map_x, region.map_y, cv2.INTER_NEAREST).reshape(-1, 3)
+    touched = np.flatnonzero((clipped > 0).any(axis=1))
+    if touched.size:
+        half = region.box // 2
+        h, w = linear.shape[:2]
+        cx = np.rint(region.map_x.ravel()[touched]).astype(np.intp)
+        cy = np.rint(region.map_y.ravel()[touched]).astype(np.intp)
+        offsets = np.arange(-half, half + 1)
+        xs = np.clip(cx[:, None, None] + offsets[None, None, :], 0, w - 1)
+        ys = np.clip(cy[:, None, None] + offsets[None, :, None], 0, h - 1)
+        patches = linear[ys, xs].reshape(touched.size, -1, 3)
+        medians = np.median(patches, axis=1).astype(np.float64)
+        values[touched] = np.where(clipped[touched] > 0, medians, values[touched])
+        values[clipped >= 0.5] = np.nan
+    return values
 
 
 def _check_saturation(
@@ -511,7 +538,7 @@ def _measure(
         if name != "tone-markers"
     }
     black = frames["tone-black"]
-    signal = float(np.max(np.mean(frames[white_names["grey"]] - black, axis=0)))
+    signal = float(np.max(np.nanmean(frames[white_names["grey"]] - black, axis=0)))
     if signal < settings.min_signal:
         raise CalibrationError(
             f"the tone captures are too dark (white − black is {100 * signal:.1f}% of full scale)",
@@ -521,16 +548,24 @@ def _measure(
     return _Measured(black, whites, frames, region, response)
 
 
+#: Least share of the sample boxes that must hold a value (not half clipped at the
+#: camera's zero) for a code to be measured; darker codes are left out of the fit.
+MIN_VALID_BOXES = 0.25
+
+
 def _relative_light(
     measured: _Measured, channel: str, frame: NDArray[np.float64]
 ) -> tuple[float, float]:
     """Equation (1): ``(Y, σ_Y)`` of one frame in one channel's direction."""
     black, white = measured.black, measured.whites[channel]
-    direction = np.mean(white - black, axis=0)
+    direction = np.nanmean(white - black, axis=0)
     numerator = (frame - black) @ direction
     denominator = (white - black) @ direction
     ratio = numerator / np.where(np.abs(denominator) > 1e-9, denominator, np.nan)
+    total = ratio.size
     ratio = ratio[np.isfinite(ratio)]
+    if ratio.size < MIN_VALID_BOXES * total:  # clipped in most boxes: no value (dropped)
+        return math.nan, math.nan
     return float(np.mean(ratio)), float(np.std(ratio) / math.sqrt(max(ratio.size, 1)))
 
 
@@ -571,6 +606,18 @@ def _fit_channel(
 ) -> ChannelFit:
     from scipy.interpolate import PchipInterpolator
 
+    # Codes the noise hides (clipped at the camera's zero in most boxes) are left out:
+    # fit what the data support, and say which.
+    measured = np.isfinite(y)
+    dropped = [int(c) for c in codes[~measured]]
+    codes, y, sigma = codes[measured], y[measured], sigma[measured]
+    if (codes > 0).sum() - (codes == 255).sum() < 2:
+        raise CalibrationError(
+            f"the {channel} ramp is below the camera's noise at all but "
+            f"{int((codes > 0).sum())} codes",
+            hint="raise the exposure (keeping white below saturation) or lower the camera's "
+            "noise (lower ISO, longer shutter), or use RAW-derived linear images",
+        )
     # Monotonic: a fall beyond the noise is not a panel's tone response.
     for i in range(1, y.size):
         fall = y[i - 1] - y[i]
@@ -616,6 +663,11 @@ def _fit_channel(
         )
         half = float(curve(0.5))
         gamma50 = math.log(half) / math.log(0.5) if half > 0 else math.nan
+    if dropped:
+        reason += (
+            f"; code{'s' if len(dropped) > 1 else ''} {', '.join(map(str, dropped))} left "
+            "out (clipped at the camera's zero code in most of the panel)"
+        )
     return ChannelFit(
         channel, codes, y, sigma, gamma, gamma_sd, rms, max(excess, 0.0), model, reason, lut,
         gamma50,
@@ -679,7 +731,7 @@ def solve_tone(
             channel, codes, np.asarray(values), np.asarray(sigmas), settings
         )
     primaries = np.stack(
-        [np.mean(measured.whites[c] - measured.black, axis=0) for c in ("red", "green", "blue")],
+        [np.nanmean(measured.whites[c] - measured.black, axis=0) for c in ("red", "green", "blue")],
         axis=1,
     )
     additivity = _check_additivity(manifest, measured, settings)
@@ -707,13 +759,13 @@ def solve_tone(
 
 def _check_additivity(manifest: ToneManifest, measured: _Measured, settings: ToneSettings) -> float:
     """Grey must be red + green + blue at every code (light adds); the worst share of white."""
-    black = np.mean(measured.black, axis=0)
-    white = float(np.max(np.abs(np.mean(measured.whites["grey"], axis=0) - black)))
+    black = np.nanmean(measured.black, axis=0)
+    white = float(np.max(np.abs(np.nanmean(measured.whites["grey"], axis=0) - black)))
     worst, worst_code = 0.0, 0
     for code in manifest.levels[1:]:
-        grey = np.mean(measured.frames[f"tone-grey-{code:03d}"], axis=0) - black
+        grey = np.nanmean(measured.frames[f"tone-grey-{code:03d}"], axis=0) - black
         total = sum(
-            np.mean(measured.frames[f"tone-{c}-{code:03d}"], axis=0) - black
+            np.nanmean(measured.frames[f"tone-{c}-{code:03d}"], axis=0) - black
             for c in ("red", "green", "blue")
         )
         error = float(np.max(np.abs(grey - total))) / max(white, 1e-9)
@@ -767,9 +819,9 @@ def verify_tone(
 
     _, target = manifest.compensation
     measured = _measure(manifest, captures, camera_curve, settings, location)
-    black = np.mean(measured.black, axis=0)
+    black = np.nanmean(measured.black, axis=0)
     primaries = np.stack(
-        [np.mean(measured.whites[c], axis=0) - black for c in ("red", "green", "blue")], axis=1
+        [np.nanmean(measured.whites[c], axis=0) - black for c in ("red", "green", "blue")], axis=1
     )
     if abs(np.linalg.det(primaries)) < 1e-12:
         raise CalibrationError(
@@ -783,7 +835,7 @@ def verify_tone(
         for code, name in zip(manifest.levels[1:], manifest.ramp_names(channel), strict=True):
             if name in references:
                 continue
-            rgb = inverse @ (np.mean(measured.frames[name], axis=0) - black)
+            rgb = inverse @ (np.nanmean(measured.frames[name], axis=0) - black)
             intended = float(target_eotf(np.array([code / 255.0]), target)[0])
             goal = intended * _CHANNEL_RGB[channel]
             delta[name] = float(delta_e_2000(rgb, goal))

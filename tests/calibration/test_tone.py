@@ -216,10 +216,56 @@ def test_manifest_and_folders_round_trip(small_true: DisplayProfile, tmp_path: P
 def test_black_clipped_at_the_cameras_zero(
     small_manifest: ToneManifest, small_true: DisplayProfile
 ) -> None:
-    # A noisy sensor: half the black frame's noise is cut off at code 0.
-    noisy = dataclasses.replace(CAMERA, full_well_e=1000.0)
+    # A very noisy sensor (300 e⁻ full well): nearly half the black frame's pixels are at
+    # code 0, so most boxes are half clipped and even their median is lost.
+    noisy = dataclasses.replace(CAMERA, full_well_e=300.0, exposure=0.8)
     frames = simulate_tone_frames(small_manifest, small_true, noisy, PanelOptics())
     _fails(small_manifest, frames, "clipped at the camera's zero code", "lower the camera's noise")
+
+
+def test_dark_codes_below_the_noise_are_fitted_by_their_median(
+    manifest: ToneManifest, nominal: dict[str, Any], small_true: DisplayProfile
+) -> None:
+    # Issue 12 §4: an 8-bit sRGB camera, white at 80 % of the full well, 1000 e⁻: noise
+    # clipped at code 0 in a third of the black frame. Box means would read the dark codes
+    # too bright (the solve refused); the boxes' medians do not, at a larger σ.
+    noisy = dataclasses.replace(CAMERA, full_well_e=1000.0, exposure=0.8)
+    frames = simulate_tone_frames(manifest, small_true, noisy, PanelOptics())
+    assert 0.2 < float(np.mean(frames["tone-black"] == 0)) < 0.45
+    result = solve_tone(manifest, frames)
+    for name in ("red", "green", "blue", "grey"):
+        fit = result.channels[name]
+        assert fit.model == "gamma", fit.reason
+        assert abs(fit.gamma - 2.2) <= 0.01
+        assert abs(fit.gamma - 2.2) <= 3 * fit.gamma_sigma
+    # The noise-free capture's σ is smaller: the medians' lower efficiency shows.
+    quiet = solve_tone(manifest, nominal)
+    assert result.channels["grey"].gamma_sigma > 1.5 * quiet.channels["grey"].gamma_sigma
+
+
+def test_samples_take_the_median_where_noise_is_clipped() -> None:
+    # A plain reference on random inputs: a box with clipped pixels gives its median, an
+    # unclipped one its mean, a half-clipped one nothing.
+    from calibration.tone import _Region, _samples
+
+    rng = np.random.default_rng(3)
+    image = rng.uniform(0.1, 1.0, (60, 90, 3)).astype(np.float32)
+    image[5:16, 5:16, 1] = np.where(rng.random((11, 11)) < 0.3, 0.0, image[5:16, 5:16, 1])
+    image[5:16, 40:51, 2] = np.where(rng.random((11, 11)) < 0.7, 0.0, image[5:16, 40:51, 2])
+    centres = np.array([[10.0, 10.0], [45.0, 10.0], [70.0, 40.0]], dtype=np.float32)
+    region = _Region(centres[None, :, 0], centres[None, :, 1], 11, np.ones((60, 90), bool), None)
+    values = _samples(image, region)
+    for k, (x, y) in enumerate(centres.astype(int)):
+        patch = image[y - 5 : y + 6, x - 5 : x + 6].reshape(-1, 3).astype(np.float64)
+        for c in range(3):
+            zeros = np.mean(patch[:, c] <= 0)
+            if zeros >= 0.5:
+                assert np.isnan(values[k, c])
+            elif zeros > 0:
+                assert values[k, c] == pytest.approx(np.median(patch[:, c]), rel=1e-6)
+            else:
+                assert values[k, c] == pytest.approx(patch[:, c].mean(), rel=1e-5)
+    assert np.isnan(values[1, 2]) and not np.isnan(values[0, 1])
 
 
 def test_channels_that_do_not_add_up(
