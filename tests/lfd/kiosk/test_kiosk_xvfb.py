@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import statistics
 import time
 from collections.abc import Iterator
@@ -232,10 +233,12 @@ def test_monitor_removed_and_restored_elsewhere(server: XvfbServer, tmp_path: Pa
         measured = process.wait_for(r"pixels on monitor PANEL (\d+) ms after it returned")
         assert shown - returned < 10.0
         assert int(measured[1]) < 5000
-        assert process.terminate() == 0
+        process.process.send_signal(signal.SIGINT)  # Ctrl-C: a clean stop, status 130
+        assert process.process.wait(timeout=30) == 130
     finally:
         process.kill()
-    assert process.count(r"went away") == 1
+    assert process.terminate() == 130
+    assert process.count(r"went away") == 1 and process.count(r"stopping: SIGINT") == 1
 
 
 def test_a_hung_frame_loop_stops_the_watchdog(
