@@ -177,6 +177,9 @@ def chart(path: Path, families: dict[str, dict[str, float]], floor_s: float, cpu
         axes.annotate(f"{family} ({row['cases']:.0f})", (ratio, share), fontsize=8,
                       xytext=(4, 6 - 14 * (index % 3)), textcoords="offset points")  # fmt: skip
     axes.set_xscale("log")
+    plain = matplotlib.ticker.FormatStrFormatter("%g")
+    axes.xaxis.set_major_formatter(plain)
+    axes.xaxis.set_minor_formatter(plain)
     axes.set_xlabel("median time to refuse / `lfd --version` start-up (same run)")
     axes.set_ylabel("cases handled right, %")
     axes.set_ylim(min(80.0, axes.get_ylim()[0]), 101)
