@@ -21,7 +21,22 @@ resolution     camera width (4:3), down to under-resolving the lenticules
 jpeg           JPEG quality (0 = PNG)
 captures       phase steps per fringe set (3 + 3·N lens frames) and tone codes per ramp
 distortion     radial lens distortion ``k1`` over the frame's half-diagonal (``k2 = 0``)
+tone_noise     full-well capacity with white at 0.8 of it (the tone's dark codes
+               against the noise clipped at the camera's zero code)
+start          how far the patterns' lens is from the truth ("truth": confirming a good
+               calibration; pitch and slope relative, centre in periods; "template")
+pose           a real Portrait at native size, 1600×1200 camera at "distance/offset" mm,
+               aimed at the centre, **untold** to the solver (it estimates the position
+               from the markers' pose, :mod:`calibration.pose`); no focal length
+pose_focal     the same, with the camera's focal length given (as from EXIF)
+raytrace       an independent camera model (:mod:`calibration.raytrace`: rays refracted
+               by cylindrical lenslets of index ``n`` onto RGB stripes), compared with
+               the lens the nominal viewer sees through those lenslets; ``off``: camera
+               offset mm (told), ``untold``: position from the markers, ``truth``:
+               patterns from the true lens
 =============  ========================================================================
+
+The pose and raytrace sweeps solve only the lens (the tone does not depend on them).
 
 The distortion sweep's ``k1`` is normalised by the photo's half-diagonal
 (:mod:`calibration.distortion` equation (2): ``k1·R`` camera px is how far the frame's
@@ -76,6 +91,17 @@ TARGETS = {"pitch": 1e-5, "angle": 1e-3, "center": 5e-3, "gamma": 1e-2}
 TRUE_LENS = {"pitch": 2 * 52.56046553048362, "slope": -7.1423088016812, "center": 0.4734522}
 START_LENS = {"pitch": 104.0, "slope": -7.0, "center": 0.5}
 
+#: The pose sweeps' camera positions on a real Portrait (nominal distance 401 mm, 120 mm
+#: wide: offsets up to 40 mm are in the trusted range), "distance/offset" in mm, the
+#: camera aimed at the panel's centre; the first is the nominal position, "350/60" the
+#: issue's case.
+POSE_VALUES = ["401/0", "301/0", "350/0", "450/0", "502/0", "401/20", "401/40", "350/30",
+               "310/-25", "480/35", "350/60", "250/0", "560/0"]  # fmt: skip
+POSE_QUICK = ["401/0", "301/0", "350/30", "350/60"]
+
+#: A real Portrait's lens (LKG-PORT-05935) for the pose sweeps, at native resolution.
+PORTRAIT_LENS = {"pitch": 52.56046553048362, "slope": -7.1423088016812, "center": 0.4734522}
+
 #: name -> (setting, values, quick values, label)
 SWEEPS: dict[str, tuple[str, list[Any], list[Any], str]] = {
     "noise": ("full_well_e", [48000, 12000, 3000, 1000, 300, 100], [12000, 1000, 100],
@@ -94,6 +120,17 @@ SWEEPS: dict[str, tuple[str, list[Any], list[Any], str]] = {
     "distortion": ("k1", [-0.14, -0.1, -0.05, -0.02, -0.01, 0.0, 0.01, 0.02, 0.05, 0.1, 0.2,
                           0.3, 0.4, 0.5],
                    [-0.05, 0.0, 0.05, 0.5], "radial distortion k1 (over the half-diagonal)"),
+    "tone_noise": ("full_well_e", [12000, 3000, 1000, 500, 300], [1000, 300],
+                   "white at 0.8 of the full well: full-well e⁻ (dark codes vs noise)"),
+    "start": ("start", ["truth", 1e-5, 1e-4, 1e-3, "template"], ["truth", 1e-4],
+              "start lens error (pitch, slope rel.; centre periods)"),
+    "pose": ("pose", POSE_VALUES, POSE_QUICK,
+             "Portrait: camera distance/offset mm, untold, no focal length"),
+    "pose_focal": ("pose", POSE_VALUES, POSE_QUICK,
+                   "Portrait: camera distance/offset mm, untold, focal length given"),
+    "raytrace": ("raytrace", ["n=1.4", "n=1.49", "n=1.6", "n=1.8", "n=1.49 off=10",
+                              "n=1.49 untold", "n=1.49 truth"], ["n=1.49", "n=1.49 untold"],
+                 "ray-traced lenslets (index n), vs the lens the nominal viewer sees"),
 }  # fmt: skip
 
 #: Tone codes per ramp for the `captures` sweep's steps.
@@ -165,8 +202,10 @@ def _camera(sweep: str, value: Any, true: Any) -> Any:
         return dataclasses.replace(base, offset_mm=(float(value), 0.0))
     if setting == "jpeg_quality":
         return dataclasses.replace(base, jpeg_quality=int(value) or None)
-    if setting == "steps":
+    if setting in ("steps", "start"):
         return base
+    if sweep == "tone_noise":  # an 8-bit sRGB camera exposing white at 80 % of full scale
+        return dataclasses.replace(base, exposure=0.8, full_well_e=float(value))
     return dataclasses.replace(base, **{setting: value})
 
 
@@ -184,9 +223,37 @@ def _jpeg(frames: dict[str, Any], quality: int | None) -> dict[str, Any]:
     return out
 
 
+def _start_for(value: Any, true: Any, start: Any) -> Any:
+    """The `start` sweep's assumed profile: the truth, the truth off by ``value``, or the template."""
+    if value == "template":
+        return start
+    error = 0.0 if value == "truth" else float(value)
+    lens = true.lens
+    return true.model_copy(
+        update={
+            "lens": lens.model_copy(
+                update={
+                    "pitch": lens.pitch * (1 + error),
+                    "slope": lens.slope * (1 - error),
+                    "center": lens.center + error,
+                }
+            )
+        }
+    )
+
+
+def _portrait() -> tuple[Any, Any]:
+    """The pose sweeps' true Portrait (a real unit's lens) and the template it starts from."""
+    from lfd.profiles import load_template
+
+    template = load_template("lkg-portrait")
+    true = template.model_copy(update={"lens": template.lens.model_copy(update=PORTRAIT_LENS)})
+    return true, template
+
+
 def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
-    """Simulate and solve one point (lens, then tone)."""
-    from calibration.camera import PanelOptics, camera_viewpoint
+    """Simulate and solve one point (lens, then tone; the pose sweeps only the lens)."""
+    from calibration.camera import CameraConfig, PanelOptics, camera_focal_px, camera_viewpoint
     from calibration.patterns import design_patterns
     from calibration.simulate import simulate_frames
     from calibration.solve import solve_lens
@@ -195,12 +262,54 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
     from lfd.errors import CalibrationError, InputError
 
     point = Point(sweep, value)
-    camera = _camera(sweep, value, true)
+    pose = SWEEPS[sweep][0] in ("pose", "raytrace")
+    solve_options: dict[str, Any] = {}
+    traced = None
+    if sweep == "raytrace":
+        from calibration.raytrace import RayTracedCamera
+        from calibration.viewpoint import Viewpoint
+
+        words = dict(w.split("=") if "=" in w else (w, "") for w in str(value).split())
+        offset = float(words.get("off", 0.0))
+        # A lenticule shows one colour's stripe: a camera channel reads up to 3× the
+        # mean, so white is exposed at 0.2 of the full well (0.6 saturates).
+        camera = CameraConfig(width=800, height=600, exposure=0.2, offset_mm=(offset, 0.0))
+        traced = RayTracedCamera(true, camera, refractive_index=float(words["n"]), samples=3)
+        if "untold" not in words:
+            solve_options["viewpoint"] = Viewpoint((offset, 0.0))
+        effective = traced.effective_lens()
+        point.extra["paraxial_minus_effective"] = (
+            f"sheet's paraxial pitch {true.lens.pitch / effective[0] - 1:+.1e} rel., centre "
+            f"{true.lens.center - effective[2]:+.4f} off what the nominal viewer sees"
+        )
+        true = true.model_copy(
+            update={"lens": true.lens.model_copy(update=dict(
+                zip(("pitch", "slope", "center"), effective, strict=True)))}
+        )  # fmt: skip
+        start = true if "truth" in words else start  # confirming what the viewer sees
+    elif pose:  # untold: the solver estimates the position from the markers
+        true, start = _portrait()
+        distance, offset = (float(v) for v in str(value).split("/"))
+        camera = CameraConfig(width=1600, height=1200, distance_mm=distance,
+                              offset_mm=(offset, 0.0))  # fmt: skip
+        if sweep == "pose_focal":
+            panel = true.panel
+            solve_options["camera_focal_px"] = camera_focal_px(
+                camera, panel.width, panel.height, panel.dpi
+            )
+    else:
+        camera = _camera(sweep, value, true)
+        solve_options["viewpoint"] = camera_viewpoint(camera)
+        if sweep == "start":
+            start = _start_for(value, true, start)
     optics = PanelOptics()
     steps = int(value) if sweep == "captures" else 4
     manifest = design_patterns(start, steps=steps)
     try:
-        frames = _jpeg(simulate_frames(manifest, true, camera, optics), camera.jpeg_quality)
+        if traced is not None:
+            frames = traced.frames(manifest)
+        else:
+            frames = _jpeg(simulate_frames(manifest, true, camera, optics), camera.jpeg_quality)
     except InputError as error:  # a camera the simulator refuses (a lens folding the frame)
         point.lens_status = point.tone_status = "not simulated"
         point.lens_note = str(error).split(": no real lens")[0][:110]
@@ -208,7 +317,7 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
     point.frames = len(frames)
     begin = time.perf_counter()
     try:
-        result = solve_lens(manifest, frames, viewpoint=camera_viewpoint(camera))
+        result = solve_lens(manifest, frames, **solve_options)
     except CalibrationError as error:
         point.lens_status, point.lens_note = "failed", str(error).split(" (")[0][:90]
     else:
@@ -221,6 +330,11 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
         point.sigma_center = result.uncertainty["center"]
         point.extra["model"] = result.model
         point.extra["marker_rms"] = result.marker_rms
+        point.extra["viewpoint"] = (
+            f"{result.viewpoint_source}: offset "
+            f"{', '.join(f'{v:.1f}' for v in result.viewpoint.offset_mm)} mm, distance "
+            f"{'nominal' if result.viewpoint.distance_mm is None else f'{result.viewpoint.distance_mm:.1f} mm'}"
+        )
         distortion = getattr(result, "distortion", None)
         if distortion is not None:
             point.extra["distortion_k1"] = distortion.k1
@@ -238,6 +352,9 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
                 f"{key} {err:.1e} (reported σ {sigma:.1e})" for key, err, sigma in over
             )
     point.solve_s = time.perf_counter() - begin
+    if pose:  # the tone does not depend on where the camera stands
+        point.tone_status = "not run"
+        return point
     levels = TONE_LEVELS_FOR_STEPS.get(steps, 8) if sweep == "captures" else 8
     tone_manifest = design_tone_patterns(true, levels=levels, brackets=())
     tone_frames = _jpeg(
@@ -326,7 +443,9 @@ def print_table(points: list[Point]) -> None:
             if "distortion_k1" in p.extra:
                 modelled = (f"distortion modelled: k1 {p.extra['distortion_k1']:.4f}, "
                             f"k2 {p.extra['distortion_k2']:.4f}")  # fmt: skip
-            note = "; ".join(n for n in (p.lens_note, modelled, p.tone_note) if n)
+            seen = p.extra.get("viewpoint", "") if SWEEPS[sweep][0] == "pose" else ""
+            seen = seen or p.extra.get("paraxial_minus_effective", "")
+            note = "; ".join(n for n in (p.lens_note, modelled, seen, p.tone_note) if n)
             print(
                 f"| {p.value} | {p.lens_status} | {_fmt(p.pitch)} | {_fmt(p.angle)} | "
                 f"{_fmt(p.center)} | {p.solve_s:.2f} | {p.frames} | {p.tone_status} | "
@@ -344,8 +463,12 @@ def chart(points: list[Point], folder: Path) -> list[Path]:
 
     metrics = (("pitch", "pitch"), ("angle", "angle"), ("center", "centre"), ("gamma", "gamma"))
     colours = {"pitch": "C0", "angle": "C1", "center": "C2", "gamma": "C3"}
-    fig, axes = plt.subplots(3, 3, figsize=(16, 12.5), constrained_layout=True)
-    for ax, (sweep, (_, _, _, label)) in zip(axes.ravel(), SWEEPS.items(), strict=True):
+    columns = 3
+    rows_n = math.ceil(len(SWEEPS) / columns)
+    fig, axes = plt.subplots(rows_n, columns, figsize=(16, 4.2 * rows_n), constrained_layout=True)
+    for ax in axes.ravel()[len(SWEEPS) :]:
+        ax.set_visible(False)
+    for ax, (sweep, (_, _, _, label)) in zip(axes.ravel(), SWEEPS.items(), strict=False):
         rows = [p for p in points if p.sweep == sweep]
         xs = list(range(len(rows)))
         for key, name in metrics:

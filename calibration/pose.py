@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import stats
 
 from calibration.markers import BoardSpec, PanelLocation
 from calibration.viewpoint import MM_PER_INCH, Viewpoint
@@ -65,10 +66,11 @@ __all__ = [
     "panel_mm_homography",
 ]
 
-#: Relative 1σ of a camera distance that the photo cannot show and that is taken as the
-#: nominal one: the range the pose is trusted for (±25 %, calibration.solve) at 3σ, so a
-#: camera anywhere in it is covered by the reported uncertainty.
-ASSUMED_DISTANCE_SIGMA = 0.085
+#: Relative 1σ of ``1/D`` for a camera distance ``D`` that the photo cannot show and that
+#: is taken as the nominal ``D₀``: the seen phase's ramp goes with ``1/D − 1/D₀``, and the
+#: range the pose is trusted for (``D₀/D`` from 0.8 to 1.33, calibration.solve) lies
+#: within 3σ = 36 %, so a camera anywhere in it is covered by the reported uncertainty.
+ASSUMED_DISTANCE_SIGMA = 0.12
 
 
 def panel_mm_homography(
@@ -232,7 +234,7 @@ def estimate_pose(
         Largest relative spread of a fitted focal length worth using: beyond it the
         distance is taken as nominal (``focal_source = "nominal distance"``).
     assumed_distance_sigma
-        Relative 1σ of a distance taken as nominal (enters the samples).
+        Relative 1σ of the inverse of a distance taken as nominal (enters the samples).
     seed
         Bootstrap seed (the estimate is deterministic).
 
@@ -277,11 +279,13 @@ def estimate_pose(
         source = "nominal distance"
         start = fitted if fitted is not None else location.scale * nominal_mm * dpi / MM_PER_INCH
         focal = _focal_at_distance(h_mm, principal, nominal_mm, start)
-        # The photo cannot tell the distance: it is taken as nominal, give or take
-        # `assumed_distance_sigma` (how well a camera is placed by hand); the directions
-        # to the camera (offset / distance) are what the pose measures, so the offsets
-        # scale with each sampled distance.
-        factors = 1.0 + assumed_distance_sigma * rng.standard_normal(samples)
+        # The photo cannot tell the distance: it is taken as nominal, its inverse give or
+        # take `assumed_distance_sigma` (stratified normal quantiles, so the spread is
+        # exactly that); the directions to the camera (offset / distance) are what the
+        # pose measures, so the offsets scale with each sampled distance.
+        quantiles = stats.norm.ppf((np.arange(samples) + 0.5) / samples)
+        inverse = 1.0 + assumed_distance_sigma * rng.permutation(quantiles)
+        factors = 1.0 / np.maximum(inverse, 0.2)
         positions = []
         for h, factor in zip(resampled, factors, strict=True):
             x, y, d = _viewpoint(

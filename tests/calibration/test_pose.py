@@ -100,11 +100,11 @@ def test_pose_from_a_simulated_photo_is_within_its_spread(
     assert pose.viewpoint.offset_mm[0] == pytest.approx(10.0, abs=4 * sx)
     assert pose.viewpoint.offset_mm[1] == pytest.approx(-5.0, abs=4 * sy)
     # Without the focal length a face-on photo cannot show the distance: nominal, with the
-    # assumed 8.5 % spread (±25 % at 3σ).
+    # assumed 12 % spread of 1/D (the trusted range, 0.75–1.25 × nominal, within 3σ).
     untold = estimate_pose(location, (800, 600), manifest.board, 640, 480, panel.dpi, 400.0)
     assert untold.focal_source == "nominal distance"
     assert untold.viewpoint.distance_mm == pytest.approx(400.0)
-    assert untold.sigma_mm[2] == pytest.approx(34.0, rel=0.3)
+    assert untold.sigma_mm[2] == pytest.approx(0.12 * 400.0, rel=0.15)
 
 
 def test_confirming_a_good_calibration(small_true: DisplayProfile) -> None:
