@@ -61,9 +61,13 @@ one camera px per panel px at ``fill`` 0.8), instead of a 1536×2048 Portrait an
 the same equations at a size that keeps the default run within minutes on 2 cores.
 The resolution sweep's 200-px camera sees a lens period of about 0.75 camera px.
 
+Speed: each lens solve's time is also given as a ratio to a floor measured on the same
+photos in the same run (turning every photo into linear grey light once, which any solver
+must do); the CPU is named with its family and model number.
+
 Charts: ``calibration_sweep.png`` (each error relative to its target against each
-setting, failures marked) and ``calibration_time.png`` (error against solve time) in
-``--chart-dir``.
+setting, failures marked) and ``calibration_time.png`` (error against solve time / floor)
+in ``--chart-dir``.
 """
 
 from __future__ import annotations
@@ -152,6 +156,7 @@ class Point:
     sigma_angle: float = math.nan
     sigma_center: float = math.nan
     solve_s: float = math.nan
+    floor_s: float = math.nan
     frames: int = 0
     tone_status: str = "ok"
     tone_note: str = ""
@@ -315,6 +320,14 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
         point.lens_note = str(error).split(": no real lens")[0][:110]
         return point
     point.frames = len(frames)
+    # Floor: what any solver must do with these photos, turn each into linear grey light
+    # once (the solve's speed is given as a ratio to it, issue 12 §6).
+    from calibration.solve import _linear
+
+    begin = time.perf_counter()
+    for frame in frames.values():
+        _linear(frame, "srgb")
+    point.floor_s = time.perf_counter() - begin
     begin = time.perf_counter()
     try:
         result = solve_lens(manifest, frames, **solve_options)
@@ -410,6 +423,15 @@ def _machine() -> dict[str, str]:
     lscpu = run(["lscpu"])
     model = next((line.split(":", 1)[1].strip() for line in lscpu.splitlines()
                   if line.startswith("Model name")), platform.processor())  # fmt: skip
+    try:  # the CPU model number too: machines with one model name differ (issue 12 §6)
+        info = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
+        fields = dict(
+            (k.strip(), v.strip())
+            for k, _, v in (line.partition(":") for line in info.splitlines()[:30])
+        )
+        model += f" (family {fields.get('cpu family', '?')}, model {fields.get('model', '?')})"
+    except OSError:
+        pass
     import cv2
     import numpy as np
 
@@ -435,8 +457,8 @@ def print_table(points: list[Point]) -> None:
         if not rows:
             continue
         print(f"\n#### {sweep}: {label}\n")
-        print("| value | lens | pitch rel. err | angle err ° | centre err | solve s | frames "
-              "| tone | gamma err | tone ΔE00 vs truth | note |")  # fmt: skip
+        print("| value | lens | pitch rel. err | angle err ° | centre err | solve s (× floor) "
+              "| frames | tone | gamma err | tone ΔE00 vs truth | note |")  # fmt: skip
         print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|---|")
         for p in rows:
             modelled = ""
@@ -448,7 +470,8 @@ def print_table(points: list[Point]) -> None:
             note = "; ".join(n for n in (p.lens_note, modelled, seen, p.tone_note) if n)
             print(
                 f"| {p.value} | {p.lens_status} | {_fmt(p.pitch)} | {_fmt(p.angle)} | "
-                f"{_fmt(p.center)} | {p.solve_s:.2f} | {p.frames} | {p.tone_status} | "
+                f"{_fmt(p.center)} | {p.solve_s:.2f} ({p.solve_s / p.floor_s:.0f}×) | "
+                f"{p.frames} | {p.tone_status} | "
                 f"{_fmt(p.gamma, '.4f')} ({p.gamma_model or '—'}) | {_fmt(p.tone_delta_e, '.2f')} | "
                 f"{note} |"
             )
@@ -505,12 +528,13 @@ def chart(points: list[Point], folder: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     ok = [p for p in points if p.lens_status != "failed"]
     for key, name in metrics[:3]:
-        ax.scatter([p.solve_s for p in ok], [max(getattr(p, key) / TARGETS[key], 1e-4) for p in ok],
+        ax.scatter([p.solve_s / p.floor_s for p in ok],
+                   [max(getattr(p, key) / TARGETS[key], 1e-4) for p in ok],
                    s=14, color=colours[key], label=name)  # fmt: skip
     ax.axhline(1.0, color="grey", ls="--", lw=1)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("lens solve time, s (2-core VM)")
+    ax.set_xlabel("lens solve time / floor (linearising the same photos once), same run")
     ax.set_ylabel("error / target")
     ax.set_title("Lens error against solve time (every successful point of every sweep)")
     ax.legend(fontsize=8)
