@@ -26,10 +26,13 @@ __all__ = ["parse_positions", "views"]
 # Spelled out so `lfd views --help` imports no numpy; tests check them against the modules.
 DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
 INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion")
+#: Most camera positions in one run (a quilt holds at most 256 views).
+MAX_POSITIONS = 256
 
 
 def parse_positions(text: str) -> list[float]:
-    """``"-1,0,0.5"`` -> ``[-1.0, 0.0, 0.5]``; a one-line :class:`InputError` otherwise."""
+    """``"-1,0,0.5"`` -> ``[-1.0, 0.0, 0.5]``: finite numbers, 1 to :data:`MAX_POSITIONS`
+    of them; a one-line :class:`InputError` otherwise."""
     import math
 
     values: list[float] = []
@@ -46,6 +49,10 @@ def parse_positions(text: str) -> list[float]:
         values.append(value)
     if not values:
         raise InputError("--positions needs at least one number (e.g. -1,0,1)")
+    if len(values) > MAX_POSITIONS:
+        raise InputError(
+            f"--positions: {len(values)} positions, at most {MAX_POSITIONS} (one view each)"
+        )
     return values
 
 

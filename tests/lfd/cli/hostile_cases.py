@@ -994,6 +994,7 @@ def _views_cases() -> list[Case]:
     files = several(
         raw_file("pic.png", png_bytes(16, 16)), raw_file("depth.png", png_bytes(16, 16, 2))
     )
+    many = ",".join(["0"] * 30_000)  # 60 kB: one argument may hold at most 128 kB (Linux)
     return [
         Case(
             "views-out-under-file",
@@ -1023,6 +1024,13 @@ def _views_cases() -> list[Case]:
                 raw_file("view_00.png", png_bytes(16, 16)),
                 raw_file("depth.png", png_bytes(16, 16, 2)),
             ),
+        ),
+        Case(
+            "views-positions-30000",
+            (*base, "--positions", many, "--out", "{d}/o"),
+            2,
+            "at most 256",
+            files,
         ),
         Case(
             "views-positions-nan",
@@ -1435,6 +1443,8 @@ def run_case(case: Case, folder: Path) -> Outcome:
         status, stderr = done.returncode, done.stderr.decode("utf-8", "replace")
     except subprocess.TimeoutExpired as expired:
         status, stderr = None, (expired.stderr or b"").decode("utf-8", "replace")
+    except OSError as error:  # the case itself is broken (e.g. an argument over 128 kB)
+        status, stderr = -1, f"could not start the command: {error}"
     finally:
         _immutable("-i", locked)
     seconds = time.monotonic() - started
