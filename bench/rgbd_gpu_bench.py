@@ -15,11 +15,11 @@ What it measures
     view step, the README's best-fit offsets): PSNR against the real photos, masked as
     :mod:`bench.convert_bench` masks (the border strip the source cannot see left out), of
 
-    - ``gpu mesh``: :class:`conversion.render.gpu_mesh.GpuRgbdRenderer` on the disparity
-      with unknown values filled from the background side (what a frame's depth gives),
-      default fill inset;
-    - ``gpu mesh, CPU-cleaned depth``: the same on the disparity the CPU converter renders
-      (unknown filled, mixed edge pixels grown into the foreground), fill inset 0;
+    - ``gpu mesh``: :class:`conversion.render.gpu_mesh.GpuRgbdRenderer` (defaults: mixed
+      edge pixels grown into the foreground in a shader) on the disparity with unknown
+      values filled from the background side (what a frame's depth gives);
+    - ``gpu mesh, CPU-cleaned depth``: with its growth off, on the disparity the CPU
+      converter renders (unknown filled, mixed edge pixels grown on the CPU);
     - ``cpu layered (default)``: the CPU converter (splat + layered fill);
     - ``baseline (nearest + telea)``: the naive forward warp + OpenCV Telea;
 
@@ -98,29 +98,38 @@ class GpuRun:
     def __init__(self) -> None:
         self._renderers: dict[tuple[int, int, int], Any] = {}
 
-    def renderer(self, count: int, width: int, height: int, inset: int | None = None) -> Any:
+    def renderer(self, count: int, width: int, height: int, grow: int | None = None) -> Any:
+        """A renderer for ``count`` views of ``width × height``; ``grow`` None: the default."""
         from conversion.quilt import QuiltLayout
-        from conversion.render.gpu_mesh import DEFAULT_FILL_INSET, GpuRgbdRenderer
+        from conversion.render.gpu_mesh import DEFAULT_GROW, GpuRgbdRenderer
 
-        inset = DEFAULT_FILL_INSET if inset is None else inset
-        key = (count, width, height, inset)
+        grow = DEFAULT_GROW if grow is None else grow
+        key = (count, width, height, grow)
         if key not in self._renderers:
             columns = math.ceil(math.sqrt(count))
             layout = QuiltLayout.from_tiles(columns, -(-count // columns), width, height)
-            self._renderers[key] = GpuRgbdRenderer(layout, fill_inset=inset)
+            self._renderers[key] = GpuRgbdRenderer(layout, grow=grow)
         return self._renderers[key]
 
     def views(
-        self, rgb: np.ndarray, depth: np.ndarray, positions: Any, inset: int | None = None, **kw
+        self, rgb: np.ndarray, depth: np.ndarray, positions: Any, grow: int | None = None, **kw
     ) -> Any:
         count = len(positions if positions is not None else kw["geometry"].positions)
-        renderer = self.renderer(count, rgb.shape[1], rgb.shape[0], inset)
+        renderer = self.renderer(count, rgb.shape[1], rgb.shape[0], grow)
         renderer.render(rgb, depth, positions, **kw)
         return renderer.read_views()
 
-    def ms_per_view(self, rgb: np.ndarray, depth: np.ndarray, positions: Any, repeat: int, **kw):
+    def ms_per_view(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        positions: Any,
+        repeat: int,
+        grow: int | None = None,
+        **kw: Any,
+    ) -> float:
         count = len(positions if positions is not None else kw["geometry"].positions)
-        renderer = self.renderer(count, rgb.shape[1], rgb.shape[0])
+        renderer = self.renderer(count, rgb.shape[1], rgb.shape[0], grow)
 
         def draw() -> None:
             renderer.render(rgb, depth, positions, **kw)
@@ -261,10 +270,11 @@ def quality(data: Path, limit: int | None, gpu: GpuRun, repeat: int) -> dict[str
 
         cleaned = render_views(source, scene["depth"], positions, **options).disparity
         filled = fill_unknown_depth(disparity)
-        # Raw depth: the default fill inset; depth cleaned like the CPU's: inset 0.
-        for method, depth, inset in zip(GPU_METHODS, (filled, cleaned), (None, 0), strict=True):
-            views[method] = gpu.views(source, depth, positions, inset)
-            seconds[method] = gpu.ms_per_view(source, depth, positions, repeat) * len(positions)
+        # Raw depth: edges grown on the GPU (the default); depth the CPU cleaned: no growth.
+        for method, depth, grow in zip(GPU_METHODS, (filled, cleaned), (None, 0), strict=True):
+            views[method] = gpu.views(source, depth, positions, grow)
+            seconds[method] = gpu.ms_per_view(source, depth, positions, repeat, grow)
+            seconds[method] *= len(positions)
             seconds[method] /= 1000.0
         others = [i for i in range(len(positions)) if i != scene["source_index"]]
         splat = render(source, cleaned, positions)

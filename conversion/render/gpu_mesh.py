@@ -105,11 +105,15 @@ DEFAULT_GROUP_SIZE = 16
 #: Source rows per quad (the quad spans the union of the rows' footprints).
 DEFAULT_BAND_ROWS = 8
 
-#: How far into the background a disocclusion takes its colour, pixels: 1 skips the
-#: mixed pixel at a depth edge, worth +0.37 dB on Middlebury for raw depth; 0 is better
-#: (+0.18 dB) for depth whose mixed pixels were grown into the foreground first
-#: (the CPU converter's clean-up). Measured with bench/rgbd_gpu_bench.py.
-DEFAULT_FILL_INSET = 1
+#: How far into the background a disocclusion takes its colour, pixels. With the mixed
+#: edge pixels grown into the foreground (:data:`DEFAULT_GROW`) 0 measures best; on raw
+#: depth 1 (past the mixed pixel) is worth +0.37 dB on Middlebury, but costs 0.18 dB on
+#: grown depth (bench/rgbd_gpu_bench.py).
+DEFAULT_FILL_INSET = 0
+
+#: Mixed edge pixels grown into the foreground, pixels: the CPU converter's ``grow=2``
+#: (worth 0.9 dB on Middlebury here, as on the CPU).
+DEFAULT_GROW = 2
 
 #: Texture units the renderer binds while it draws.
 _UNITS = {"colour_texture": 0, "disparity_texture": 1, "block_bounds": 2}
@@ -428,23 +432,30 @@ def _info_log(log: bytes | str) -> str:
 
 
 def _block_bounds(
-    values: NDArray[Any], group_size: int, band_rows: int
+    values: NDArray[Any], group_size: int, band_rows: int, reach: int = 0
 ) -> tuple[NDArray[Any], NDArray[Any]]:
-    """Least and greatest value of each block of ``band_rows × (group_size + 1)`` pixels.
+    """Least and greatest value of each block's pixels and the columns around it.
 
     Block ``(band, group)`` covers rows ``band·B .. band·B + B − 1`` and columns
-    ``group·K .. group·K + K`` (one more: the next pixel's landing point bounds the
-    block's right end). Returns two ``(bands, groups)`` arrays of ``values``' dtype.
+    ``group·K − reach .. group·K + K + reach``: one column more on the right (the next
+    pixel's landing point bounds the block's right end), and ``reach`` each side for a
+    disparity that is grown from its neighbours on the GPU afterwards (growth only takes
+    values from within ``reach`` columns). Returns two ``(bands, groups)`` arrays of
+    ``values``' dtype.
     """
     height, width = values.shape
     groups, bands = -(-width // group_size), -(-height // band_rows)
     padded = np.pad(
-        values, ((0, bands * band_rows - height), (0, groups * group_size + 1 - width)), "edge"
+        values,
+        ((0, bands * band_rows - height), (reach, groups * group_size + 1 + reach - width)),
+        "edge",
     )
+    span = groups * group_size
     bounds = []
     for reduce in (np.minimum, np.maximum):
-        columns = reduce.reduce(padded[:, :-1].reshape(-1, groups, group_size), axis=2)
-        columns = reduce(columns, padded[:, group_size::group_size])
+        columns = padded[:, 0:span:group_size].copy()
+        for offset in range(1, group_size + 1 + 2 * reach):
+            reduce(columns, padded[:, offset : offset + span : group_size], out=columns)
         bounds.append(reduce.reduce(columns.reshape(bands, band_rows, groups), axis=1))
     return bounds[0], bounds[1]
 
@@ -466,7 +477,11 @@ class GpuRgbdRenderer:
         :data:`DEFAULT_BAND_ROWS`); the output does not depend on them.
     fill_inset
         Pixels into the background a disocclusion takes its colour from
-        (:data:`DEFAULT_FILL_INSET`; 0 for depth cleaned like the CPU converter's).
+        (:data:`DEFAULT_FILL_INSET`).
+    grow
+        Mixed edge pixels grown into the foreground before rendering, as the CPU
+        converter's clean-up does (:func:`conversion.depth.cleanup.grow_foreground`, in a
+        shader; :data:`DEFAULT_GROW`; 0 = off, for depth that was cleaned already).
 
     Raises
     ------
@@ -484,6 +499,7 @@ class GpuRgbdRenderer:
         group_size: int = DEFAULT_GROUP_SIZE,
         band_rows: int = DEFAULT_BAND_ROWS,
         fill_inset: int = DEFAULT_FILL_INSET,
+        grow: int = DEFAULT_GROW,
     ) -> None:
         if not (math.isfinite(gap) and 0 < gap <= 1):
             raise InputError(f"gap must be in (0, 1] pixels, not {gap!r}")
@@ -500,6 +516,9 @@ class GpuRgbdRenderer:
         if not 0 <= int(fill_inset) <= 8:
             raise InputError(f"fill inset must be 0..8 pixels, not {fill_inset!r}")
         self.fill_inset = int(fill_inset)
+        if not 0 <= int(grow) <= 8:
+            raise InputError(f"edge growth must be 0..8 pixels, not {grow!r}")
+        self.grow = int(grow)
         self.views_rendered = 0
         self._program = 0
         _check_context(layout)
@@ -507,7 +526,8 @@ class GpuRgbdRenderer:
         self.bottom_up = False
         gl = _gl()
         try:
-            self._program = self._link()
+            self._program = self._link("rgbd_mesh.vert", "rgbd_mesh.frag")
+            self._grow_program = self._link("fullscreen.vert", "rgbd_grow.frag")
         except gl.GLError as error:
             raise BackendUnavailableError(
                 "opengl", reason=f"no usable OpenGL 3.3 context ({error.description!r})"
@@ -527,14 +547,20 @@ class GpuRgbdRenderer:
                 "fill_inset",
             )
         }
+        self._grow_locations = {
+            name: gl.glGetUniformLocation(self._grow_program, name)
+            for name in ("disparity_texture", "colour_texture", "threshold", "mixing")
+        }
+        self._grow_framebuffer = int(gl.glGenFramebuffers(1))
         self._vao = gl.glGenVertexArrays(1)
         self._textures: dict[str, int] = {}
         self._shapes: dict[str, tuple[int, ...]] = {}
-        for name in _UNITS:
+        for name in (*_UNITS, "grown_disparity"):
             self._textures[name] = int(gl.glGenTextures(1))
         # Placeholders, so every sampler has a complete texture of its type.
         self._upload("disparity_texture", np.zeros((1, 1), np.float32))
         self._upload("block_bounds", np.zeros((1, 1, 2), np.float32))
+        self._upload("grown_disparity", np.zeros((1, 1), np.float32))
         self.quilt_texture = int(gl.glGenTextures(1))
         gl.glBindTexture(gl.GL_TEXTURE_2D, self.quilt_texture)
         gl.glTexImage2D(
@@ -567,15 +593,12 @@ class GpuRgbdRenderer:
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
-    def _link() -> int:
+    def _link(vertex: str, fragment: str) -> int:
         gl = _gl()
         folder = resources.files("conversion.render") / "shaders"
         program = gl.glCreateProgram()
         shaders = []
-        for name, kind in (
-            ("rgbd_mesh.vert", gl.GL_VERTEX_SHADER),
-            ("rgbd_mesh.frag", gl.GL_FRAGMENT_SHADER),
-        ):
+        for name, kind in ((vertex, gl.GL_VERTEX_SHADER), (fragment, gl.GL_FRAGMENT_SHADER)):
             shader = gl.glCreateShader(kind)
             gl.glShaderSource(shader, (folder / name).read_text(encoding="utf-8"))
             gl.glCompileShader(shader)
@@ -606,7 +629,7 @@ class GpuRgbdRenderer:
         internal, layout, kind = formats[(array.dtype, channels)]
         height, width = array.shape[:2]
         texture = self._textures[name]
-        gl.glActiveTexture(gl.GL_TEXTURE0 + _UNITS[name])
+        gl.glActiveTexture(gl.GL_TEXTURE0 + _UNITS.get(name, _UNITS["disparity_texture"]))
         gl.glBindTexture(gl.GL_TEXTURE_2D, texture)
         gl.glPixelStorei(gl.GL_UNPACK_ALIGNMENT, 1)
         data = np.ascontiguousarray(array)
@@ -660,18 +683,31 @@ class GpuRgbdRenderer:
         )
         self._upload("colour_texture", colour)
         disparity = values if lut is None else lut[values]  # a gather: ~1 ms for 420x560
-        low, high = _block_bounds(disparity, self.group_size, self.band_rows)
+        largest_position = float(np.max(np.abs(where)))
+        grow = self.grow if largest_position > 0 else 0
+        low, high = _block_bounds(disparity, self.group_size, self.band_rows, reach=grow)
         self._upload("disparity_texture", disparity)
+        if self._shapes.get("grown_disparity") != self._shapes["disparity_texture"]:
+            self._upload("grown_disparity", disparity)
         self._upload("block_bounds", np.stack([low, high], axis=-1).astype(np.float32))
         largest = float(max(np.max(np.abs(low)), np.max(np.abs(high))))
         previous_framebuffer = int(gl.glGetIntegerv(gl.GL_DRAW_FRAMEBUFFER_BINDING))
         previous_viewport = gl.glGetIntegerv(gl.GL_VIEWPORT)
         previous_program = int(gl.glGetIntegerv(gl.GL_CURRENT_PROGRAM))
         depth_test = gl.glIsEnabled(gl.GL_DEPTH_TEST)
-        gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, self._framebuffer)
-        gl.glViewport(0, 0, self.layout.width, self.layout.height)
         for capability in (gl.GL_BLEND, gl.GL_SCISSOR_TEST, gl.GL_CULL_FACE, gl.GL_DITHER):
             gl.glDisable(capability)
+        gl.glBindVertexArray(self._vao)
+        surface = self._textures["disparity_texture"]
+        if grow:
+            # EDGE_PX: the CPU converter's edge (opens >= 2 px in the extreme view).
+            from conversion.pipeline import EDGE_PX
+
+            surface = self._grow_edges(grow, EDGE_PX / largest_position, tile)
+        gl.glActiveTexture(gl.GL_TEXTURE0 + _UNITS["disparity_texture"])
+        gl.glBindTexture(gl.GL_TEXTURE_2D, surface)
+        gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, self._framebuffer)
+        gl.glViewport(0, 0, self.layout.width, self.layout.height)
         gl.glEnable(gl.GL_DEPTH_TEST)
         gl.glDepthFunc(gl.GL_LESS)
         gl.glDepthMask(gl.GL_TRUE)
@@ -690,7 +726,6 @@ class GpuRgbdRenderer:
         gl.glUniform1f(loc["gap"], self.gap)
         gl.glUniform1f(loc["depth_scale"], 0.24 / (largest + 1e-6))
         gl.glUniform1i(loc["fill_inset"], self.fill_inset)
-        gl.glBindVertexArray(self._vao)
         gl.glUniform1i(loc["group_size"], self.group_size)
         gl.glUniform1i(loc["band_rows"], self.band_rows)
         # One 4-vertex strip per (view, band, group), in that order: leftmost group first.
@@ -704,6 +739,32 @@ class GpuRgbdRenderer:
         if not depth_test:
             gl.glDisable(gl.GL_DEPTH_TEST)
         self.views_rendered = int(where.size)
+
+    def _grow_edges(self, steps: int, threshold: float, tile: tuple[int, int]) -> int:
+        """Grow mixed edge pixels ``steps`` times between the two disparity textures.
+
+        Returns the texture holding the result. The caller restores the framebuffer.
+        """
+        gl = _gl()
+        textures = (self._textures["disparity_texture"], self._textures["grown_disparity"])
+        gl.glDisable(gl.GL_DEPTH_TEST)
+        gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, self._grow_framebuffer)
+        gl.glViewport(0, 0, tile[0], tile[1])
+        gl.glUseProgram(self._grow_program)
+        loc = self._grow_locations
+        gl.glUniform1i(loc["colour_texture"], _UNITS["colour_texture"])
+        gl.glUniform1i(loc["disparity_texture"], _UNITS["disparity_texture"])
+        gl.glUniform1f(loc["threshold"], threshold)
+        gl.glUniform1f(loc["mixing"], 0.25)  # grow_foreground's default
+        for step in range(steps):
+            source, target = textures[step % 2], textures[(step + 1) % 2]
+            gl.glFramebufferTexture2D(
+                gl.GL_DRAW_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, target, 0
+            )
+            gl.glActiveTexture(gl.GL_TEXTURE0 + _UNITS["disparity_texture"])
+            gl.glBindTexture(gl.GL_TEXTURE_2D, source)
+            gl.glDrawArrays(gl.GL_TRIANGLES, 0, 3)
+        return textures[steps % 2]
 
     def finish(self) -> None:
         """Wait until the GPU has drawn everything (for timing)."""
@@ -744,6 +805,12 @@ class GpuRgbdRenderer:
         if getattr(self, "_program", 0):
             gl.glDeleteProgram(self._program)
             self._program = 0
+        if getattr(self, "_grow_program", 0):
+            gl.glDeleteProgram(self._grow_program)
+            self._grow_program = 0
+        if getattr(self, "_grow_framebuffer", 0):
+            gl.glDeleteFramebuffers(1, [self._grow_framebuffer])
+            self._grow_framebuffer = 0
         if getattr(self, "_framebuffer", 0):
             gl.glDeleteFramebuffers(1, [self._framebuffer])
             self._framebuffer = 0

@@ -52,6 +52,7 @@ def _gpu(rgb, depth, positions=None, *, columns=None, geometry=None, **options):
     count = len(positions if positions is not None else geometry.positions)
     columns = columns or count
     layout = QuiltLayout.from_tiles(columns, -(-count // columns), rgb.shape[1], rgb.shape[0])
+    options.setdefault("grow", 0)  # the splat rule alone unless a test asks for growth
     renderer = GpuRgbdRenderer(layout, **options)
     try:
         renderer.render(rgb, depth, positions, geometry=geometry)
@@ -194,14 +195,38 @@ def test_random_scenes_match_the_cpu_renderer(gl_context: None, seed: int) -> No
     assert psnr(views, expected) > RANDOM_PSNR_DB
 
 
-def test_block_bounds_match_a_plain_loop() -> None:
+@pytest.mark.parametrize("reach", [0, 2])
+def test_block_bounds_match_a_plain_loop(reach: int) -> None:
     rng = np.random.default_rng(5)
     values = rng.normal(size=(11, 23)).astype(np.float32)
-    low, high = _block_bounds(values, 5, 3)
+    low, high = _block_bounds(values, 5, 3, reach=reach)
     for band in range(low.shape[0]):
         for group in range(low.shape[1]):
-            block = values[band * 3 : band * 3 + 3, group * 5 : min(group * 5 + 6, 23)]
+            columns = slice(max(group * 5 - reach, 0), min(group * 5 + 6 + reach, 23))
+            block = values[band * 3 : band * 3 + 3, columns]
             assert low[band, group] == block.min() and high[band, group] == block.max()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_edge_growth_on_the_gpu_matches_the_cpu_clean_up(gl_context: None, seed: int) -> None:
+    from conversion.depth.cleanup import grow_foreground
+    from conversion.pipeline import EDGE_PX
+
+    rng = np.random.default_rng(seed)
+    rgb, disparity = _random_scene(rng, 24, 40)
+    # Mixed pixels at the edges: a blend of the two sides, as a camera records them.
+    steps = np.abs(np.diff(disparity, axis=1)) > 1.5
+    ys, xs = np.nonzero(steps)
+    rgb[ys, xs] = (rgb[ys, xs].astype(int) + rgb[ys, xs + 1]) // 2
+    positions = np.linspace(-1.5, 1.5, 4)
+    views, holes, _, _ = _gpu(rgb, disparity, positions, grow=2)
+    grown = grow_foreground(disparity, rgb, EDGE_PX / 1.5, radius=2)
+    assert np.count_nonzero(grown != disparity) > 10  # the growth has work to do
+    cpu = render_views(rgb, grown, positions, method="reference")
+    fill = _fill_reference(rgb, grown, positions, 0)
+    expected = np.where(cpu.holes[..., None], fill, cpu.views)
+    assert np.mean(holes == cpu.holes) > 0.999
+    assert np.mean(np.all(views == expected, axis=-1)) > 0.995
 
 
 def test_nearness_lut_normalises_like_the_converter() -> None:
