@@ -1,0 +1,335 @@
+"""Running a batch on Ray: a pool of actors, one item at a time each, and the report.
+
+Ray Core actors, not Ray Data: an item is one call with a small argument (its URL and
+settings) and a small result (the report record), so no picture crosses the object store
+and no worker holds more than the item it converts (plus its loaded modules and depth
+model, kept warm between items). A video is one call on one actor, never split, so its
+temporal state stays together. Local by default (``ray.init`` with ``workers`` CPUs, no
+dashboard, quiet logs); ``address`` joins a running cluster.
+
+The report ``OUT/batch-report.jsonl`` has one JSON object per item (the record of
+:func:`lfd.batch.work.convert_item`) and is rewritten atomically at most once a second
+and at the end, so it is always whole; a killed batch loses at most the last second of
+records, and the rerun finds those items' outputs and skips them.
+
+Public API
+----------
+- :func:`batch_convert` ``(inputs, profiles, out, ...) -> BatchResult``
+- :class:`BatchResult`
+- :data:`REPORT_NAME`
+- :func:`require_ray` ``() -> module``
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from lfd.batch.items import BatchItem, collect_items
+from lfd.errors import BackendUnavailableError, InputError
+
+__all__ = ["INSTALL_HINT", "REPORT_NAME", "BatchResult", "batch_convert", "require_ray"]
+
+#: The report's name in the output folder.
+REPORT_NAME = "batch-report.jsonl"
+
+#: What to install for ``lfd batch``.
+INSTALL_HINT = "pip install 'lfd[batch]'"
+
+#: Seconds between report rewrites while the batch runs.
+REPORT_EVERY_S = 1.0
+
+#: ``progress(done, total, elapsed_s)``, called after every item.
+BatchProgress = Callable[[int, int, float], None]
+
+
+def require_ray() -> Any:
+    """Ray and fsspec, or a one-line :class:`BackendUnavailableError` saying how to install.
+
+    Raises
+    ------
+    BackendUnavailableError
+        Ray or fsspec is not importable.
+    """
+    try:
+        import fsspec  # noqa: F401
+        import ray
+    except ImportError as error:
+        raise BackendUnavailableError(
+            f"lfd batch needs Ray and fsspec ({error.name or 'ray'} is not installed): "
+            f"{INSTALL_HINT}"
+        ) from None
+    return ray
+
+
+@dataclass(slots=True)
+class BatchResult:
+    """What a batch did.
+
+    Attributes
+    ----------
+    records
+        One report record per item, in input order.
+    seconds
+        Wall time, Ray start included.
+    workers
+        Actors used.
+    report
+        Where the report is (path or URL).
+    """
+
+    records: list[dict[str, Any]] = field(default_factory=list)
+    seconds: float = 0.0
+    workers: int = 0
+    report: str = ""
+
+    def count(self, status: str) -> int:
+        """Items with this status (``converted``, ``skipped``, ``failed``)."""
+        return sum(1 for record in self.records if record.get("status") == status)
+
+    @property
+    def exit_status(self) -> int:
+        """0 when every item was converted or skipped, 1 when some failed."""
+        return 1 if self.count("failed") else 0
+
+
+class _Worker:
+    """A Ray actor: converts items one at a time with the profiles it was given."""
+
+    def __init__(self, profiles: Sequence[Any], out: str, threads: int) -> None:
+        self.profiles = list(profiles)
+        self.out = out
+        # Two workers on two cores each using two numba/OpenCV threads would fight.
+        import cv2
+        import numba
+
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        cv2.setNumThreads(threads)
+
+    def convert(self, item: BatchItem) -> dict[str, Any]:
+        from lfd.batch.work import convert_item
+
+        return convert_item(item, self.profiles, self.out)
+
+
+class _Report:
+    """The report file: the latest record per source, rewritten whole and atomically."""
+
+    def __init__(self, out: str, resume: bool) -> None:
+        import fsspec
+        from fsspec.implementations.local import LocalFileSystem
+
+        self.fs, root = fsspec.core.url_to_fs(out)
+        self.local = isinstance(self.fs, LocalFileSystem)
+        self.path = f"{root.rstrip('/')}/{REPORT_NAME}"
+        self.url = out.rstrip("/") + "/" + REPORT_NAME
+        self.records: dict[str, dict[str, Any]] = {}
+        self.written_at = 0.0
+        if resume and self.fs.exists(self.path):
+            with self.fs.open(self.path, "rb") as handle:
+                for line in handle.read().decode("utf-8", "replace").splitlines():
+                    with contextlib.suppress(json.JSONDecodeError, TypeError, KeyError):
+                        record = json.loads(line)
+                        self.records[str(record["source"])] = record
+
+    def add(self, record: dict[str, Any]) -> None:
+        self.records[record["source"]] = record
+        if time.monotonic() - self.written_at >= REPORT_EVERY_S:
+            self.write()
+
+    def write(self) -> None:
+        data = "".join(json.dumps(r, sort_keys=True) + "\n" for r in self.records.values())
+        if self.local:
+            from lfd.files import atomic_write_bytes, make_folder
+
+            make_folder(os.path.dirname(self.path))
+            atomic_write_bytes(self.path, data.encode())
+        else:
+            temporary = f"{self.path}.{os.getpid()}.tmp"
+            self.fs.pipe_file(temporary, data.encode())
+            self.fs.mv(temporary, self.path)
+        self.written_at = time.monotonic()
+
+
+def _remove_stale_temporaries(out: str) -> int:
+    """Temporary files a killed run left in a local output folder (ours: ``.NAME.PID.HEX.tmp``)."""
+    import re
+
+    if "://" in out and not out.startswith("file://"):
+        return 0
+    root = out.removeprefix("file://")
+    pattern = re.compile(r"^\..+\.\d+\.[0-9a-f]{8}\.tmp(\.\w+)?$")
+    removed = 0
+    for folder, _, names in os.walk(root):
+        for name in names:
+            if pattern.match(name):
+                with contextlib.suppress(OSError):
+                    os.unlink(os.path.join(folder, name))
+                    removed += 1
+    return removed
+
+
+def _outside_output(items: list[BatchItem], out: str) -> list[BatchItem]:
+    """Drop sources inside the output folder: they are an earlier run's outputs."""
+    if "://" in out and not out.startswith("file://"):
+        root = out.rstrip("/") + "/"
+        return [item for item in items if not item.source.startswith(root)]
+    root_path = os.path.realpath(out.removeprefix("file://"))
+    kept = []
+    for item in items:
+        source = item.source.removeprefix("file://")
+        if (
+            "://" in source
+            or os.path.commonpath([root_path, os.path.realpath(source)]) != root_path
+        ):
+            kept.append(item)
+    return kept
+
+
+def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int, int, bool]:
+    """Start or join Ray; return (workers, threads per worker, whether we started it)."""
+    started = False
+    if not ray.is_initialized():
+        options: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "logging_level": "ERROR",
+        }
+        if address is None:
+            options["num_cpus"] = workers or os.cpu_count() or 1
+        else:
+            options["address"] = address
+        try:
+            ray.init(**options)
+        except (ConnectionError, RuntimeError, ValueError, TimeoutError) as error:
+            where = f"the Ray cluster at {address}" if address else "a local Ray"
+            first = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            raise BackendUnavailableError(f"cannot start {where}: {first}") from None
+        started = True
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    count = max(1, min(workers or cpus, cpus))
+    local_cores = os.cpu_count() or 1
+    threads = max(1, local_cores // count) if address is None else 1
+    return count, threads, started
+
+
+def batch_convert(
+    inputs: Sequence[str],
+    profiles: Sequence[Any],
+    out: str,
+    *,
+    manifests: Sequence[str] = (),
+    address: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    progress: BatchProgress | None = None,
+) -> BatchResult:
+    """Convert many pictures and videos for several profiles, on Ray.
+
+    Parameters
+    ----------
+    inputs
+        Files, folders, globs or manifests (fsspec URLs or local paths):
+        :func:`lfd.batch.items.collect_items`.
+    profiles
+        Profile names (anything :func:`lfd.profiles.resolve_profile` takes) or
+        :class:`lfd.profiles.DisplayProfile` values.
+    out
+        The output folder (a local path or an fsspec URL such as ``s3://bucket/out``).
+    manifests
+        Further manifests (CSV or JSON Lines).
+    address
+        A Ray cluster to join (``ray://host:10001`` or ``host:6379``); None: a local Ray.
+    workers
+        Actors (default: every CPU of the Ray cluster; locally the machine's cores).
+    resume
+        Keep the earlier report's records and remove the temporary files a killed run
+        left; items whose outputs exist are skipped either way.
+    progress
+        Called as ``progress(done, total, elapsed_s)`` after every item.
+
+    Returns
+    -------
+    BatchResult
+        Per-item records (failures included: a bad item never aborts the batch).
+
+    Raises
+    ------
+    BackendUnavailableError
+        Ray is not installed, or the cluster cannot be reached.
+    InputError
+        No inputs, an input that names nothing, a bad manifest, or no profile.
+    ProfileError, ProfileNotFoundError
+        A profile cannot be resolved.
+    """
+    ray = require_ray()
+    from lfd.profiles import resolve_profile
+
+    started = time.perf_counter()
+    if not profiles:
+        raise InputError("give at least one --profile")
+    if workers is not None and workers < 1:
+        raise InputError(f"workers must be at least 1, not {workers}")
+    resolved = [resolve_profile(p) if isinstance(p, str) else p for p in profiles]
+    names = [p.name for p in resolved]
+    if len(set(names)) != len(names):
+        raise InputError(f"a profile is given twice: {', '.join(names)}")
+    items = _outside_output(collect_items(inputs, manifests=manifests), out)
+    if not items:
+        raise InputError("every input is inside the output folder")
+    report = _Report(out, resume)
+    if resume:
+        _remove_stale_temporaries(out)
+    count, threads, we_started = _start_ray(ray, address, workers)
+    count = min(count, len(items))
+    actor_class = ray.remote(num_cpus=1, max_restarts=0)(_Worker)
+    # The profiles go to each actor once (a few kB), never an image.
+    actors = [actor_class.remote(resolved, out, threads) for _ in range(count)]
+    result = BatchResult(workers=count, report=report.url)
+    records: dict[int, dict[str, Any]] = {}
+    pending: dict[Any, tuple[Any, int]] = {}
+    queue = list(enumerate(items))
+    queue.reverse()
+    try:
+        idle = list(actors)
+        while queue or pending:
+            while queue and idle:
+                index, item = queue.pop()
+                actor = idle.pop()
+                pending[actor.convert.remote(item)] = (actor, index)
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                actor, index = pending.pop(ref)
+                try:
+                    record = ray.get(ref)
+                    idle.append(actor)
+                except ray.exceptions.RayError as error:
+                    # The worker died (killed, out of memory): the item fails, a new actor
+                    # takes the dead one's place.
+                    first = str(error).strip().splitlines()[0][:200]
+                    record = {
+                        "source": items[index].source,
+                        "status": "failed",
+                        "stage": "worker",
+                        "reason": f"the worker died: {first}",
+                    }
+                    idle.append(actor_class.remote(resolved, out, threads))
+                records[index] = record
+                report.add(record)
+                if progress is not None:
+                    progress(len(records), len(items), time.perf_counter() - started)
+    finally:
+        report.write()
+        for actor in actors:
+            with contextlib.suppress(Exception):
+                ray.kill(actor)
+        if we_started:
+            ray.shutdown()
+    result.records = [records[index] for index in sorted(records)]
+    result.seconds = time.perf_counter() - started
+    return result
