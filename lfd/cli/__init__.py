@@ -94,6 +94,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "calibrate",
         "Measure a panel's lens (and tone) with a camera.",
     ),
+    "batch": (
+        "lfd.cli.batch",
+        "batch",
+        "Convert many pictures and videos for several panels, on Ray.",
+    ),
 }
 
 
