@@ -99,6 +99,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "batch",
         "Convert many pictures and videos for several panels, on Ray.",
     ),
+    "models": (
+        "lfd.cli.models",
+        "models",
+        "List and fetch the model weights lfd can use (never at conversion time).",
+    ),
 }
 
 
