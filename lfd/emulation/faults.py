@@ -54,6 +54,7 @@ __all__ = [
     "FaultPlan",
     "FaultRule",
     "Firing",
+    "read_spec_text",
 ]
 
 SPEC_VERSION: Final = "1.0"
@@ -122,6 +123,34 @@ LENGTH_HEADER_VARIANTS: Final = ("erased", "zero", "oversize", "truncated", "ove
 """``erased`` 0xFFFFFFFF; ``zero`` 0; ``oversize`` one over the host's 64 KiB bound;
 ``truncated`` half the real length (the JSON is cut); ``overlong`` the real length + 64 (the
 host reads erased padding into the JSON)."""
+
+
+#: Largest emulation spec or fault plan file read, bytes (real ones are under 1 KiB).
+MAX_SPEC_BYTES: Final = 1 << 20
+
+
+def read_spec_text(path: str | Path, what: str) -> str:
+    """The text of a small JSON file naming an emulated panel or its faults.
+
+    Raises
+    ------
+    lfd.errors.InputError
+        Missing, unreadable, not a regular file (refused without blocking on a FIFO), over
+        :data:`MAX_SPEC_BYTES`, or not UTF-8; the message names ``what`` and the file.
+    """
+    from lfd.files import read_regular_file
+
+    try:
+        data = read_regular_file(path, max_bytes=MAX_SPEC_BYTES)
+    except InputError as error:
+        raise InputError(f"cannot read {what}: {error.problem}", path=str(path)) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise InputError(
+            f"{what} is not UTF-8 text (byte {error.start} is 0x{data[error.start]:02x})",
+            path=str(path),
+        ) from None
 
 
 @dataclass(frozen=True, slots=True)
@@ -296,13 +325,15 @@ class FaultPlan:
 
     @classmethod
     def from_file(cls, path: str | Path) -> FaultPlan:
-        """Read a plan from a JSON file (see :meth:`from_dict`)."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise InputError(f"cannot read fault plan: {error.strerror}", path=str(path)) from error
-        return cls.from_json(text, source=str(path))
+        """Read a plan from a JSON file (see :meth:`from_dict`).
+
+        Raises
+        ------
+        lfd.errors.InputError
+            The file is missing, not a regular file (a FIFO is refused, never waited on),
+            over 1 MiB, not UTF-8, or not a valid plan.
+        """
+        return cls.from_json(read_spec_text(path, "fault plan"), source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
         """The plan as a JSON-ready mapping that :meth:`from_dict` reads back."""
@@ -317,12 +348,12 @@ class FaultPlan:
 
         Raises
         ------
-        ValueError
-            Naming the unsupported kinds.
+        lfd.errors.InputError
+            (a ValueError) Naming the unsupported kinds.
         """
         unsupported = sorted(str(kind) for kind in self.kinds - supported)
         if unsupported:
-            raise ValueError(f"{device} cannot inject fault kind(s) {', '.join(unsupported)}")
+            raise InputError(f"{device} cannot inject fault kind(s) {', '.join(unsupported)}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -33,7 +33,13 @@ from firmware_protocols.looking_glass_hid import (
     encode_page_reply,
 )
 from lfd.emulation._link import EmulatedLink
-from lfd.emulation.faults import GEN1_FAULT_KINDS, FaultInjector, FaultKind, FaultPlan
+from lfd.emulation.faults import (
+    GEN1_FAULT_KINDS,
+    FaultInjector,
+    FaultKind,
+    FaultPlan,
+    read_spec_text,
+)
 from lfd.errors import InputError
 
 __all__ = ["EmulatedGen1Panel"]
@@ -128,9 +134,10 @@ class EmulatedGen1Panel:
             If the file cannot be read or is not a JSON object.
         """
         path = Path(path)
+        text = read_spec_text(path, "calibration")
         try:
-            calibration = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            calibration = json.loads(text)
+        except json.JSONDecodeError as error:
             raise InputError(f"cannot load calibration: {error}", path=str(path)) from error
         if not isinstance(calibration, dict):
             raise InputError("calibration file is not a JSON object", path=str(path))

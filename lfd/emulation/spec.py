@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from lfd.emulation.faults import FaultPlan
+from lfd.emulation.faults import FaultPlan, read_spec_text
 from lfd.errors import InputError
 
 __all__ = [
@@ -79,11 +79,7 @@ def parse_emulate_option(text: str) -> EmulatedPanelSpec:
         return EmulatedPanelSpec(protocol=protocol, profile=profile)  # type: ignore[arg-type]
     path = Path(text)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise InputError(
-            f"cannot read emulated panel spec: {error.strerror}", path=str(path)
-        ) from None
+        data = json.loads(read_spec_text(path, "emulated panel spec"))
     except json.JSONDecodeError as error:
         raise InputError(
             f"malformed JSON at line {error.lineno}: {error.msg}", path=str(path)

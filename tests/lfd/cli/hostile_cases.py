@@ -211,7 +211,6 @@ SERIAL_10K = "LKG-P" + "9" * 9995
 PORTRAIT = "lkg-portrait"
 STORE = {"LFD_PROFILE_DIR": "{d}/store"}
 NO_DISPLAY = {"DISPLAY": None, "WAYLAND_DISPLAY": None}
-DEVICE_LAYER = "device layer (hardening part 2): "
 
 # --------------------------------------------------------------------------- cases
 
@@ -1158,8 +1157,6 @@ def _device_cases() -> list[Case]:
             2,
             "utf-8",
             raw_file("spec.json", b"\xff\xfe\x00{"),
-            xfail=DEVICE_LAYER
-            + "lfd/emulation/spec.py read_text raises UnicodeDecodeError (exit 3)",
         ),
         Case(
             "detect-emulate-fault-kind-not-injectable",
@@ -1177,7 +1174,6 @@ def _device_cases() -> list[Case]:
                     }
                 ),
             ),
-            xfail=DEVICE_LAYER + "FaultPlan.check_kinds raises a plain ValueError (exit 3)",
         ),
         Case(
             "emulate-seconds-nan",
@@ -1204,7 +1200,6 @@ def _device_cases() -> list[Case]:
             2,
             "utf-8",
             raw_file("f.json", b"\xff\xfe\x00"),
-            xfail=DEVICE_LAYER + "FaultPlan.from_file read_text raises UnicodeDecodeError (exit 3)",
         ),
         Case(
             "emulate-faults-fifo",
@@ -1213,7 +1208,6 @@ def _device_cases() -> list[Case]:
             "not a regular file",
             fifo("f.json"),
             timeout=20,
-            xfail=DEVICE_LAYER + "FaultPlan.from_file blocks opening a FIFO",
         ),
         Case(
             "emulate-faults-unknown-kind",
