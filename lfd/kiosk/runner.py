@@ -1,8 +1,8 @@
 """The kiosk: a playlist on the panel for months, through edits, broken files and unplugged cables.
 
 Frames are drawn by :class:`lfd.playback.player.Player` (the GPU or CPU interlacer, RGB-D,
-crossfades, the statistics of ``lfd play``). The kiosk hands each :meth:`Player.play` a
-``stop`` event (:class:`_LoopTick`) whose ``is_set()`` the player's frame loop asks on every
+crossfades, the statistics of ``lfd play``). The kiosk hands each :meth:`Player.play` an
+``on_tick`` callback (:class:`_LoopTick`) that the player's frame loop calls on every
 frame of a video and every 50 ms of a still; that call runs the kiosk's housekeeping: it feeds
 the watchdog (:class:`~lfd.kiosk.notify.Heartbeat`), fingerprints the playlist (every
 ``reload_poll_s``), rewrites the statistics file (every ``stats_every_s``) and honours
@@ -31,7 +31,6 @@ never one per frame.
 Public API
 ----------
 - :class:`KioskOptions`, :class:`Kiosk` (:meth:`Kiosk.run`), :class:`ItemRecord`.
-- :class:`WindowedStats`: the player's statistics over the latest frames (bounded memory).
 - :func:`choose_profile`: the profile by the detected panel's serial, else ``--profile``.
 """
 
@@ -46,7 +45,6 @@ import sys
 import threading
 import time
 import warnings
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,7 +64,7 @@ from lfd.kiosk.playlist import (
 from lfd.kiosk.service import write_text_atomically
 from lfd.playback.stats import PlaybackStats
 
-__all__ = ["ItemRecord", "Kiosk", "KioskOptions", "WindowedStats", "choose_profile"]
+__all__ = ["ItemRecord", "Kiosk", "KioskOptions", "choose_profile"]
 
 #: How often the panel's monitor is looked up, seconds (one RandR round trip, ~1 ms).
 MONITOR_POLL_S = 0.25
@@ -75,8 +73,6 @@ MONITOR_POLL_S = 0.25
 WAIT_STEP_S = 0.05
 #: The environment variable that compresses item durations (a testing aid, like --time-scale).
 TIME_SCALE_ENV = "LFD_KIOSK_TIME_SCALE"
-#: Frame times kept for the percentiles and fps of the statistics (the latest ones).
-FRAME_TIME_WINDOW = 10_000
 #: Largest accepted time compression.
 MAX_TIME_SCALE = 10_000.0
 
@@ -284,45 +280,28 @@ class _MonitorWatch:
 # --------------------------------------------------------------------------- the kiosk
 
 
-class WindowedStats(PlaybackStats):
-    """:class:`~lfd.playback.stats.PlaybackStats` over the last :data:`FRAME_TIME_WINDOW`
-    frame times only.
+class _LoopTick:
+    """The ``on_tick`` callback and ``stop`` event handed to :meth:`Player.play`.
 
-    A kiosk presents frames for months; keeping every interval (as one ``lfd play`` does)
-    would grow without bound: 60 fps for 30 days is 155 million of them.
-    """
-
-    def __init__(self, **fields: Any) -> None:
-        super().__init__(**fields)
-        self._intervals_ms = deque(maxlen=FRAME_TIME_WINDOW)  # type: ignore[assignment]
-
-    @property
-    def fps(self) -> float:
-        """Presentation rate over the window, frames per second (0 before two frames)."""
-        total_ms = sum(self._intervals_ms)
-        return len(self._intervals_ms) * 1000.0 / total_ms if total_ms > 0 else 0.0
-
-
-class _LoopTick(threading.Event):
-    """The ``stop`` event handed to :meth:`lfd.playback.player.Player.play`.
-
-    The player asks ``stop.is_set()`` on every iteration of its frame loop (each frame of a
-    video, every 50 ms of a still), so this is where the kiosk's housekeeping runs: the
-    watchdog is fed by the player's own progress, and a hung frame loop stops feeding it.
+    The player calls it on every iteration of its frame loop (each frame of a video, every
+    50 ms of a still), so this is where the kiosk's housekeeping runs: the watchdog is fed
+    by the player's own progress, and a hung frame loop stops feeding it. A stop the
+    housekeeping asks for (a signal, ``--seconds``) sets :attr:`stop`, which ends the item.
     """
 
     def __init__(self, kiosk: Kiosk) -> None:
-        super().__init__()
         self.kiosk = kiosk
+        self.stop = threading.Event()
         self.reason: str | None = None
 
-    def is_set(self) -> bool:
-        if self.reason is None:
-            try:
-                self.kiosk._tick()
-            except _Stop as stop:
-                self.reason = str(stop)
-        return self.reason is not None
+    def __call__(self) -> None:
+        if self.reason is not None:
+            return
+        try:
+            self.kiosk._tick()
+        except _Stop as stop:
+            self.reason = str(stop)
+            self.stop.set()
 
 
 class Kiosk:
@@ -507,7 +486,7 @@ class Kiosk:
             self.log(note)
         # One set of statistics for the whole run, whichever window and player drew.
         if self.stats is None:
-            self.stats = WindowedStats()
+            self.stats = PlaybackStats()
         self.stats.interlacer, self.stats.renderer = player.stats.interlacer, player.stats.renderer
         player.stats = self.stats
         self._window, self._player, self._monitor = window, player, monitor
@@ -613,7 +592,8 @@ class Kiosk:
                     result = self._player.play(
                         source,
                         seconds=self._item_seconds(item, source),
-                        stop=tick,
+                        stop=tick.stop,
+                        on_tick=tick,
                         transition=transition if item.transition.kind == "crossfade" else None,
                     )
                     if result.frames_presented and not shown:

@@ -222,6 +222,7 @@ class Player:
         self.notes: list[str] = []
         self._wanted = interlacer
         self.interlacer = self._choose_interlacer(interlacer)
+        self._on_tick: Callable[[], None] | None = None
         self.stats = PlaybackStats(
             interlacer=self.interlacer, renderer=info.renderer if info else ""
         )
@@ -440,6 +441,8 @@ class Player:
     # -- the loop
 
     def _stop_reason(self, stop: threading.Event | None, wait_s: float) -> str | None:
+        if self._on_tick is not None:
+            self._on_tick()
         self.window.check_monitor()
         reason = self.window.poll(wait_s)
         if reason is not None:
@@ -457,6 +460,7 @@ class Player:
         loop: bool = False,
         stop: threading.Event | None = None,
         transition: float | None = None,
+        on_tick: Callable[[], None] | None = None,
     ) -> ItemResult:
         """Show one media item until it ends, a limit is reached or a stop is asked for.
 
@@ -475,6 +479,11 @@ class Player:
             Set from another thread to end the item (the kiosk's next/quit).
         transition
             Crossfade from the previous item over this many seconds (None or 0: a cut).
+        on_tick
+            Called on every iteration of the frame loop (each frame of a video, each event
+            wait of a still, at most :data:`POLL_S` apart), in this thread, before the stop
+            checks: a kiosk feeds its watchdog here, so a hung loop stops feeding it. An
+            exception it raises ends the item and propagates.
 
         Returns
         -------
@@ -493,6 +502,7 @@ class Player:
         if source.is_video and source.decoder:
             self.stats.decoder = source.decoder
         self.stats.start_item()
+        self._on_tick = on_tick
         self._item_error: str | None = None
         presented_before, dropped_before = self.stats.frames_presented, self.stats.frames_dropped
         with self.window.signals_caught():

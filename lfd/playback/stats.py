@@ -4,6 +4,10 @@ A frame time is the interval between two consecutive presentations (buffer swaps
 milliseconds, measured with :func:`time.perf_counter`; the first presentation of each item
 starts a new series, so the pause between items (opening the next file) is not a frame time.
 
+Memory is bounded: the rate and the percentiles are over the latest
+:data:`FRAME_TIME_WINDOW` frame times (a kiosk presents frames for months: 60 fps for 30
+days is 155 million intervals); the counts are totals.
+
 Public API
 ----------
 - :class:`PlaybackStats`: the running totals (``frames_presented``, ``frames_dropped``,
@@ -15,11 +19,15 @@ from __future__ import annotations
 
 import json
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["PlaybackStats"]
+__all__ = ["FRAME_TIME_WINDOW", "PlaybackStats"]
+
+#: Frame times kept for the rate and the percentiles (the latest ones).
+FRAME_TIME_WINDOW = 10_000
 
 
 @dataclass
@@ -53,8 +61,9 @@ class PlaybackStats:
     renderer: str = ""
     items: int = 0
     last_pts_s: float | None = None
-    _intervals_ms: list[float] = field(default_factory=list, repr=False)
-    _presenting_s: float = field(default=0.0, repr=False)
+    _intervals_ms: deque[float] = field(
+        default_factory=lambda: deque(maxlen=FRAME_TIME_WINDOW), repr=False
+    )
     _last_present: float | None = field(default=None, repr=False)
 
     def start_item(self) -> None:
@@ -66,9 +75,7 @@ class PlaybackStats:
         """Count one presentation at ``now`` (``time.perf_counter()`` seconds)."""
         now = time.perf_counter() if now is None else now
         if self._last_present is not None:
-            interval = now - self._last_present
-            self._intervals_ms.append(interval * 1000.0)
-            self._presenting_s += interval
+            self._intervals_ms.append((now - self._last_present) * 1000.0)
         self._last_present = now
         self.frames_presented += 1
 
@@ -78,10 +85,9 @@ class PlaybackStats:
 
     @property
     def fps(self) -> float:
-        """Achieved presentation rate over the intervals measured, frames per second (0 if none)."""
-        if not self._intervals_ms or self._presenting_s <= 0:
-            return 0.0
-        return len(self._intervals_ms) / self._presenting_s
+        """Achieved presentation rate over the latest frame times, frames per second (0 if none)."""
+        total_ms = sum(self._intervals_ms)
+        return len(self._intervals_ms) * 1000.0 / total_ms if total_ms > 0 else 0.0
 
     def _percentile(self, q: float) -> float:
         if not self._intervals_ms:

@@ -1,39 +1,20 @@
-"""The kiosk's pure parts: bounded frame statistics, change times, the time scale, the next item."""
+"""The kiosk's pure parts: change times, the time scale, the next item."""
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from lfd.errors import InputError
 from lfd.kiosk.playlist import Playlist, PlaylistItem
 from lfd.kiosk.runner import (
-    FRAME_TIME_WINDOW,
     TIME_SCALE_ENV,
-    WindowedStats,
     _change_time,
     _next_index,
     _time_scale,
 )
-from lfd.playback.stats import PlaybackStats
-
-
-def test_windowed_stats_equal_the_plain_ones_over_the_window() -> None:
-    rng = np.random.default_rng(3)
-    times = np.cumsum(rng.uniform(0.005, 0.05, FRAME_TIME_WINDOW + 2500))
-    windowed, plain = WindowedStats(), PlaybackStats()
-    for now in times:
-        windowed.presented(float(now))
-        plain.presented(float(now))
-    assert windowed.frames_presented == plain.frames_presented == len(times)
-    assert len(windowed._intervals_ms) == FRAME_TIME_WINDOW  # bounded
-    recent = np.diff(times)[-FRAME_TIME_WINDOW:] * 1000.0
-    assert windowed.frame_ms_p99 == pytest.approx(np.percentile(recent, 99))
-    assert windowed.frame_ms_p50 == pytest.approx(np.percentile(recent, 50))
-    assert windowed.fps == pytest.approx(len(recent) / (recent.sum() / 1000.0))
 
 
 def test_change_time_is_the_changed_files_mtime_or_now_for_a_removal() -> None:
