@@ -44,6 +44,9 @@ INSTALL_HINT = "pip install 'lfd[batch]'"
 #: Seconds between report rewrites while the batch runs.
 REPORT_EVERY_S = 1.0
 
+#: Environment variables passed on to the workers (fsspec and S3 endpoint/credentials).
+FORWARDED_ENV_PREFIXES = ("AWS_", "FSSPEC_")
+
 #: ``progress(done, total, elapsed_s)``, called after every item.
 BatchProgress = Callable[[int, int, float], None]
 
@@ -287,7 +290,12 @@ def batch_convert(
         _remove_stale_temporaries(out)
     count, threads, we_started = _start_ray(ray, address, workers)
     count = min(count, len(items))
-    actor_class = ray.remote(num_cpus=1, max_restarts=0)(_Worker)
+    # Object-store settings (endpoint, credentials) reach the workers as the driver has them.
+    forwarded = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
+    options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0}
+    if forwarded:
+        options["runtime_env"] = {"env_vars": forwarded}
+    actor_class = ray.remote(**options)(_Worker)
     # The profiles go to each actor once (a few kB), never an image.
     actors = [actor_class.remote(resolved, out, threads) for _ in range(count)]
     result = BatchResult(workers=count, report=report.url)
