@@ -30,4 +30,3 @@ from conversion._numba_cache import configure_numba_cache
 
 # Before any kernel module imports numba: a read-only install needs a writable cache folder.
 configure_numba_cache()
-
