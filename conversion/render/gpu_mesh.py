@@ -20,9 +20,13 @@ Here the same rule is drawn as a **displaced mesh**, in one instanced draw for a
   nearness are interpolated at ``c``, the nearest covering pixel wins and ties go to the
   leftmost. Between blocks ``gl_FragDepth`` and the depth test decide, and ties keep the
   first drawn, also the leftmost.
+- **Edge growth** first (``grow``, default 2): two passes of ``rgbd_grow.frag`` give
+  mixed colour pixels at depth edges the foreground's disparity, as the CPU converter's
+  :func:`conversion.depth.cleanup.grow_foreground` does, so they move with the foreground
+  instead of leaving a fringe on the background.
 - **Disocclusions.** Where no surface covers ``c``, the gap after an unjoined pixel takes
-  the colour of the *farther* of the pair, ``fill_inset`` pixels further from the edge
-  (past the mixed pixel there). The parts of the view outside the source frame repeat the
+  the colour of the *farther* of the pair (``fill_inset`` pixels further from the edge,
+  default 0). The parts of the view outside the source frame repeat the
   row's edge pixel. Fills live in the back half of the depth range, so a fill never covers
   a surface; alpha is 0 there (the hole mask, :meth:`GpuRgbdRenderer.read_holes`). Why
   this fill: the CPU converter's ``layered`` fill shows, in every view, the background
