@@ -181,6 +181,18 @@ def _check_outputs(
     "--rgbd-near", type=click.Choice(["white", "black"]), default="white", show_default=True
 )
 @click.option(
+    "--no-embedded-depth",
+    is_flag=True,
+    help="Ignore depth the photo carries (HEIC depth image, GDepth, Dynamic Depth).",
+)
+@click.option(
+    "--stereo",
+    default=None,
+    metavar="RIGHT|sbs|ou|pair",
+    help="INPUT is the left eye: the right eye's file, sbs/ou (both in INPUT), or pair "
+    "(INPUT is an MPO or spatial HEIF); depth from the pair's disparity.",
+)
+@click.option(
     "--inpaint",
     "inpaint_method",
     type=click.Choice(INPAINT_NAMES),
@@ -229,6 +241,8 @@ def convert(
     rgbd_input: bool,
     rgbd_side: str,
     rgbd_near: str,
+    no_embedded_depth: bool,
+    stereo: str | None,
     inpaint_method: str,
     view_count: int | None,
     depthiness: float,
@@ -250,6 +264,28 @@ def convert(
     started = time.perf_counter()
     image: Any = input_path
     depth: Any = depth_path
+    source_notes: list[str] = []
+    if stereo is not None:
+        if rgbd_input or depth_path is not None:
+            raise InputError("give one of --stereo, --rgbd-input or --depth")
+        from conversion.stereo import stereo_depth
+        from conversion.stereo.pairs import PAIR_LAYOUTS, load_stereo_pair
+        from lfd.files import check_not_input
+
+        if stereo not in (*PAIR_LAYOUTS, "pair"):
+            check_not_input([out_path, preview_path, rgbd_path], [Path(stereo)])
+
+        pair = load_stereo_pair(input_path, None if stereo == "pair" else stereo)
+        depth, source_notes = stereo_depth(pair)
+        image = pair.left
+    elif depth_path is None and not rgbd_input:
+        from conversion.depth.embedded import picture_with_embedded_depth
+
+        picture, embedded, source_notes = picture_with_embedded_depth(
+            input_path, use_depth=not no_embedded_depth
+        )
+        image = input_path if picture is None else picture
+        depth = embedded
     if rgbd_input:
         from conversion.imageio import read_image
         from conversion.inputs import split_rgbd
@@ -282,7 +318,7 @@ def convert(
             preview_path=preview_path,
             rgbd_path=rgbd_path,
         )
-    for note in result.warnings:
+    for note in [*source_notes, *result.warnings]:
         click.echo(f"note     {note}", err=True)
     layout = result.layout
     click.echo(

@@ -61,15 +61,24 @@ def parse_positions(text: str) -> list[float]:
 @click.option(
     "--depth",
     "depth_path",
-    required=True,
+    default=None,
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Depth file: 8/16-bit PNG or TIFF, .npy, or PFM.",
+    help="Depth file: 8/16-bit PNG or TIFF, .npy, or PFM (or --stereo).",
 )
 @click.option(
     "--depth-kind",
     type=click.Choice(DEPTH_KIND_NAMES),
-    required=True,
-    help="What the depth values are.",
+    default=None,
+    help="What the depth values are (needed with --depth).",
+)
+@click.option(
+    "--stereo",
+    "stereo",
+    default=None,
+    metavar="RIGHT|sbs|ou|pair",
+    help="IMAGE is the left eye of a stereo pair: the right eye's file, sbs/ou (both in "
+    "IMAGE), or pair (IMAGE is an MPO or spatial HEIF); positions in baselines (0 = left, "
+    "1 = right).",
 )
 @click.option(
     "--disparity-scale",
@@ -129,9 +138,18 @@ def views(
     out_dir: Path,
     inpaint_method: str,
     depth_invalid: float | None,
+    stereo: str | None,
 ) -> None:
     """Render views of IMAGE from cameras at --positions, with hole masks."""
     import time
+
+    if stereo is not None:
+        if depth_path is not None:
+            raise InputError("give either --stereo or --depth, not both")
+        _stereo_views(image, stereo, parse_positions(positions_text), out_dir, inpaint_method)
+        return
+    if depth_path is None or depth_kind is None:
+        raise InputError("lfd views needs --depth FILE and --depth-kind (or --stereo)")
 
     from conversion.pipeline import render_views
     from conversion.quilt import write_view_folder
@@ -158,4 +176,35 @@ def views(
     holes = float(result.holes.mean()) * 100
     click.echo(f"views    {len(files)} in {out_dir} (view_00.png ..., mask_00.png ...)")
     click.echo(f"holes    {holes:.2f} % of pixels, filled with '{inpaint_method}'")
+    click.echo(f"took     {time.perf_counter() - started:.2f} s")
+
+
+def _stereo_views(
+    image: Path, stereo: str, positions: list[float], out_dir: Path, inpaint_method: str
+) -> None:
+    """``lfd views LEFT --stereo RIGHT|sbs|ou|pair``: views from both eyes' real pixels."""
+    import time
+
+    from conversion.quilt import write_view_folder
+    from conversion.stereo.pairs import load_stereo_pair
+    from conversion.stereo.synthesis import stereo_views
+    from lfd.files import check_not_input
+
+    layout = None if stereo == "pair" else stereo
+    inputs = [image] if layout in (None, "sbs", "ou") else [image, Path(stereo)]
+    check_not_input([], inputs, output_folders=[(out_dir, r"(view|mask)_\d+\.png")])
+    started = time.perf_counter()
+    fill = inpaint_method if inpaint_method in ("none", "telea", "ns") else "telea"
+    result = stereo_views(load_stereo_pair(image, layout), positions, inpaint=fill)
+    files = write_view_folder(out_dir, result.views)
+    write_view_folder(out_dir, result.holes.astype("uint8") * 255, prefix="mask_")
+    notes = list(result.warnings)
+    if fill != inpaint_method:
+        notes.append(f"stereo views fill what neither eye saw with telea, not {inpaint_method}")
+    for note in notes:
+        click.echo(f"note     {note}", err=True)
+    other = float(result.from_other_eye.mean()) * 100
+    holes = float(result.holes.mean()) * 100
+    click.echo(f"views    {len(files)} in {out_dir} (view_00.png ..., mask_00.png ...)")
+    click.echo(f"holes    {other:.2f} % from the other eye, {holes:.2f} % filled with '{fill}'")
     click.echo(f"took     {time.perf_counter() - started:.2f} s")

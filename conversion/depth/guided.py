@@ -1,0 +1,161 @@
+"""Colour-guided depth upsampling: depth edges moved onto the photo's edges.
+
+Embedded phone depth is coarse (Apple: 768x576 for a 4032x3024 photo; Google Lens Blur:
+a blurred, blocky map), so its edges sit a few photo pixels off the real object edges.
+Rendered off-axis, a depth edge that runs outside the object drags background pixels
+along with the foreground, and one that runs inside leaves foreground colour behind on
+the background: both show as horizontal streaks in the outer views.
+
+:func:`refine_depth` upsamples the depth to a working size of the photo, then applies
+the guided filter (He, Sun & Tang 2013) with the colour image as guide: the output is
+locally an affine function of the guide's colour, so depth changes where colour changes.
+A joint-bilateral-like pull alone leaves a soft edge, and a soft depth edge is a
+stretched one in a far view, so a final step snaps each pixel near a depth edge to the
+nearer of the two sides' values (the one its colour is closer to, via the guided
+estimate), keeping edges sharp.
+
+Public API
+----------
+- :func:`refine_depth` ``(values, guide, *, shape=None, radius=None, eps=1e-4) -> NDArray``
+- :data:`MAX_REFINE_SIDE`
+
+References
+----------
+K. He, J. Sun, X. Tang, "Guided Image Filtering", IEEE TPAMI 35(6), 2013 (eq. 5-8).
+OpenCV contrib ``cv2.ximgproc.guidedFilter``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lfd.errors import InputError
+
+__all__ = ["MAX_REFINE_SIDE", "refine_depth"]
+
+#: Longest side of the working resolution, pixels: the converter renders tiles of at
+#: most ~1000 px, so refining a 12 MP photo at full size would cost time for nothing.
+MAX_REFINE_SIDE: int = 1600
+
+
+def working_shape(height: int, width: int, limit: int = MAX_REFINE_SIDE) -> tuple[int, int]:
+    """``(H, W)`` scaled down (aspect kept) so the longest side is at most ``limit``."""
+    scale = min(1.0, limit / max(height, width))
+    return max(1, round(height * scale)), max(1, round(width * scale))
+
+
+def _box(image: NDArray[np.float32], radius: int) -> NDArray[np.float32]:
+    import cv2
+
+    size = 2 * radius + 1
+    return cv2.boxFilter(image, -1, (size, size), borderType=cv2.BORDER_REFLECT)
+
+
+def guided_filter_reference(
+    guide: NDArray[np.float32], source: NDArray[np.float32], radius: int, eps: float
+) -> NDArray[np.float32]:
+    """The grey-guide guided filter, He et al. 2013 eq. 7-8, with plain box means.
+
+    ``guide`` and ``source`` are ``(H, W)`` float32; the window is ``(2r+1)²``.
+    """
+    mean_i = _box(guide, radius)
+    mean_p = _box(source, radius)
+    cov_ip = _box(guide * source, radius) - mean_i * mean_p
+    var_i = _box(guide * guide, radius) - mean_i * mean_i
+    a = cov_ip / (var_i + eps)
+    b = mean_p - a * mean_i
+    return (_box(a, radius) * guide + _box(b, radius)).astype(np.float32)
+
+
+def refine_depth(
+    values: NDArray[np.floating],
+    guide: NDArray[np.uint8],
+    *,
+    shape: tuple[int, int] | None = None,
+    radius: int | None = None,
+    eps: float = 1e-4,
+    snap: bool = True,
+) -> NDArray[np.float32]:
+    """Upsample a depth map to a colour guide and move its edges onto the guide's edges.
+
+    Parameters
+    ----------
+    values
+        ``(h, w)`` depth values in any convention (NaN = unknown: filled from the
+        neighbours first, kept unknown in the output).
+    guide
+        ``(H, W, 3)`` uint8 RGB, the photo the depth belongs to (any size of the same
+        aspect as ``values``).
+    shape
+        Output ``(H', W')``; default :func:`working_shape` of the guide.
+    radius
+        Guided-filter window radius, output pixels; default ``max(2, ceil(2 · H'/h))``:
+        twice the upsampling factor, enough to reach across the depth map's own pixels.
+    eps
+        Guided-filter regularisation on the depth normalised to ``[0, 1]`` (smaller =
+        follows colour more closely; 1e-4 is ~1 % colour contrast).
+    snap
+        Replace each value in a band around depth edges by the nearer of its window's
+        minimum and maximum of the *coarse* upsampled depth: edges stay sharp.
+
+    Returns
+    -------
+    NDArray[np.float32]
+        ``(H', W')`` in the input's units; NaN where the input was unknown.
+
+    Raises
+    ------
+    InputError
+        Wrong shapes or an aspect ratio that differs by more than 2 %.
+    """
+    import cv2
+
+    depth = np.asarray(values, dtype=np.float32)
+    picture = np.asarray(guide)
+    if depth.ndim != 2 or picture.ndim != 3 or picture.shape[2] != 3:
+        raise InputError(f"refine_depth needs (h, w) depth and (H, W, 3) colour, not "
+                         f"{depth.shape} and {picture.shape}")  # fmt: skip
+    depth_aspect = depth.shape[1] / depth.shape[0]
+    picture_aspect = picture.shape[1] / picture.shape[0]
+    if abs(depth_aspect / picture_aspect - 1.0) > 0.02:
+        raise InputError(
+            f"depth {depth.shape[1]}x{depth.shape[0]} and photo {picture.shape[1]}x"
+            f"{picture.shape[0]} differ in aspect ratio: not the same view"
+        )
+    height, width = shape if shape is not None else working_shape(*picture.shape[:2])
+    known = np.isfinite(depth)
+    if not known.any():
+        raise InputError("the depth map has no known value")
+    low, high = float(depth[known].min()), float(depth[known].max())
+    span = high - low if high > low else 1.0
+    unit = np.where(known, (depth - low) / span, 0.0).astype(np.float32)
+    if not known.all():
+        # Unknown cells take the mean of known neighbours (normalised convolution).
+        weight = cv2.blur(known.astype(np.float32), (5, 5))
+        unit = np.where(known, unit, cv2.blur(unit, (5, 5)) / np.maximum(weight, 1e-6))
+    coarse = cv2.resize(unit, (width, height), interpolation=cv2.INTER_LINEAR)
+    interpolation = cv2.INTER_AREA if picture.shape[1] > width else cv2.INTER_LINEAR
+    colour = cv2.resize(picture, (width, height), interpolation=interpolation)
+    factor = max(height / depth.shape[0], width / depth.shape[1])
+    window = radius if radius is not None else max(2, int(np.ceil(2.0 * factor)))
+    grey = cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
+    try:
+        refined = cv2.ximgproc.guidedFilter(colour, coarse, window, eps)
+    except AttributeError:  # OpenCV without contrib: the grey-guide reference
+        refined = guided_filter_reference(grey, coarse, window, eps)
+    if snap:
+        size = 2 * window + 1
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
+        upper = cv2.dilate(coarse, kernel)
+        lower = cv2.erode(coarse, kernel)
+        edge = (upper - lower) > 0.05
+        nearer_upper = np.abs(refined - upper) < np.abs(refined - lower)
+        snapped = np.where(nearer_upper, upper, lower)
+        refined = np.where(edge, snapped, refined)
+    out = (low + np.clip(refined, 0.0, 1.0) * span).astype(np.float32)
+    if not known.all():
+        unknown = cv2.resize((~known).astype(np.uint8), (width, height),
+                             interpolation=cv2.INTER_NEAREST).astype(bool)  # fmt: skip
+        out[unknown] = np.nan
+    return out

@@ -1,0 +1,132 @@
+"""Views between and beyond the two eyes of a stereo pair.
+
+Positions are in units of the pair's baseline: 0 = the left eye, 1 = the right eye,
+0.5 halfway, −0.25 a quarter baseline left of the left eye. Each view is rendered from
+the nearer eye with that eye's disparity (the splatting renderer, z-buffered); the
+disocclusions it leaves are filled first from the *other* eye rendered to the same
+position (real pixels the first eye never saw), and only what neither eye saw is
+inpainted (OpenCV Telea by default).
+
+Public API
+----------
+- :class:`StereoViews`
+- :func:`stereo_views` ``(pair, positions, *, inpaint="telea") -> StereoViews``
+
+References
+----------
+C. Fehn, "Depth-image-based rendering (DIBR), compression and transmission for a new
+approach on 3D-TV", SPIE 5291, 2004 (warping both references, filling from the other).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from conversion.stereo.pairs import StereoPair
+from lfd.errors import InputError
+
+__all__ = ["StereoViews", "stereo_views"]
+
+
+@dataclass(frozen=True, slots=True)
+class StereoViews:
+    """Rendered views of a pair.
+
+    Attributes
+    ----------
+    views
+        ``(N, H, W, 3)`` uint8.
+    holes
+        ``(N, H, W)`` bool: pixels neither eye saw (inpainted).
+    from_other_eye
+        ``(N, H, W)`` bool: disocclusions filled from the other eye's real pixels.
+    disparity
+        ``(H, W)`` float32 left-eye disparity, pixels per baseline.
+    warnings
+        Notes for the user (rectification report, filled depth).
+    """
+
+    views: NDArray[np.uint8]
+    holes: NDArray[np.bool_]
+    from_other_eye: NDArray[np.bool_]
+    disparity: NDArray[np.float32]
+    warnings: tuple[str, ...] = ()
+
+
+def _render(
+    image: NDArray[np.uint8], disparity: NDArray[np.float32], positions: NDArray[np.float64]
+):  # type: ignore[no-untyped-def]
+    from conversion.render import render_views
+
+    return render_views(image, disparity, positions, method="splat", gap=1.0)
+
+
+def stereo_views(
+    pair: StereoPair,
+    positions: Sequence[float] | NDArray[np.floating],
+    *,
+    inpaint: str = "telea",
+) -> StereoViews:
+    """Render views of a stereo pair at positions along its baseline.
+
+    Parameters
+    ----------
+    pair
+        The two eyes (:func:`conversion.stereo.pairs.load_stereo_pair`).
+    positions
+        Camera positions, baseline units (0 = left eye, 1 = right eye), output order.
+    inpaint
+        How pixels neither eye saw are filled: ``"telea"``, ``"ns"`` or ``"none"``.
+
+    Returns
+    -------
+    StereoViews
+
+    Raises
+    ------
+    InputError
+        Not a usable pair (see :func:`conversion.stereo.rectify.check_rectification`),
+        bad positions or an unknown inpaint name.
+    """
+    import cv2
+
+    from conversion.depth.cleanup import fill_unknown_depth, smooth_depth
+    from conversion.stereo.disparity import stereo_disparity
+    from conversion.stereo.rectify import check_rectification
+
+    where = np.atleast_1d(np.asarray(positions, dtype=np.float64))
+    if where.ndim != 1 or where.size == 0 or not np.all(np.isfinite(where)):
+        raise InputError("positions must be a non-empty list of finite numbers")
+    methods = {"telea": cv2.INPAINT_TELEA, "ns": cv2.INPAINT_NS, "none": None}
+    if inpaint not in methods:
+        raise InputError(f"stereo views fill with telea, ns or none, not {inpaint!r}")
+    report = check_rectification(pair.left, pair.right)
+    right = report.right
+    disparity = stereo_disparity(pair.left, right, report.disparity_range)
+    notes = [report.describe()]
+    unknown = float(np.mean(~np.isfinite(disparity.left))) * 100
+    notes.append(f"{unknown:.1f} % of left-eye pixels failed the left-right check (filled)")
+    # The renderer moves a pixel at x to x - p*d; from the right eye the view at p is at
+    # p - 1 (x_R - (p - 1)·d = x_L - p·d), with positive disparity so the z-order holds.
+    left_d = smooth_depth(fill_unknown_depth(disparity.left), size=3)
+    right_d = smooth_depth(fill_unknown_depth(disparity.right), size=3)
+    from_left = _render(pair.left, left_d, where)
+    from_right = _render(right, right_d, where - 1.0)
+    views = np.empty_like(from_left.views)
+    holes = np.zeros_like(from_left.holes)
+    other = np.zeros_like(from_left.holes)
+    for index, position in enumerate(where):
+        primary, secondary = (from_left, from_right) if position <= 0.5 else (from_right, from_left)
+        view = primary.views[index].copy()
+        gap = primary.holes[index]
+        fill = gap & ~secondary.holes[index]
+        view[fill] = secondary.views[index][fill]
+        left_over = gap & secondary.holes[index]
+        if methods[inpaint] is not None and left_over.any():
+            view = cv2.inpaint(view, left_over.astype(np.uint8), 3, methods[inpaint])
+        views[index], holes[index], other[index] = view, left_over, fill
+    return StereoViews(views, holes, other, left_d, tuple(notes))
