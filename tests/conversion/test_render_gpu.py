@@ -31,7 +31,8 @@ RANDOM_PSNR_DB = 60.0
 @pytest.fixture(scope="module")
 def gl_context() -> Iterator[None]:
     """One hidden GL 3.3 core window on a private Xvfb for the whole module."""
-    saved = {key: os.environ.get(key) for key in ("DISPLAY", "LIBGL_ALWAYS_SOFTWARE")}
+    names = ("DISPLAY", "LIBGL_ALWAYS_SOFTWARE", "__GLX_VENDOR_LIBRARY_NAME")
+    saved = {key: os.environ.get(key) for key in names}
     with start_xvfb(64, 64) as server:
         os.environ.update(
             DISPLAY=server.display, LIBGL_ALWAYS_SOFTWARE="1", __GLX_VENDOR_LIBRARY_NAME="mesa"
