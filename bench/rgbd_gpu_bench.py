@@ -145,13 +145,11 @@ class GpuRun:
 
 def gpu_floor_ms(width: int, height: int, repeat: int) -> float:
     """llvmpipe drawing a ``width × height`` RGBA8 quilt from a texture into an FBO, ms."""
+    from importlib import resources
+
     from OpenGL import GL as gl
 
-    vertex = """#version 330 core
-    void main() {
-        vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
-        gl_Position = vec4(p, 0.0, 1.0);
-    }"""
+    vertex = (resources.files("conversion.render") / "shaders" / "fullscreen.vert").read_text()
     fragment = """#version 330 core
     uniform sampler2D quilt;
     out vec4 colour;
