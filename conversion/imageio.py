@@ -17,8 +17,9 @@ top of the picture. Sample values are the file's encoded values (sRGB for ordina
 pictures); nothing is linearised (`looking-glass-notes.md` §4.7).
 
 Writes are atomic: the encoded bytes go to a temporary file in the destination folder
-which is then renamed over the destination (:func:`os.replace`), so a crash never
-leaves half a PNG behind.
+which is then renamed over the destination (:func:`lfd.files.atomic_write_bytes`), so
+a crash never leaves half a PNG behind (the folder is not flushed after each rename:
+a folder of 96 views would pay 96 folder flushes).
 
 PNG files are written by :func:`conversion.png.encode_png` (Up filter, fast deflate),
 every other format by OpenCV.
@@ -326,7 +327,7 @@ def write_image(
     if extension == ".png":
         # Our own encoder takes RGB as it is (no BGR copy) and is 2-5x faster than
         # OpenCV's (conversion.png).
-        atomic_write_bytes(file, encode_png(array))
+        atomic_write_bytes(file, encode_png(array), sync_folder=False)
         return file
     if array.ndim == 2:
         bgr = array
@@ -342,5 +343,5 @@ def write_image(
     ok, encoded = cv2.imencode(extension, np.ascontiguousarray(bgr), params)
     if not ok:
         raise InputError(f"OpenCV could not encode a {extension} image", path=str(file))
-    atomic_write_bytes(file, encoded.tobytes())
+    atomic_write_bytes(file, encoded.tobytes(), sync_folder=False)
     return file

@@ -325,11 +325,15 @@ def atomic_output(path: PathLike) -> Iterator[Path]:
             temporary.unlink()
 
 
-def atomic_write_bytes(path: PathLike, data: bytes) -> Path:
+def atomic_write_bytes(path: PathLike, data: bytes, *, sync_folder: bool = True) -> Path:
     """Write bytes so the file is, at every instant, the old content or the new.
 
     The bytes go to a temporary file in the same folder, are flushed to disk, and the
-    file is renamed over ``path`` (then the folder entry is flushed too, POSIX).
+    file is renamed over ``path``; with ``sync_folder`` the folder entry is flushed too
+    (POSIX), so the rename itself survives a power cut. Without it the file is still
+    never seen half-written, only possibly the old version after a power cut: what
+    writers of many images (a folder of views) choose, one folder flush per file being
+    their largest cost on slow disks.
 
     Returns
     -------
@@ -355,7 +359,8 @@ def atomic_write_bytes(path: PathLike, data: bytes) -> Path:
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(temporary, final)
-        _fsync_folder(final.parent)
+        if sync_folder:
+            _fsync_folder(final.parent)
     except OSError as error:
         temporary.unlink(missing_ok=True)
         raise InputError(f"cannot write: {describe_os_error(error)}", path=str(final)) from None
