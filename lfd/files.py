@@ -118,7 +118,8 @@ def read_regular_file(path: PathLike, *, max_bytes: int = MAX_INPUT_FILE_BYTES) 
         chunks = []
         remaining = max_bytes + 1
         while remaining > 0:
-            chunk = os.read(descriptor, min(remaining, 1 << 24))
+            # The whole file in one read where the OS allows (one buffer, no join copy).
+            chunk = os.read(descriptor, min(remaining, max(info.st_size + 1, 1 << 16)))
             if not chunk:
                 break
             chunks.append(chunk)
