@@ -677,6 +677,14 @@ class GpuRgbdRenderer:
         InputError
             Shapes that differ from each other or from the tile, non-finite disparity,
             bad positions, integer codes without a geometry (as the CPU renderer).
+        BackendUnavailableError
+            The renderer was released.
+
+        Notes
+        -----
+        The caller's draw framebuffer, viewport, program and depth-test switch are
+        restored; blending, scissor test, face culling and dithering are left disabled,
+        and texture units 0–2 hold this renderer's textures.
         """
         gl = _gl()
         if not self._program:
