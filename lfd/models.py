@@ -17,8 +17,10 @@ Rules of a fetch:
   (the ``X-Linked-Etag`` of an LFS file is its sha256; the ETag of a small file is its
   git blob id, ``sha1("blob {size}\\0" + bytes)``). A mismatch removes the file and is
   an :class:`~lfd.errors.InputError`.
-- **Resumable.** huggingface_hub keeps an interrupted download as ``<blob>.incomplete``
-  and continues it with an HTTP ``Range`` request on the next fetch.
+- **Resumable.** An interrupted download stays as ``blobs/<etag>.lfd-partial`` and the
+  next fetch continues it with an HTTP ``Range`` request (huggingface_hub's own
+  download discards partial files, so lfd writes the cache layout itself: blobs named by
+  their ETag, snapshot symlinks, ``refs/<branch>``).
 - ``$HF_ENDPOINT`` picks the server (a mirror, or the test's local server).
 
 Public API
@@ -40,11 +42,13 @@ pinned Small revision and sha256 are those of the Hub's ``model.safetensors`` at
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from lfd.errors import BackendUnavailableError, InputError, TransportError
 
@@ -393,7 +397,6 @@ def fetch_model(
             f"pass --accept-license to fetch it"
         )
     try:
-        import httpx
         import huggingface_hub
         from huggingface_hub import constants
         from huggingface_hub import errors as hub_errors
@@ -402,35 +405,90 @@ def fetch_model(
             "models", hint="pip install 'lfd[ml]'", reason="huggingface_hub is not installed"
         ) from error
     server = (endpoint or os.environ.get("HF_ENDPOINT") or constants.ENDPOINT).rstrip("/")
-    cache = None if cache_dir is None else str(cache_dir)
-    last: Path | None = None
+    # Resolved now, not at huggingface_hub's import, so it is the cache lfd's loaders search.
+    repo_dir = _cache_dir(cache_dir) / ("models--" + spec.repo_id.replace("/", "--"))
+    snapshot: Path | None = None
     for item in spec.files:
         try:
             url = huggingface_hub.hf_hub_url(
                 spec.repo_id, item.path, revision=spec.revision, endpoint=server
             )
             metadata = huggingface_hub.get_hf_file_metadata(url, timeout=timeout, endpoint=server)
-            local = huggingface_hub.hf_hub_download(
-                spec.repo_id,
-                item.path,
-                revision=spec.revision,
-                cache_dir=cache,
-                endpoint=server,
-                etag_timeout=timeout,
-            )
-        except (OSError, ValueError, httpx.HTTPError, hub_errors.HfHubHTTPError) as error:
+            if not metadata.etag or not metadata.commit_hash:
+                raise InputError(f"{server} is not a Hub server (no ETag or X-Repo-Commit)")
+            snapshot = repo_dir / "snapshots" / metadata.commit_hash
+            target = snapshot / item.path
+            if not target.is_file():
+                _download_blob(repo_dir, target, metadata, huggingface_hub)
+        except (OSError, ValueError, hub_errors.HfHubHTTPError, *_http_errors()) as error:
+            if isinstance(error, InputError):
+                raise
             raise TransportError(
                 f"cannot fetch {spec.repo_id}/{item.path}@{spec.revision[:12]} from {server}: "
                 f"{_one_line(error)}",
                 address=server,
             ) from error
-        last = Path(local)
-        _check_file(last, item, metadata.etag, spec)
-    assert last is not None  # a spec has at least one file
-    snapshot = last
-    for _ in Path(spec.files[-1].path).parts:
-        snapshot = snapshot.parent
+        _check_file(target, item, metadata.etag, spec)
+    assert snapshot is not None  # a spec has at least one file
+    if snapshot.name != spec.revision:  # a branch: record which commit it named
+        refs = repo_dir / "refs"
+        refs.mkdir(parents=True, exist_ok=True)
+        temporary = refs / f".{spec.revision}.lfd-tmp"
+        temporary.write_text(snapshot.name, encoding="utf-8")
+        temporary.replace(refs / spec.revision)
     return snapshot
+
+
+def _download_blob(repo_dir: Path, target: Path, metadata: Any, huggingface_hub: Any) -> None:
+    """Download one file into the cache's blob store and link it from the snapshot.
+
+    The partial download persists as ``blobs/<etag>.lfd-partial`` (appended chunk by
+    chunk), so a fetch that was killed or lost its connection continues with an HTTP
+    ``Range`` request next time. Layout as huggingface_hub's ("Manage the cache").
+    """
+    from huggingface_hub.file_download import http_get
+    from huggingface_hub.utils import build_hf_headers
+
+    blobs = repo_dir / "blobs"
+    blobs.mkdir(parents=True, exist_ok=True)
+    blob = blobs / metadata.etag
+    if not blob.is_file():
+        partial = blobs / f"{metadata.etag}.lfd-partial"
+        done = partial.stat().st_size if partial.is_file() else 0
+        if metadata.size is not None and done > metadata.size:
+            partial.unlink()
+            done = 0
+        headers = build_hf_headers()
+        headers["Accept-Encoding"] = "identity"
+        with partial.open("ab") as stream:
+            http_get(
+                metadata.location,
+                stream,
+                resume_size=done,
+                headers=headers,
+                expected_size=metadata.size,
+                displayed_filename=target.name,
+            )
+        partial.replace(blob)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    link = target.with_name(f".{target.name}.lfd-tmp")
+    link.unlink(missing_ok=True)
+    link.symlink_to(os.path.relpath(blob, target.parent))
+    link.replace(target)
+
+
+def _http_errors() -> tuple[type[BaseException], ...]:
+    """The HTTP client's error base of the installed huggingface_hub (httpx, httpx2, requests)."""
+    found: list[type[BaseException]] = []
+    for module_name in ("httpx2", "httpx", "requests"):
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError:
+            continue
+        base = getattr(module, "HTTPError", None) or getattr(module, "RequestException", None)
+        if isinstance(base, type) and issubclass(base, BaseException):
+            found.append(base)
+    return tuple(found)
 
 
 def _one_line(error: BaseException) -> str:

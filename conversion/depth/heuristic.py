@@ -36,8 +36,8 @@ __all__ = ["GUESS_WARNING", "estimate"]
 
 GUESS_WARNING = (
     "heuristic depth: a rough guess (centre-weighted foreground over a ground-plane "
-    "gradient), not a measurement; give a depth map (--depth FILE) or install a depth "
-    "model (pip install 'lfd[ml]') for real depth"
+    "gradient), not a measurement; give a depth map (--depth FILE), or fetch a depth "
+    "model once for real depth: pip install 'lfd[ml]' && lfd models fetch depth-anything-v2-small"
 )
 
 
