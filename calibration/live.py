@@ -527,8 +527,17 @@ class LiveResult:
 
 
 def _settled(previous: CalibrationResult, current: CalibrationResult) -> bool:
-    """The pass moved pitch, angle and centre by less than 2σ of its own uncertainty."""
-    a, b, sd = previous.estimate, current.estimate, current.uncertainty
+    """The pass moved pitch, angle and centre by less than 2σ of its own uncertainty.
+
+    The camera's position (from the markers) is the same for every pass, so its share of
+    the uncertainty (``viewpoint_uncertainty``) cannot hide a pass's move and is left out.
+    """
+    a, b = previous.estimate, current.estimate
+    position = current.viewpoint_uncertainty
+    sd = {
+        key: math.sqrt(max(value**2 - position.get(key, 0.0) ** 2, 0.0))
+        for key, value in current.uncertainty.items()
+    }
     dc = abs((b.center - a.center + 0.5) % 1.0 - 0.5)
     return (
         abs(b.pitch - a.pitch) < 2 * sd["pitch"]
