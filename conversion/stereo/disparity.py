@@ -128,8 +128,13 @@ def stereo_disparity(
             f"the pair's disparity spans {count} px at {size[0]}x{size[1]} (at most {MAX_RANGE}): "
             "the eyes are too far apart for this picture"
         )
-    grey_l = cv2.cvtColor(small_l, cv2.COLOR_RGB2GRAY)
-    grey_r = cv2.cvtColor(small_r, cv2.COLOR_RGB2GRAY)
+    # SGBM leaves the first minDisparity + numDisparities columns unmatched (and the
+    # right matcher the last ones): pad both sides so every real column gets a value.
+    pad = max(0, low + count, -low)
+    padded_l = cv2.copyMakeBorder(small_l, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
+    padded_r = cv2.copyMakeBorder(small_r, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
+    grey_l = cv2.cvtColor(padded_l, cv2.COLOR_RGB2GRAY)
+    grey_r = cv2.cvtColor(padded_r, cv2.COLOR_RGB2GRAY)
     matcher_l = _matcher(low, count, 1)
     fixed_l = matcher_l.compute(grey_l, grey_r)
     try:
@@ -152,10 +157,14 @@ def stereo_disparity(
         wls = ximgproc.createDisparityWLSFilter(matcher_l)
         wls.setLambda(wls_lambda)
         wls.setSigmaColor(wls_sigma)
-        filtered_l = wls.filter(fixed_l, small_l, disparity_map_right=fixed_r).astype(np.float32)
+        filtered_l = wls.filter(fixed_l, padded_l, disparity_map_right=fixed_r).astype(np.float32)
         filtered_l /= 16.0
     else:
         filtered_l = disparity_l
+    crop = slice(pad, pad + size[0])
+    invalid_l, invalid_r, disparity_l, disparity_r, filtered_l = (
+        a[:, crop] for a in (invalid_l, invalid_r, disparity_l, disparity_r, filtered_l)
+    )
     columns = np.arange(size[0], dtype=np.float32)[None, :]
     # Left-right check: a left pixel whose match in the right eye does not point back at
     # it is occluded (seen by one eye only) or mismatched.

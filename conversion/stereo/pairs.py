@@ -152,6 +152,12 @@ def load_stereo_pair(
             read_heif_picture(file, 0), read_heif_picture(file, 1), f"{file.name} (spatial HEIF)"
         )
     frames = _mpo_frames(data, name)
+    if frames is None and data[:2] == b"\xff\xd8":
+        raise InputError(
+            "this JPEG holds one image, not a stereo pair (an MPO holds two); give "
+            "--stereo sbs, ou or the right eye",
+            path=name,
+        )
     if frames is None:
         raise InputError(
             "not a stereo file (an MPO or a spatial HEIF); give --stereo sbs, ou or the right eye",
