@@ -279,15 +279,13 @@ class Player:
         """Render an RGB-D frame's views on the GPU into a quilt texture; attach it to ``slot``.
 
         The frame is split (depth = the grey half's green channel, inverted when black is
-        near), cropped to the tile aspect about its centre (the converter's ``cover`` fit)
-        and resized to the profile's tile size (area filter shrinking, bilinear enlarging;
-        depth codes nearest, so no new depths appear at edges), then
+        near) and brought to the profile's tile size exactly as the converter does it
+        (:func:`conversion.render.gpu_mesh.fit_frame`: the ``cover`` crop, the area filter
+        for colour, the nearest surface of each footprint for depth), then
         :class:`conversion.render.gpu_mesh.GpuRgbdRenderer` draws the converter's camera rig
         (:func:`conversion.render.gpu_mesh.rgbd_geometry`).
         """
-        import cv2
-
-        from conversion.render.gpu_mesh import GpuRgbdRenderer, rgbd_geometry
+        from conversion.render.gpu_mesh import GpuRgbdRenderer, fit_frame, rgbd_geometry
 
         if self._rgbd_geometry is None:
             self._rgbd_geometry = rgbd_geometry(self.profile)
@@ -297,13 +295,7 @@ class Player:
             preset.columns, preset.rows, geometry.tile_width, geometry.tile_height, preset.aspect
         )
         colour, codes = _split_rgbd_codes(rgb, source.rgbd_side or "right", source.rgbd_near)
-        tile = (geometry.tile_width, geometry.tile_height)
-        colour, codes = _cover(colour, preset.aspect), _cover(codes, preset.aspect)
-        shrink = colour.shape[1] > tile[0]
-        colour = cv2.resize(
-            colour, tile, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-        )
-        codes = cv2.resize(codes, tile, interpolation=cv2.INTER_NEAREST)
+        colour, codes = fit_frame(colour, codes, geometry)
         renderer = self._rgbd_renderers.get(slot)
         if renderer is None or renderer.layout != layout:
             if renderer is not None:
@@ -312,7 +304,7 @@ class Player:
         renderer.render(
             np.ascontiguousarray(colour), np.ascontiguousarray(codes), geometry=geometry
         )
-        self._gpu_pass.attach(renderer.quilt_texture, layout, slot, bottom_up=False)
+        self._gpu_pass.attach(renderer.quilt_texture, layout, slot, bottom_up=renderer.bottom_up)
 
     def _cpu_panel(self, quilt: NDArray[np.uint8], layout: Any) -> NDArray[np.uint8]:
         from conversion.interlace import interlace
@@ -697,20 +689,6 @@ def _split_rgbd_codes(
     colour, depth = (second, first) if depth_side == "left" else (first, second)
     codes = depth[:, :, 1]  # grey: every channel holds the code (green has most bits in YUV)
     return colour, (255 - codes if near == "black" else codes)
-
-
-def _cover(image: NDArray[np.uint8], aspect: float) -> NDArray[np.uint8]:
-    """Crop about the centre to a view aspect (width / height; the converter's ``cover`` fit)."""
-    height, width = image.shape[:2]
-    if abs(width / height / aspect - 1.0) < 1e-3:
-        return image
-    if width / height > aspect:
-        new_width = max(1, round(height * aspect))
-        left = (width - new_width) // 2
-        return image[:, left : left + new_width]
-    new_height = max(1, round(width / aspect))
-    top = (height - new_height) // 2
-    return image[top : top + new_height]
 
 
 def _rgb_of(frame: MediaFrame) -> NDArray[np.uint8]:

@@ -204,9 +204,7 @@ def test_rgbd_input_shows_the_converters_views(server: XvfbServer, tmp_path: Pat
 def test_rgbd_on_the_gpu_interlaces_the_gpu_renderers_views(
     server: XvfbServer, tmp_path: Path
 ) -> None:
-    import cv2
-
-    from conversion.render.gpu_mesh import GpuRgbdRenderer, rgbd_geometry
+    from conversion.render.gpu_mesh import GpuRgbdRenderer, fit_frame, rgbd_geometry
 
     profile = small_profile()
     frame = rgbd_frame(36, 24, 41)  # colour 36x24: cropped to the 0.75 view aspect, 18x24
@@ -217,11 +215,12 @@ def test_rgbd_on_the_gpu_interlaces_the_gpu_renderers_views(
         player.play(open_media(path, panel_size=PANEL_SIZE), frames=1)
         captured = player.capture()
         player.release()
-        # The same frame by hand: crop the centre 18 columns, resize to the 16x16 tiles.
-        colour = cv2.resize(frame[:, 9:27], (16, 16), interpolation=cv2.INTER_AREA)
-        codes = cv2.resize(frame[:, 36 + 9 : 36 + 27, 1], (16, 16), interpolation=cv2.INTER_NEAREST)
+        # The same frame by hand: split, fitted to the 16x16 tiles as the converter does.
+        geometry = rgbd_geometry(profile)
+        colour, codes = fit_frame(frame[:, :36], frame[:, 36:, 1], geometry)
+        assert colour.shape == (16, 16, 3)
         renderer = GpuRgbdRenderer(LAYOUT)
-        renderer.render(colour, codes, geometry=rgbd_geometry(profile))
+        renderer.render(colour, codes, geometry=geometry)
         quilt = renderer.read_quilt()
         renderer.release()
     expected = interlace_reference(quilt, render_parameters(profile), LAYOUT)
