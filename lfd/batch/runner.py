@@ -102,11 +102,9 @@ class BatchResult:
 
 
 class _Worker:
-    """A Ray actor: converts items one at a time with the profiles it was given."""
+    """A Ray actor: converts items one at a time, for the profiles and folder of each call."""
 
-    def __init__(self, profiles: Sequence[Any], out: str, threads: int) -> None:
-        self.profiles = list(profiles)
-        self.out = out
+    def __init__(self, threads: int) -> None:
         # Two workers on two cores each using two numba/OpenCV threads would fight.
         import cv2
         import numba
@@ -114,10 +112,51 @@ class _Worker:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         cv2.setNumThreads(threads)
 
-    def convert(self, item: BatchItem) -> dict[str, Any]:
+    def convert(self, item: BatchItem, profiles: Sequence[Any], out: str) -> dict[str, Any]:
         from lfd.batch.work import convert_item
 
-        return convert_item(item, self.profiles, self.out)
+        return convert_item(item, profiles, out)
+
+
+#: Warm actors kept between batches of one process while its Ray runs: key and actors.
+_pool: dict[str, Any] = {}
+
+
+def _actor_class(ray: Any) -> tuple[Any, dict[str, str]]:
+    """The actor class, and the environment forwarded to it."""
+    # Object-store settings (endpoint, credentials) reach the workers as the driver has them.
+    forwarded = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
+    options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0}
+    if forwarded:
+        options["runtime_env"] = {"env_vars": forwarded}
+    return ray.remote(**options)(_Worker), forwarded
+
+
+def _actors(ray: Any, count: int, threads: int) -> list[Any]:
+    """``count`` actors, reusing the warm ones an earlier batch of this process left."""
+    actor_class, forwarded = _actor_class(ray)
+    key = json.dumps([ray.get_runtime_context().get_job_id(), threads, forwarded])
+    if _pool.get("key") != key:
+        for actor in _pool.get("actors", []):
+            with contextlib.suppress(Exception):
+                ray.kill(actor)
+        _pool.update(key=key, actors=[])
+    actors: list[Any] = _pool["actors"]
+    while len(actors) < count:
+        actors.append(actor_class.remote(threads))
+    return actors[:count]
+
+
+def _replace_actor(ray: Any, dead: Any, threads: int) -> Any:
+    """A fresh actor in the place of one that died."""
+    actors: list[Any] = _pool.get("actors", [])
+    with contextlib.suppress(Exception):
+        ray.kill(dead)
+    if dead in actors:
+        actors.remove(dead)
+    fresh = _actor_class(ray)[0].remote(threads)
+    actors.append(fresh)
+    return fresh
 
 
 class _Report:
@@ -290,14 +329,9 @@ def batch_convert(
         _remove_stale_temporaries(out)
     count, threads, we_started = _start_ray(ray, address, workers)
     count = min(count, len(items))
-    # Object-store settings (endpoint, credentials) reach the workers as the driver has them.
-    forwarded = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
-    options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0}
-    if forwarded:
-        options["runtime_env"] = {"env_vars": forwarded}
-    actor_class = ray.remote(**options)(_Worker)
-    # The profiles go to each actor once (a few kB), never an image.
-    actors = [actor_class.remote(resolved, out, threads) for _ in range(count)]
+    actors = _actors(ray, count, threads)
+    # The profiles go to the object store once per batch (a few kB), never an image.
+    profiles_ref = ray.put(resolved)
     result = BatchResult(workers=count, report=report.url)
     records: dict[int, dict[str, Any]] = {}
     pending: dict[Any, tuple[Any, int]] = {}
@@ -309,7 +343,7 @@ def batch_convert(
             while queue and idle:
                 index, item = queue.pop()
                 actor = idle.pop()
-                pending[actor.convert.remote(item)] = (actor, index)
+                pending[actor.convert.remote(item, profiles_ref, out)] = (actor, index)
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 actor, index = pending.pop(ref)
@@ -326,17 +360,15 @@ def batch_convert(
                         "stage": "worker",
                         "reason": f"the worker died: {first}",
                     }
-                    idle.append(actor_class.remote(resolved, out, threads))
+                    idle.append(_replace_actor(ray, actor, threads))
                 records[index] = record
                 report.add(record)
                 if progress is not None:
                     progress(len(records), len(items), time.perf_counter() - started)
     finally:
         report.write()
-        for actor in actors:
-            with contextlib.suppress(Exception):
-                ray.kill(actor)
         if we_started:
+            _pool.clear()
             ray.shutdown()
     result.records = [records[index] for index in sorted(records)]
     result.seconds = time.perf_counter() - started
