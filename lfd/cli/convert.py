@@ -69,8 +69,25 @@ def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
         bar.stop()
 
 
+def _title_card(
+    text: str, background: Path | None, profile_name: str
+) -> tuple[Any, Any, list[str]]:
+    """The title card's picture and depth, at the display's view aspect (nothing cropped)."""
+    from conversion.imageio import read_image
+    from conversion.text_card import text_card
+    from lfd.profiles import resolve_profile
+
+    aspect = resolve_profile(profile_name).viewing.quilt.aspect
+    height = 2048
+    picture = None if background is None else read_image(background, alpha="drop")
+    card = text_card(text, width=max(16, round(height * aspect)), height=height,
+                     background=picture)  # fmt: skip
+    lines = " / ".join(card.lines)
+    return card.image, card.depth, [f"title card: {len(card.lines)} line(s) ({lines})"]
+
+
 def _check_outputs(
-    input_path: Path,
+    input_path: Path | None,
     depth_path: Path | None,
     profile_name: str,
     out_path: Path,
@@ -116,7 +133,18 @@ def _check_outputs(
 
 
 @click.command(cls=RoutesVideo)  # a video INPUT goes to lfd/cli/convert_video.py
-@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument(
+    "input_path",
+    metavar="[INPUT]",
+    required=False,
+    type=click.Path(dir_okay=False, path_type=Path),
+)
+@click.option(
+    "--text",
+    "card_text",
+    default=None,
+    help="Make a 3D title card of this text (INPUT, if given, is its background picture).",
+)
 @click.option(
     "--profile",
     "profile_name",
@@ -229,7 +257,8 @@ def _check_outputs(
     help="Also write an RGB-D image.",
 )
 def convert(
-    input_path: Path,
+    input_path: Path | None,
+    card_text: str | None,
     profile_name: str,
     out_path: Path,
     quilt_path: Path | None,
@@ -255,6 +284,12 @@ def convert(
 
     if rgbd_input and depth_path is not None:
         raise InputError("give either --rgbd-input or --depth, not both")
+    if card_text is not None:
+        if rgbd_input or depth_path is not None or stereo is not None:
+            raise InputError("--text makes its own depth: drop --depth, --rgbd-input, --stereo")
+        depth_kind, depth_invalid = "inverse", None
+    elif input_path is None:
+        raise InputError('give a picture (INPUT) or a title card text (--text "...")')
     _check_outputs(input_path, depth_path, profile_name, out_path, quilt_path, views_dir,
                    preview_path, rgbd_path)  # fmt: skip
     # The pipeline (numba kernels) loads only once the arguments are known to be good.
@@ -265,7 +300,9 @@ def convert(
     image: Any = input_path
     depth: Any = depth_path
     source_notes: list[str] = []
-    if stereo is not None:
+    if card_text is not None:
+        image, depth, source_notes = _title_card(card_text, input_path, profile_name)
+    elif stereo is not None:
         if rgbd_input or depth_path is not None:
             raise InputError("give one of --stereo, --rgbd-input or --depth")
         from conversion.stereo import stereo_depth
