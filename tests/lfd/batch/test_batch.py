@@ -10,7 +10,7 @@ import pytest
 
 from lfd.cli import main
 from lfd.errors import InputError
-from tests.lfd.batch.conftest import write_picture
+from tests.lfd.batch.helpers import write_picture
 
 
 def _batch(inputs: list[str], profiles: list[Path], out: str | Path, **options: object):
