@@ -296,6 +296,10 @@ def chart(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def _print(rows: list[dict[str, Any]], quality_rows: list[dict], speeds: dict[str, float]) -> None:
+    if not rows:
+        for key, value in speeds.items():
+            print(f"- {key}: {value:.2f}")
+        return
     print(
         "| clip | setting | fps | input ×10⁻³ | centre | outer, input flow | outer, own flow "
         "| outer own / input | across views |"
@@ -374,10 +378,11 @@ def main(argv: list[str] | None = None) -> int:
                 np.mean([psnr(a, b) for a, b in zip(r["_views"], truth, strict=True)])
             )
     quality_rows = quality(12 if args.quick else 24)
+    _print(rows, quality_rows, {})  # printed before the slow speed part, which may fail alone
     speeds = (
         {} if args.skip_speed or not clip.is_file() else speed(clip, 1.0 if args.quick else 2.0)
     )
-    _print(rows, quality_rows, speeds)
+    _print([], [], speeds)
     for r in rows:
         if "psnr_vs_exact_depth" in r:
             print(f"- monocular-like depth, {r['setting']}: views {r['psnr_vs_exact_depth']:.2f} dB "
