@@ -117,8 +117,9 @@ def test_manifests_carry_depth_and_per_item_settings(
 def test_an_s3_compatible_server_in_and_out(
     ray_session: object, tmp_path: Path, profiles: list[Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    boto3 = pytest.importorskip("boto3", reason="moto[server] brings boto3 (the batch test extra)")
-    from moto.server import ThreadedMotoServer
+    reason = "moto[server] is the batch-test extra: pip install 'lfd[batch-test]'"
+    boto3 = pytest.importorskip("boto3", reason=reason)
+    ThreadedMotoServer = pytest.importorskip("moto.server", reason=reason).ThreadedMotoServer
 
     server = ThreadedMotoServer(ip_address="127.0.0.1", port=0)
     server.start()
