@@ -420,17 +420,22 @@ def _check_told_viewpoint(
     off = math.hypot((ox - tx) / max(sx, 1e-9), (oy - ty) / max(sy, 1e-9))
     far = pose.focal_source != "nominal distance" and abs(distance - told_distance) > 4 * sd
     if off > 4 or far:
-        measured = (
-            f"{distance:.0f} ± {sd:.0f} mm"
-            if pose.focal_source != "nominal distance"
-            else ("its distance not measurable")
-        )
+        if pose.focal_source == "nominal distance":
+            where = (
+                f"offset {ox:.0f} ± {sx:.0f}, {oy:.0f} ± {sy:.0f} mm if it stood at the told "
+                f"{told_distance:.0f} mm (the distance itself needs the focal length)"
+            )
+        else:
+            where = (
+                f"offset {ox:.0f} ± {sx:.0f}, {oy:.0f} ± {sy:.0f} mm, distance "
+                f"{distance:.0f} ± {sd:.0f} mm"
+            )
         raise CalibrationError(
-            f"the markers put the camera at offset {ox:.0f} ± {sx:.0f}, {oy:.0f} ± {sy:.0f} mm "
-            f"({measured}), not at the told offset {tx:g}, {ty:g} mm, distance "
-            f"{told_distance:.0f} mm",
-            hint="pass where the camera really stood (--camera-offset, --camera-distance), or "
-            "leave them out to have it estimated from the markers",
+            f"the markers put the camera at {where}, not at the told offset {tx:g}, {ty:g} "
+            f"mm, distance {told_distance:.0f} mm",
+            hint="pass where the camera really stood (--camera-offset X Y, --camera-distance "
+            "MM), or photograph from the nominal position: on the normal through the "
+            "panel's centre",
         )
 
 
