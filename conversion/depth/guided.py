@@ -34,9 +34,10 @@ from lfd.errors import InputError
 
 __all__ = ["MAX_REFINE_SIDE", "refine_depth"]
 
-#: Longest side of the working resolution, pixels: the converter renders tiles of at
-#: most ~1000 px, so refining a 12 MP photo at full size would cost time for nothing.
-MAX_REFINE_SIDE: int = 1600
+#: Longest side of the working resolution, pixels: the Portrait renders 420x560 tiles,
+#: so refining a 12 MP photo at full size would cost time for nothing (1024: 0.17 s for
+#: the Lens Blur photo against 0.7 s at 1600, measured under load).
+MAX_REFINE_SIDE: int = 1024
 
 
 def working_shape(height: int, width: int, limit: int = MAX_REFINE_SIDE) -> tuple[int, int]:

@@ -171,6 +171,11 @@ def check_rectification(left: NDArray[np.uint8], right: NDArray[np.uint8]) -> Re
             "the two images are not a usable stereo pair"
         )
     dx = points_l[:, 0] - points_r[:, 0]
+    # Repeated texture matches a whole period away (Middlebury Bowling1: −360 px among
+    # 6..81 px): drop horizontal outliers by the median absolute deviation.
+    centre = float(np.median(dx))
+    deviation = 1.4826 * float(np.median(np.abs(dx - centre)))
+    dx = dx[np.abs(dx - centre) <= max(5.0 * deviation, 0.05 * width)]
     low, high = (float(v) for v in np.percentile(dx, [1, 99]))
     if np.mean(dx < 0) > 0.95 and high < 0:
         raise InputError(
