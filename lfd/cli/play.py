@@ -151,9 +151,9 @@ def play(
     monitors = list_monitors()
     chosen = None
     if display == "auto" and panel is not None:
-        from lfd.cli.show import _panel_monitor_name
+        from lfd.output.screens import panel_monitor_name
 
-        chosen = _panel_monitor_name(panel, monitors)
+        chosen = panel_monitor_name(panel, monitors)
     monitor = select_monitor(monitors, chosen or display, image_size=panel_size)
     if monitor.size != panel_size:
         raise InputError(
@@ -187,7 +187,7 @@ def play(
 
 def _resolve_profile(profile_name: str | None, emulate: tuple[str, ...]) -> tuple[Any, Any]:
     """The profile to play for and the detected panel (None when --profile names one)."""
-    from lfd.cli.show import _detected_panel
+    from lfd.cli._panels import detected_panel
     from lfd.profiles import resolve_profile
 
     if profile_name is not None and profile_name != "detected":
@@ -196,7 +196,7 @@ def _resolve_profile(profile_name: str | None, emulate: tuple[str, ...]) -> tupl
 
             attach_emulated_panels(emulate)
         return resolve_profile(profile_name), None
-    panel = _detected_panel(emulate, required=True)
+    panel = detected_panel(emulate, required=True)
     assert panel is not None
     return panel.reading.profile, panel
 

@@ -71,8 +71,14 @@ def show(
     SIGINT/SIGTERM, or --seconds elapse.
     """
     # Heavy modules (numpy, OpenCV, GLFW, PyOpenGL) load only when the command runs.
+    from lfd.cli._panels import detected_panel
     from lfd.output.image import load_panel_image, prepare_panel_image
-    from lfd.output.screens import list_monitors, require_graphical_session, select_monitor
+    from lfd.output.screens import (
+        list_monitors,
+        panel_monitor_name,
+        require_graphical_session,
+        select_monitor,
+    )
     from lfd.output.window import PanelWindow, StopReason, show_image
 
     require_graphical_session()
@@ -83,7 +89,7 @@ def show(
         display == "auto" or profile_name == "detected" or (is_quilt and profile_name is None)
     )
     panel = (
-        _detected_panel(
+        detected_panel(
             emulate, required=profile_name == "detected" or (is_quilt and profile_name is None)
         )
         if wants_panel
@@ -98,7 +104,7 @@ def show(
         panel_image = prepare_panel_image(image, profile_name)
     height, width = panel_image.shape[:2]
     monitors = list_monitors()
-    chosen = _panel_monitor_name(panel, monitors) if display == "auto" else None
+    chosen = panel_monitor_name(panel, monitors) if display == "auto" else None
     monitor = select_monitor(monitors, chosen or display, image_size=(width, height))
 
     def announce(window: PanelWindow) -> None:
@@ -120,43 +126,3 @@ def show(
         path=str(image),
     )
     return 130 if reason is StopReason.SIGINT else 0
-
-
-def _detected_panel(emulate: tuple[str, ...], *, required: bool):  # -> DetectedPanel | None
-    """The one attached panel (read, with its monitor match), or None when there is none."""
-    from lfd.device import detect_panels
-    from lfd.emulation.spec import attach_emulated_panels
-    from lfd.errors import DeviceNotFoundError
-
-    attach_emulated_panels(emulate)
-    panels = [p for p in detect_panels() if p.reading is not None]
-    if len(panels) > 1:
-        names = ", ".join(f"{p.reading.profile.identity.serial} ({p.url})" for p in panels)
-        raise DeviceNotFoundError(
-            f"several panels are attached ({names}): choose one with --profile SERIAL and --display NAME"
-        )
-    if not panels and required:
-        raise DeviceNotFoundError(
-            "no panel detected to interlace the quilt for: pass --profile (a file, serial or model id)"
-        )
-    return panels[0] if panels else None
-
-
-def _panel_monitor_name(panel, monitors) -> str | None:  # type: ignore[no-untyped-def]
-    """The window-placement monitor whose geometry (or name) equals the detected panel's monitor."""
-    match = getattr(panel, "monitor", None)
-    if match is None or match.monitor is None:
-        return None
-    geometry = match.monitor.geometry
-    for monitor in monitors:
-        if geometry is not None and (monitor.x, monitor.y, monitor.width, monitor.height) == (
-            geometry.x,
-            geometry.y,
-            geometry.width,
-            geometry.height,
-        ):
-            return monitor.name
-    for monitor in monitors:
-        if monitor.name == match.monitor.name:
-            return monitor.name
-    return None

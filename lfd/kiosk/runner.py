@@ -810,20 +810,13 @@ def _one_line(error: BaseException) -> str:
 
 
 def _panel_monitor_name(panel: Any) -> str | None:
-    """The placement monitor (RandR) with the detected panel's output geometry, else its name."""
-    match = getattr(panel, "monitor", None)
-    output = getattr(match, "monitor", None)
+    """The placement monitor (RandR) showing the detected panel's output, else the output's name.
+
+    The output's name is what the kiosk waits for while that monitor is away.
+    """
+    from lfd.output.screens import list_randr_monitors, panel_monitor_name
+
+    output = getattr(getattr(panel, "monitor", None), "monitor", None)
     if output is None:
         return None
-    from lfd.output.screens import list_randr_monitors
-
-    geometry = getattr(output, "geometry", None)
-    for monitor in list_randr_monitors() or []:
-        if geometry is not None and (monitor.x, monitor.y, monitor.width, monitor.height) == (
-            geometry.x,
-            geometry.y,
-            geometry.width,
-            geometry.height,
-        ):
-            return str(monitor.name)
-    return getattr(output, "name", None)
+    return panel_monitor_name(panel, list_randr_monitors() or []) or getattr(output, "name", None)

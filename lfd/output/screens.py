@@ -48,6 +48,7 @@ __all__ = [
     "list_glfw_monitors",
     "list_monitors",
     "list_randr_monitors",
+    "panel_monitor_name",
     "require_graphical_session",
     "select_monitor",
 ]
@@ -342,6 +343,39 @@ def list_monitors() -> list[Monitor]:
 
 
 # --------------------------------------------------------------------------- selection
+
+
+def panel_monitor_name(panel: Any, monitors: Sequence[Monitor]) -> str | None:
+    """The placement monitor that shows a detected panel's output, or None.
+
+    Parameters
+    ----------
+    panel
+        A :class:`lfd.device.discovery.DetectedPanel` (its ``monitor`` match from EDID and
+        DRM/xrandr), or anything without one.
+    monitors
+        Placement rectangles (:func:`list_monitors`).
+
+    Returns
+    -------
+    str | None
+        The name of the monitor whose rectangle equals the panel output's geometry, else
+        the one with the output's name, else None (no match, or the panel has no monitor).
+    """
+    match = getattr(panel, "monitor", None)
+    output = getattr(match, "monitor", None)
+    if output is None:
+        return None
+    geometry = getattr(output, "geometry", None)
+    if geometry is not None:
+        rect = (geometry.x, geometry.y, geometry.width, geometry.height)
+        for monitor in monitors:
+            if (monitor.x, monitor.y, monitor.width, monitor.height) == rect:
+                return monitor.name
+    for monitor in monitors:
+        if monitor.name == output.name:
+            return monitor.name
+    return None
 
 
 def _listing(monitors: Sequence[Monitor]) -> str:
