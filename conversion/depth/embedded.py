@@ -464,7 +464,7 @@ def picture_with_embedded_depth(
     InputError
         As :func:`read_embedded_depth` (corrupt XMP, truncated depth).
     """
-    from conversion.depth.guided import refine_depth
+    from conversion.depth.guided import refine_depth, working_shape
     from conversion.inputs import load_picture
 
     file = Path(path)
@@ -483,13 +483,13 @@ def picture_with_embedded_depth(
     if picture is None:
         picture = load_picture(file)
     values = depth.values if depth.kind != "metric" else 1.0 / depth.values
-    refined = refine_depth(values, picture)
-    height, width = refined.shape
+    height, width = working_shape(*picture.shape[:2])
     if picture.shape[:2] != (height, width):
         import cv2
 
-        # The converter renders tiles far smaller than a 12 MP photo: hand it the photo at
-        # the depth's working size, so neither is resized again at full size.
+        # The converter renders tiles far smaller than a 12 MP photo: resize the photo
+        # once to the working size, refine there, and hand both on at that size.
         picture = cv2.resize(picture, (width, height), interpolation=cv2.INTER_AREA)
+    refined = refine_depth(values, picture, shape=(height, width))
     notes = [f"depth: {depth.source}, upsampled to {width}x{height} guided by the photo's edges"]
     return picture, depth_from_array(refined, "inverse", source=depth.source), notes

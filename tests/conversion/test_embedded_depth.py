@@ -253,3 +253,35 @@ def test_refined_depth_edge_follows_the_photo_edge() -> None:
 def test_refine_refuses_a_different_view() -> None:
     with pytest.raises(InputError, match="aspect"):
         refine_depth(np.zeros((10, 10), np.float32), np.zeros((10, 30, 3), np.uint8))
+
+
+def test_iphone_portrait_jpeg_mpf_disparity(tmp_path: Path) -> None:
+    import io
+
+    from PIL import Image
+
+    rng = np.random.default_rng(0)
+    photo = Image.fromarray(rng.integers(0, 255, (60, 80, 3), dtype=np.uint8))
+    codes = np.tile((np.arange(80) * 3).astype(np.uint8), (60, 1))
+    buffer = io.BytesIO()
+    photo.save(buffer, format="MPO", save_all=True, append_images=[Image.fromarray(codes)])
+    data = buffer.getvalue()
+    with Image.open(io.BytesIO(data)) as opened:
+        second = opened._MpoImageFile__mpoffsets[1]  # type: ignore[attr-defined]
+    # Without Apple's depth XMP the second image is not taken for depth.
+    (tmp_path / "plain.jpg").write_bytes(data)
+    assert read_embedded_depth(tmp_path / "plain.jpg") is None
+    xmp = (
+        b'http://ns.adobe.com/xap/1.0/\x00<x:xmpmeta xmlns:x="adobe:ns:meta/"><rdf:RDF '
+        b'xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#"><rdf:Description '
+        b'xmlns:apdi="http://ns.apple.com/pixeldatainfo/1.0/" '
+        b'apdi:AuxiliaryImageType="urn:com:apple:photo:2018:aux:depthData"/></rdf:RDF>'
+        b"</x:xmpmeta>"
+    )
+    tagged = data[: second + 2] + _app1(xmp) + data[second + 2 :]
+    (tmp_path / "portrait.jpg").write_bytes(tagged)
+    depth = read_embedded_depth(tmp_path / "portrait.jpg")
+    assert depth is not None and "MPF disparity" in str(depth.source)
+    assert depth.shape == (60, 80) and depth.kind == "inverse"
+    # Larger code = nearer: the map increases left to right like the codes (JPEG-lossy).
+    assert np.corrcoef(depth.values.ravel(), codes.ravel())[0, 1] > 0.99
