@@ -63,6 +63,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -85,6 +86,8 @@ MAX_FROZEN_S = 0.25
 FADE_FPS = 60.0
 #: Longest wait for the decoder's next frame before the stream counts as broken, seconds.
 STALL_S = 10.0
+#: Longest wait for a video's sound to start before its first frame is shown, seconds.
+SOUND_START_S = 1.0
 #: How long one event wait lasts at most, seconds (bounds the reaction to a stop request).
 POLL_S = 0.05
 #: Why an item ended.
@@ -178,6 +181,11 @@ class Player:
         Portrait frame on 2 cores). ``"auto"``: the mesh on a hardware GPU, the CPU converter
         under a software rasteriser (llvmpipe), where it is faster. The CPU interlacer always
         uses the CPU converter.
+    audio
+        Play a video's sound when it has one (:mod:`lfd.playback.audio`); its frames are
+        then shown by the sound's clock (what the DAC plays now), so pictures follow the
+        sound. Without ``sounddevice``, PortAudio or a sound device: one line in
+        :attr:`notes` and silent playback paced by :func:`time.monotonic`.
 
     Raises
     ------
@@ -196,6 +204,7 @@ class Player:
         filter: str = "nearest",
         tone: bool = True,
         rgbd_renderer: Literal["auto", "gpu", "cpu"] = "auto",
+        audio: bool = True,
     ) -> None:
         from conversion.interlace import FILTERS
         from lfd.profiles import render_parameters
@@ -237,6 +246,11 @@ class Player:
         self._panel_buffers: list[NDArray[np.uint8]] = [np.empty((0, 0, 3), np.uint8)] * 2
         self._last_panel: NDArray[np.uint8] | None = None
         self._shown_anything = False
+        #: Play a video's sound (:mod:`lfd.playback.audio`) and pace its frames by it.
+        self.audio = audio
+        self._audio_noted = False
+        #: The sound of the item playing now (None: silent, paced by the monotonic clock).
+        self._sound: Any = None
 
     # -- setup
 
@@ -590,6 +604,7 @@ class Player:
         last_pts: float | None = None
         count = 0
         frames_iter = source.frames(output="planes" if wants_planes else "rgb", loop=loop)
+        sound = self._start_sound(source, loop)
         try:
             for frame in frames_iter:
                 if frame is None:  # the decoder is late: keep the window alive meanwhile
@@ -610,6 +625,8 @@ class Player:
                     pts = frame.pts_s + pts_offset
                 previous_pts = pts
                 now = time.monotonic()
+                if sound is not None and origin is not None:
+                    origin = self._follow_sound(sound, origin)
                 if origin is not None:
                     due = origin + pts
                     late = now - due
@@ -623,16 +640,25 @@ class Player:
                     source, frame, other_slot=first and self._fades_on_gpu(transition)
                 )
                 if origin is None:
+                    if sound is not None:  # the first picture waits for its first sample
+                        self._await_sound(sound, pts, stop)
                     if (reason := self._begin(prepared, transition, stop)) is not None:
                         return reason, pts, time.monotonic()
                     origin = time.monotonic() - pts
+                    if sound is not None:
+                        origin = self._follow_sound(sound, origin)
                     shown_from = time.monotonic()
                 else:
                     while (wait := origin + pts - time.monotonic()) > 0:
                         if (reason := self._stop_reason(stop, min(POLL_S, wait))) is not None:
                             return reason, last_pts, shown_from
+                        if sound is not None:  # re-read the sound's clock while waiting
+                            origin = self._follow_sound(sound, origin)
                     prepared.draw()
                     self.stats.presented()
+                heard = None if sound is None or sound.finished else sound.position_s()
+                if heard is not None:
+                    self.stats.av_offset(heard - pts)
                 last_shown = time.monotonic()
                 last_pts = pts
                 count += 1
@@ -644,8 +670,59 @@ class Player:
                 if (reason := self._stop_reason(stop, 0.0)) is not None:
                     return reason, last_pts, shown_from
         finally:
+            if sound is not None:
+                sound.stop()
+                if sound.error:
+                    self.notes.append(sound.error)
+            self._sound = None
             source.close()
         return "end", last_pts, shown_from
+
+    # -- sound
+
+    def _start_sound(self, source: MediaSource, loop: bool) -> Any:
+        """Start the item's sound, or None (one note per player when it cannot play)."""
+        if not (self.audio and source.is_video and source.has_audio):
+            return None
+        from lfd.playback.audio import open_audio
+
+        sound, note = open_audio(source.path, loop_s=source.duration_s if loop else None)
+        if sound is not None:
+            try:
+                sound.start()
+            except OSError as error:
+                sound, note = None, f"audio skipped: {Path(source.path).name}: {error}"
+        self.stats.audio = "played" if sound is not None else "skipped"
+        if note is not None and not self._audio_noted:
+            self.notes.append(note)
+            self._audio_noted = True
+        self._sound = sound
+        return sound
+
+    def _await_sound(self, sound: Any, pts: float, stop: threading.Event | None) -> None:
+        """Let the sound go, then wait (at most :data:`SOUND_START_S`) until it reaches ``pts``.
+
+        The sound is held (the device plays silence) until the first picture is ready, so a
+        slow first frame (a numba compile, an RGB-D conversion) does not put the sound ahead;
+        the picture is then shown as its sample is heard (the device's output latency is
+        inside the sound's clock).
+        """
+        sound.begin()
+        deadline = time.monotonic() + SOUND_START_S
+        while time.monotonic() < deadline:
+            heard = sound.position_s()
+            if (heard is not None and heard >= pts) or sound.finished:
+                return
+            if self._stop_reason(stop, 0.002) is not None:
+                return
+
+    @staticmethod
+    def _follow_sound(sound: Any, origin: float) -> float:
+        """The monotonic time of pts 0 by the sound's clock (``origin`` while it is silent)."""
+        heard = sound.position_s()
+        if heard is None or sound.finished:
+            return origin
+        return time.monotonic() - heard
 
     # -- results
 

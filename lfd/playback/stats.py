@@ -52,6 +52,9 @@ class PlaybackStats:
         Media items played.
     last_pts_s : float | None
         Timestamp of the last video frame presented, seconds (None after a still).
+    audio : str
+        ``"played"`` when a video's sound played (and paced its frames), ``"skipped"``
+        when a file had sound that could not play, ``"none"`` otherwise.
     """
 
     frames_presented: int = 0
@@ -64,7 +67,11 @@ class PlaybackStats:
     _intervals_ms: deque[float] = field(
         default_factory=lambda: deque(maxlen=FRAME_TIME_WINDOW), repr=False
     )
+    audio: str = "none"
     _last_present: float | None = field(default=None, repr=False)
+    _av_offsets_ms: deque[float] = field(
+        default_factory=lambda: deque(maxlen=FRAME_TIME_WINDOW), repr=False
+    )
 
     def start_item(self) -> None:
         """A new item begins: the next presentation starts a new interval series."""
@@ -78,6 +85,32 @@ class PlaybackStats:
             self._intervals_ms.append((now - self._last_present) * 1000.0)
         self._last_present = now
         self.frames_presented += 1
+
+    def av_offset(self, seconds: float) -> None:
+        """Record one frame's A/V offset: the sound's clock minus the frame's pts at its swap.
+
+        Positive: the picture came after its sound (seconds in, milliseconds kept).
+        """
+        self._av_offsets_ms.append(seconds * 1000.0)
+
+    @property
+    def av_offset_ms_p50(self) -> float | None:
+        """Median A/V offset of the latest frames shown with sound, ms (None without sound)."""
+        if not self._av_offsets_ms:
+            return None
+        return float(np.median(np.asarray(self._av_offsets_ms)))
+
+    @property
+    def av_offset_ms_max(self) -> float | None:
+        """Largest absolute A/V offset of the latest frames shown with sound, ms."""
+        if not self._av_offsets_ms:
+            return None
+        return float(np.abs(np.asarray(self._av_offsets_ms)).max())
+
+    @property
+    def frame_ms_max(self) -> float:
+        """Longest frame time, ms (a stall: a loop point, a slow decoder; 0 if none)."""
+        return max(self._intervals_ms, default=0.0)
 
     def dropped(self, count: int = 1) -> None:
         """Count frames that were decoded but not shown."""
@@ -112,13 +145,21 @@ class PlaybackStats:
             "fps": round(self.fps, 2),
             "frame_ms_p50": round(self.frame_ms_p50, 2),
             "frame_ms_p99": round(self.frame_ms_p99, 2),
+            "frame_ms_max": round(self.frame_ms_max, 2),
             "decoder": self.decoder,
             "interlacer": self.interlacer,
             "renderer": self.renderer,
             "items": self.items,
             "last_pts_s": None if self.last_pts_s is None else round(self.last_pts_s, 6),
+            "audio": self.audio,
+            "av_offset_ms_p50": _rounded(self.av_offset_ms_p50),
+            "av_offset_ms_max": _rounded(self.av_offset_ms_max),
         }
 
     def to_json(self) -> str:
         """:meth:`as_dict` as one indented JSON object."""
         return json.dumps(self.as_dict(), indent=2) + "\n"
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 2)
