@@ -10,6 +10,9 @@ Methods (:data:`INPAINT_METHODS`, one module each, imported only when used):
   fill: the background behind depth edges is inpainted **once**, in the source view, as
   a second layer with its own depth, and rendered under the first layer, so every view
   shows the same filled content.
+- ``"exemplar"``: :mod:`conversion.inpaint.exemplar`, ``layered`` with the background
+  layer continued by shifted copies of the background (one best-matching offset per
+  region) and periodic continuation beyond the frame edge, instead of Telea and a mirror.
 - ``"diffusion"``: :mod:`conversion.inpaint.diffusion`, a mask-guided diffusers
   inpainting pipeline with local weights (diffusers and torch load only there).
 
@@ -57,6 +60,7 @@ INPAINT_METHODS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
         ("torch", "diffusers"),
         "pip install 'lfd[ml]' diffusers",
     ),
+    "exemplar": ("conversion.inpaint.exemplar", "inpaint", (), ""),
 }
 
 #: The default method: consistent across views, CPU-only, no weights.

@@ -41,6 +41,7 @@ once" (``conversion-notes.md`` §6, items 5–6).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -228,7 +229,6 @@ def render_layered(
         :func:`conversion.render.render_views`'s; outside them the views equal it too.
     """
     from conversion.render import RenderedViews, render_views
-    from conversion.render._kernels import splat_two_layers
 
     where = np.ascontiguousarray(np.atleast_1d(positions), dtype=np.float64)
     max_position = float(np.max(np.abs(where))) if where.size else 0.0
@@ -239,13 +239,43 @@ def render_layered(
     layer = background_layer(
         image, d, max_position, edge_px=edge_px, inner=inner, margin=margin, radius=radius
     )
-    height, width = d.shape
-    pad = int(min(math.ceil(max_position * float(np.max(np.abs(layer.disparity)))) + 2, 4 * width))
+    return render_under(image, d, where, layer, gap=gap)
+
+
+def mirror_pad(layer: BackgroundLayer, pad: int) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+    """Extend the layer ``pad`` columns beyond each side: mirrored colour, replicated depth."""
+    width = layer.colour.shape[1]
     border = cv2.BORDER_REFLECT_101 if width > 1 else cv2.BORDER_REPLICATE
     colour = cv2.copyMakeBorder(layer.colour, 0, 0, pad, pad, border)
+    back_depth = cv2.copyMakeBorder(layer.disparity, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
+    return colour, back_depth
+
+
+def render_under(
+    image: NDArray[np.uint8],
+    disparity: NDArray[np.float32],
+    positions: NDArray[np.float64],
+    layer: BackgroundLayer,
+    *,
+    gap: float = 1.0,
+    pad_layer: Callable[[BackgroundLayer, int], tuple[NDArray, NDArray]] = mirror_pad,
+) -> RenderedViews:
+    """Render views of ``image`` with ``layer`` under it (both in one numba pass).
+
+    ``pad_layer(layer, pad)`` extends the layer beyond the frame's left and right edges
+    (content the extreme views see beyond the source frame); :func:`mirror_pad` by default.
+    """
+    from conversion.render import RenderedViews
+    from conversion.render._kernels import splat_two_layers
+
+    where = np.ascontiguousarray(np.atleast_1d(positions), dtype=np.float64)
+    d = np.ascontiguousarray(disparity, dtype=np.float32)
+    max_position = float(np.max(np.abs(where))) if where.size else 0.0
+    height, width = d.shape
+    pad = int(min(math.ceil(max_position * float(np.max(np.abs(layer.disparity)))) + 2, 4 * width))
+    colour, back_depth = pad_layer(layer, pad)
     if colour.ndim == 2:
         colour = colour[:, :, None]
-    back_depth = cv2.copyMakeBorder(layer.disparity, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
     views = np.empty((where.size, height, width, image.shape[2]), dtype=np.uint8)
     holes = np.empty((where.size, height, width), dtype=np.bool_)
     splat_two_layers(
