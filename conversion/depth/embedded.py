@@ -468,8 +468,12 @@ def picture_with_embedded_depth(
     from conversion.inputs import load_picture
 
     file = Path(path)
-    with open(file, "rb") as handle:
-        head = handle.read(16)
+    try:
+        with open(file, "rb") as handle:
+            head = handle.read(16)
+    except OSError:
+        # Missing or unreadable: the ordinary picture reader says so in the project's words.
+        return None, None, []
     heif = is_heif(head)
     if not heif and head[:2] != b"\xff\xd8":
         return None, None, []

@@ -173,8 +173,11 @@ def _read_any_picture(file: Path) -> NDArray[np.uint8]:
     from conversion.depth.embedded import is_heif, read_heif_picture
     from conversion.inputs import load_picture
 
-    with open(file, "rb") as handle:
-        head = handle.read(16)
+    try:
+        with open(file, "rb") as handle:
+            head = handle.read(16)
+    except OSError:
+        head = b""  # load_picture reports a missing or unreadable file in one line
     if is_heif(head):
         return read_heif_picture(file)
     return load_picture(file)

@@ -77,3 +77,19 @@ def test_stereo_bad_pairs_exit_2(
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1
         assert ("differ in size" if case == "sizes" else "swapped") in err
+
+
+def test_views_needs_depth_or_stereo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    left, _, _ = synthetic_pair()
+    write_image(tmp_path / "l.png", left)
+    base = ["views", str(tmp_path / "l.png"), "--positions", "0.5", "--out", str(tmp_path / "o")]
+    assert main(base) == 2
+    assert "--depth FILE and --depth-kind (or --stereo)" in capsys.readouterr().err
+    assert main([*base, "--stereo", str(tmp_path / "missing.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "missing.png" in err and "no such file" in err and len(err.splitlines()) == 1
+    # A single JPEG is no pair by itself.
+    write_image(tmp_path / "one.jpg", left)
+    assert main(["views", str(tmp_path / "one.jpg"), "--stereo", "pair", "--positions", "0.5",
+                 "--out", str(tmp_path / "o")]) == 2  # fmt: skip
+    assert "holds one image" in capsys.readouterr().err
