@@ -32,7 +32,7 @@ __all__ = ["convert", "progress_display"]
 
 DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
 DEPTH_MODEL_NAMES: tuple[str, ...] = ("auto", "heuristic", "depth-anything-v2")
-INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion")
+INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion", "exemplar")
 
 #: The progress display appears only for work that has already taken this long (s).
 PROGRESS_DELAY_S = 1.0

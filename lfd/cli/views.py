@@ -25,7 +25,7 @@ __all__ = ["parse_positions", "views"]
 
 # Spelled out so `lfd views --help` imports no numpy; tests check them against the modules.
 DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
-INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion")
+INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion", "exemplar")
 #: Most camera positions in one run (a quilt holds at most 256 views).
 MAX_POSITIONS = 256
 
@@ -117,9 +117,9 @@ def parse_positions(text: str) -> list[float]:
     "--inpaint",
     "inpaint_method",
     type=click.Choice(INPAINT_NAMES),
-    default="none",
+    default="layered",
     show_default=True,
-    help="How holes are filled.",
+    help="How holes are filled (as lfd convert; 'none' leaves them black).",
 )
 @click.option(
     "--depth-invalid",

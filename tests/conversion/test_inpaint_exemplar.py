@@ -92,3 +92,24 @@ def test_random_inputs_stay_finite_and_in_range() -> None:
         request = InpaintRequest(image, disparity, positions, rendered, gap=1.0)
         out = inpaint(request, "exemplar")
         assert out.dtype == np.uint8 and out.shape == rendered.views.shape
+
+
+@pytest.mark.parametrize("method", [None, "exemplar", "none"])
+def test_lfd_views_fills_holes_by_the_convert_default(tmp_path, capsys, method) -> None:
+    from conversion.imageio import read_image, write_image
+    from lfd.cli import main
+
+    image, disparity, _ = striped_scene()
+    write_image(tmp_path / "im.png", image)
+    np.save(tmp_path / "d.npy", disparity)
+    args = ["views", str(tmp_path / "im.png"), "--depth", str(tmp_path / "d.npy"),
+            "--depth-kind", "disparity", "--positions", "-3,3", "--out", str(tmp_path / "v")]  # fmt: skip
+    if method is not None:
+        args += ["--inpaint", method]
+    assert main(args) == 0, capsys.readouterr().err
+    assert f"filled with '{method or 'layered'}'" in capsys.readouterr().out
+    view = read_image(tmp_path / "v" / "view_00.png")
+    mask = read_image(tmp_path / "v" / "mask_00.png")[..., 0] > 0
+    assert mask.sum() > 50
+    black = (view[mask] == 0).all(axis=1).mean()
+    assert black == (1.0 if method == "none" else 0.0)
