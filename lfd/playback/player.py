@@ -640,14 +640,13 @@ class Player:
                     source, frame, other_slot=first and self._fades_on_gpu(transition)
                 )
                 if origin is None:
-                    if sound is not None:  # the first picture waits for its first sample
-                        self._await_sound(sound, pts, stop)
                     if (reason := self._begin(prepared, transition, stop)) is not None:
                         return reason, pts, time.monotonic()
                     origin = time.monotonic() - pts
-                    if sound is not None:
-                        origin = self._follow_sound(sound, origin)
                     shown_from = time.monotonic()
+                    if sound is not None:  # the sound starts with the first picture
+                        self._await_sound(sound, pts, stop)
+                        origin = self._follow_sound(sound, origin)
                 else:
                     while (wait := origin + pts - time.monotonic()) > 0:
                         if (reason := self._stop_reason(stop, min(POLL_S, wait))) is not None:
@@ -702,10 +701,12 @@ class Player:
     def _await_sound(self, sound: Any, pts: float, stop: threading.Event | None) -> None:
         """Let the sound go, then wait (at most :data:`SOUND_START_S`) until it reaches ``pts``.
 
-        The sound is held (the device plays silence) until the first picture is ready, so a
-        slow first frame (a numba compile, an RGB-D conversion) does not put the sound ahead;
-        the picture is then shown as its sample is heard (the device's output latency is
-        inside the sound's clock).
+        The sound is held (the device plays silence) until the first picture is on screen:
+        the first draw's time (a shader compile, a numba compile, an RGB-D conversion; 0.1 to
+        0.3 s under load, measured) is unknown beforehand, the device's output latency is
+        not. So the first picture leads its sound by that latency (the
+        ``av_offset_ms`` of the first frame, tens of ms); the next frames wait for the
+        sound's clock and are in step from then on.
         """
         sound.begin()
         deadline = time.monotonic() + SOUND_START_S
