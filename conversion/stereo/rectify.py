@@ -2,14 +2,14 @@
 
 A pair is rectified when a scene point lies on the same row in both eyes; then all
 disparity is horizontal and a per-row matcher (SGBM) works. :func:`check_rectification`
-matches ORB features (Rublee et al. 2011) with Lowe's ratio test, measures the vertical
-offset ``y_R − y_L`` of the matches, and when its median or spread exceeds
-:data:`RECTIFIED_PX` fits the right eye's rows onto the left's by an affine map of
-the right image's coordinates (``y_L ≈ a·x_R + b·y_R + c``; x is left alone, so the
-horizontal disparity, the depth cue, is kept) with RANSAC, and warps the right image
-by it. What remains after the correction is reported; a pair that stays off by more
-than :data:`MAX_VERTICAL_PX`, has too few matches (too little overlap), or whose
-matches put the right eye's points *right* of the left's (eyes swapped) is refused.
+matches ORB features (Rublee et al. 2011) with Lowe's ratio test, fits an affine model of
+the right eye's rows onto the left's (``y_L ≈ a·x_R + b·y_R + c``, RANSAC; x is left alone,
+so the horizontal disparity, the depth cue, is kept) and reports the systematic vertical
+disparity (the median row shift that model makes at the matches). Above
+:data:`RECTIFIED_PX` the right image is warped by the model. A pair whose matches scatter
+around the best row model by more than :data:`MAX_VERTICAL_PX` (per 1000 px of height),
+that has too few matches (too little overlap), or whose matches put the right eye's points
+*right* of the left's (eyes swapped) is refused.
 
 Public API
 ----------
@@ -38,8 +38,8 @@ __all__ = ["MAX_VERTICAL_PX", "MIN_MATCHES", "RECTIFIED_PX", "RectificationRepor
 
 #: Vertical disparity (pixels, median |dy| of the matches) a matcher tolerates as is.
 RECTIFIED_PX: float = 1.0
-#: Vertical disparity left after correction above which the pair is refused, pixels
-#: (per 1000 px of image height).
+#: Scatter of the matches around the best row model above which the pair is refused,
+#: pixels (per 1000 px of image height): no row alignment makes them agree.
 MAX_VERTICAL_PX: float = 3.0
 #: Fewest good matches for a usable pair (fewer: too little overlap or texture).
 MIN_MATCHES: int = 20
@@ -59,7 +59,8 @@ class RectificationReport:
     matches
         Good feature matches used.
     vertical_before, vertical_after
-        Median ``|y_R − y_L|`` of the matches before and after correction, pixels.
+        Systematic vertical disparity, pixels: the median row shift the fitted affine
+        row model makes at the matches, before and after correction (0 when corrected).
     corrected
         Whether the right eye was warped.
     disparity_range
@@ -139,37 +140,41 @@ def check_rectification(left: NDArray[np.uint8], right: NDArray[np.uint8]) -> Re
     points_l, points_r, dy = points_l[inliers], points_r[inliers], dy[inliers]
     if len(points_l) < MIN_MATCHES:
         raise InputError("too few consistent feature matches: not a usable stereo pair")
-    before = float(np.median(np.abs(dy)))
+    # Keypoints are located to about a pixel at the matching scale, so single offsets are
+    # noisy (2.5 px steps on a 2560 px photo matched at 1024): the *systematic* vertical
+    # disparity is that of an affine row model y_L ≈ a·x_R + b·y_R + c fitted with RANSAC.
+    tolerance = 1.5 * max(1.0, max(height, width) / MATCH_SIDE)
+    design = np.column_stack([points_r[:, 0], points_r[:, 1], np.ones(len(points_r))])
+    rng = np.random.default_rng(0)
+    best, best_count = None, -1
+    for _ in range(200):
+        pick = rng.choice(len(points_r), 3, replace=False)
+        try:
+            coeffs = np.linalg.solve(design[pick], points_l[pick, 1])
+        except np.linalg.LinAlgError:
+            continue
+        count = int(np.count_nonzero(np.abs(design @ coeffs - points_l[:, 1]) < tolerance))
+        if count > best_count:
+            best, best_count = coeffs, count
+    if best is None:
+        raise InputError("cannot fit a row alignment to the matches: not a usable stereo pair")
+    keep = np.abs(design @ best - points_l[:, 1]) < tolerance
+    best = np.linalg.lstsq(design[keep], points_l[keep, 1], rcond=None)[0]
+    noise = float(np.median(np.abs(design[keep] @ best - points_l[keep, 1])))
+    limit = MAX_VERTICAL_PX * max(1.0, height / 1000.0)
+    if keep.sum() < MIN_MATCHES or noise > limit:
+        raise InputError(
+            f"the matches fit no row alignment (spread {noise:.1f} px, at most {limit:.1f}): "
+            "the two images are not a usable stereo pair"
+        )
+    # How far the model moves each matched point's row: the systematic offset.
+    before = float(np.median(np.abs(design @ best - points_r[:, 1])))
     corrected_right, after, corrected = right, before, False
     if before > RECTIFIED_PX:
-        design = np.column_stack([points_r[:, 0], points_r[:, 1], np.ones(len(points_r))])
-        rng = np.random.default_rng(0)
-        best, best_count = None, -1
-        for _ in range(200):
-            pick = rng.choice(len(points_r), 3, replace=False)
-            try:
-                coeffs = np.linalg.solve(design[pick], points_l[pick, 1])
-            except np.linalg.LinAlgError:
-                continue
-            count = int(np.count_nonzero(np.abs(design @ coeffs - points_l[:, 1]) < 1.5))
-            if count > best_count:
-                best, best_count = coeffs, count
-        if best is None:
-            raise InputError("cannot fit a row alignment to the matches: not a usable stereo pair")
-        keep = np.abs(design @ best - points_l[:, 1]) < 1.5
-        best = np.linalg.lstsq(design[keep], points_l[keep, 1], rcond=None)[0]
         matrix = np.array([[1.0, 0.0, 0.0], best], np.float64)
         corrected_right = cv2.warpAffine(right, matrix, (width, height), flags=cv2.INTER_LINEAR,
                                          borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
-        new_y = design @ best
-        after = float(np.median(np.abs(new_y - points_l[:, 1])))
-        corrected = True
-    limit = MAX_VERTICAL_PX * max(1.0, height / 1000.0)
-    if after > limit:
-        raise InputError(
-            f"vertical disparity {after:.1f} px remains after correction (at most {limit:.1f}): "
-            "the two images are not a usable stereo pair"
-        )
+        after, corrected = 0.0, True
     dx = points_l[:, 0] - points_r[:, 0]
     # Repeated texture matches a whole period away (Middlebury Bowling1: −360 px among
     # 6..81 px): drop horizontal outliers by the median absolute deviation.
