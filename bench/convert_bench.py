@@ -33,6 +33,7 @@ import json
 import math
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -302,19 +303,84 @@ def render_speed(repeat: int = 5) -> dict[str, float]:
     return out
 
 
-def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
-    """``lfd convert`` of a 1536×2048 picture with given depth → Portrait (48 views)."""
+#: The I/O floor of a cold ``lfd convert`` (issue 12 §6): a new Python process that imports
+#: OpenCV, reads the same picture and depth and writes a panel-sized and a quilt-sized PNG
+#: with OpenCV. ``{picture}``, ``{depth}``, ``{folder}``: paths; sizes of the Portrait.
+IO_FLOOR_SCRIPT = """
+import cv2, numpy as np
+picture = cv2.imread({picture!r}, cv2.IMREAD_COLOR)
+depth = np.load({depth!r})
+cv2.imwrite({folder!r} + "/floor_panel.png", cv2.resize(picture, (1536, 2048)))
+cv2.imwrite({folder!r} + "/floor_quilt.png", cv2.resize(picture, (3360, 3360)))
+"""
+
+
+def _child_cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _timed_run(argv: list[str]) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of one new process."""
+    cpu, started = _child_cpu_seconds(), time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True, cwd=REPO)
+    return time.perf_counter() - started, _child_cpu_seconds() - cpu
+
+
+def sample_inputs(folder: Path) -> tuple[Path, Path]:
+    """The 1536×2048 sample picture (PNG) and its metric depth (.npy) written into ``folder``."""
     import cv2
 
-    from conversion.pipeline import convert, write_conversion
     from conversion.samples import sample_picture
 
-    folder = Path(tempfile.mkdtemp(prefix="lfd-bench-"))
     picture, z = sample_picture(384, 512)
     picture = cv2.resize(picture, (1536, 2048), interpolation=cv2.INTER_LINEAR)
     z = cv2.resize(z.astype(np.float32), (1536, 2048), interpolation=cv2.INTER_NEAREST)
     cv2.imwrite(str(folder / "in.png"), picture[:, :, ::-1])
     np.save(folder / "in_z.npy", z)
+    return folder / "in.png", folder / "in_z.npy"
+
+
+def cold_convert_speed(folder: Path, repeat: int = 9) -> dict[str, float]:
+    """A cold ``lfd convert`` (new process) against the I/O floor, interleaved in one run.
+
+    Each round runs the floor (:data:`IO_FLOOR_SCRIPT`) then the command, so both see the
+    same machine load; the ratio is of the medians. CPU seconds (user + system of the
+    child) are reported too: on a shared machine they move less than wall time.
+    """
+    picture, depth = folder / "in.png", folder / "in_z.npy"
+    command = [sys.executable, "-m", "lfd", "convert", str(picture), "--depth", str(depth)]
+    command += ["--depth-kind", "metric", "-o", str(folder / "cli.png"), "--quilt", str(folder)]
+    floor_script = IO_FLOOR_SCRIPT.format(
+        picture=str(picture), depth=str(depth), folder=str(folder)
+    )
+    floor_command = [sys.executable, "-c", floor_script]
+    _timed_run(command)  # the kernels' cache is written by the first run on a machine
+    cli: list[tuple[float, float]] = []
+    floor: list[tuple[float, float]] = []
+    for _ in range(repeat):
+        floor.append(_timed_run(floor_command))
+        cli.append(_timed_run(command))
+    cli_wall, cli_cpu = (float(np.median(column)) for column in zip(*cli, strict=True))
+    floor_wall, floor_cpu = (float(np.median(column)) for column in zip(*floor, strict=True))
+    return {
+        "CLI, new process, median s (interpreter start included)": cli_wall,
+        "CLI, new process, fastest s": float(min(wall for wall, _ in cli)),
+        "CLI, new process, slowest s": float(max(wall for wall, _ in cli)),
+        "I/O floor (new process: cv2 import, read both, write 2 PNGs), median s": floor_wall,
+        "CLI / I/O floor, wall (medians)": cli_wall / floor_wall,
+        "CLI, new process, median CPU s": cli_cpu,
+        "I/O floor, median CPU s": floor_cpu,
+        "CLI / I/O floor, CPU (medians)": cli_cpu / floor_cpu,
+    }
+
+
+def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
+    """``lfd convert`` of a 1536×2048 picture with given depth → Portrait (48 views)."""
+    from conversion.pipeline import convert, write_conversion
+
+    folder = Path(tempfile.mkdtemp(prefix="lfd-bench-"))
+    sample_inputs(folder)
     out: dict[str, float] = {}
     warm = []
     for _ in range(repeat + 1):
@@ -325,34 +391,25 @@ def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
     out["API, warm process, median s (read, convert, write panel + quilt)"] = float(
         np.median(warm[1:])
     )
-    cold = []
-    for _ in range(cold_repeat):
-        started = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "lfd",
-                "convert",
-                str(folder / "in.png"),
-                "--depth",
-                str(folder / "in_z.npy"),
-                "--depth-kind",
-                "metric",
-                "-o",
-                str(folder / "cli.png"),
-                "--quilt",
-                str(folder),
-            ],
-            check=True,
-            capture_output=True,
-            cwd=REPO,
-        )
-        cold.append(time.perf_counter() - started)
-    out["CLI, new process, median s (interpreter start included)"] = float(np.median(cold))
-    out["CLI, new process, fastest s"] = float(np.min(cold))
-    out["CLI, new process, slowest s"] = float(np.max(cold))
+    out.update(cold_convert_speed(folder, cold_repeat))
     return out
+
+
+def machine_line() -> str:
+    """CPU model name and number, CPU count, 1-minute load average (issue 12 §6)."""
+    fields: dict[str, str] = {}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            fields.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    name = fields.get("model name", platform.processor() or platform.machine())
+    return (
+        f"machine: {name} (model {fields.get('model', '?')}), {os.cpu_count()} CPUs, "
+        f"load {os.getloadavg()[0]:.1f}, python {platform.python_version()}, "
+        f"{time.strftime('%Y-%m-%d')}"
+    )
 
 
 def chart(scores: list[Score], path: Path) -> None:
@@ -425,6 +482,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--speed-only", action="store_true", help="only the speed figures")
+    parser.add_argument(
+        "--cold-only", action="store_true", help="only a cold lfd convert against its I/O floor"
+    )
+    parser.add_argument("--cold-repeat", type=int, default=9, help="rounds of CLI + floor")
     parser.add_argument("--quick", action="store_true", help="2 scenes, one synthetic setting")
     parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
     args = parser.parse_args(argv)
@@ -437,7 +498,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.chart:
             chart(scores, args.chart)
         return 0
+    if args.cold_only:
+        print(machine_line())
+        folder = Path(tempfile.mkdtemp(prefix="lfd-bench-"))
+        sample_inputs(folder)
+        for key, value in cold_convert_speed(folder, args.cold_repeat).items():
+            print(f"- {key}: {value:.3f}")
+        print(machine_line())
+        return 0
     if args.speed_only:
+        print(machine_line())
         for key, value in {**render_speed(), **convert_speed()}.items():
             print(f"- {key}: {value:.3f}")
         return 0
@@ -450,10 +520,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = [(9, 210, 280)] if args.quick else [(9, 420, 560), (25, 420, 560), (9, 210, 280)]
     scores += synthetic(methods, settings)
     speed = {} if args.skip_speed else {**render_speed(), **convert_speed()}
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"python {platform.python_version()}, {time.strftime('%Y-%m-%d')}"
-    )
+    print(machine_line())
     print(_table(scores))
     for key, value in speed.items():
         print(f"- {key}: {value:.3f}")
