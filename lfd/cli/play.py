@@ -201,18 +201,6 @@ def _resolve_profile(profile_name: str | None, emulate: tuple[str, ...]) -> tupl
     return panel.reading.profile, panel
 
 
-def _audio_note(path: Path) -> str:
-    """Why the file's sound is not played (one line)."""
-    cards = Path("/proc/asound/cards")
-    try:
-        has_device = cards.is_file() and "no soundcards" not in cards.read_text()
-    except OSError:
-        has_device = False
-    if not has_device:
-        return f"audio skipped: {path.name} has sound but this machine has no sound device"
-    return f"audio skipped: {path.name} has sound; lfd play does not play audio yet"
-
-
 def _play_items(
     items: list[Path],
     *,
@@ -233,7 +221,6 @@ def _play_items(
 
     broken: str | None = None
     stop = "end"
-    audio_noted = False
     with PanelWindow(monitor, title="lfd play") as window:
         player = Player(window, profile, interlacer=options["interlacer"], filter=options["filter"])
         noted = 0
@@ -260,9 +247,6 @@ def _play_items(
                             panel_size=panel_size,
                         )
                     with source:
-                        if source.has_audio and not audio_noted:
-                            note(_audio_note(path))
-                            audio_noted = True
                         what = "video" if source.is_video else "still"
                         layout = f" {source.layout}" if source.layout is not None else ""
                         click.echo(
