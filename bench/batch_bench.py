@@ -1,0 +1,319 @@
+"""Batch conversion benchmark: items/s of ``lfd batch`` on Ray against the plain loop.
+
+::
+
+    python -m bench.batch_bench [--data ../shared/data] [--items 20] [--sets middlebury,12mp]
+                                [--chart docs/batch_throughput.png] [--json OUT]
+
+What it measures (every figure on the same items in the same run)
+-----------------------------------------------------------------
+- **Floor: the in-process API loop**, ``conversion.pipeline.convert`` +
+  ``write_conversion`` (panel + quilt) per item and profile, in one warm process: what a
+  script would do. Every other rate is given as a ratio to it.
+- **The CLI loop**: one ``lfd convert IN -o PANEL --quilt Q --profile P`` process per
+  item and profile (what a shell loop does; pays process start and imports each time).
+- **Ray, 1 and 2 workers** (:func:`lfd.batch.batch_convert`): wall time from the call
+  (Ray start and the actors' imports included: "cold") and with Ray and the actors
+  already warm from a one-item batch ("warm", the steady state of a long batch).
+- For **1 profile** (the Looking Glass Portrait) and **3 profiles** (three Portrait
+  units, each with its own lens calibration: a fleet; one conversion, three interlaces).
+- On **Middlebury-size** pictures (``middlebury_2005_2006_halfsize`` view1/view5,
+  about 620×555) and **12 MP** pictures (4000×3000, the shared photos and Middlebury
+  views upscaled with bicubic interpolation, written once to a cache folder).
+- **Ray's per-call overhead**: the round trip of an empty actor call (median of 200).
+- **Quality**: the Ray panel and quilt files are byte-compared with the loop's; the
+  benchmark stops if one differs.
+
+Depth is the embedded heuristic (``depth_model="heuristic"``) in every configuration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = REPO.parent / "shared" / "data"
+CACHE = Path(tempfile.gettempdir()) / "lfd-batch-bench"
+#: The same depth everywhere: the heuristic (a model, when installed, would dominate the cost).
+SETTINGS = {"depth_model": "heuristic"}
+
+
+def cpu_model() -> str:
+    """``model name`` and ``model`` of /proc/cpuinfo."""
+    name, number = "unknown", "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and name == "unknown":
+                name = value.strip()
+            elif key.strip() == "model" and number == "?":
+                number = value.strip()
+    except OSError:
+        pass
+    return f"{name} (model {number})"
+
+
+def middlebury_items(data: Path, count: int) -> list[Path]:
+    scenes = sorted(p for p in (data / "middlebury_2005_2006_halfsize").iterdir() if p.is_dir())
+    pictures = [scene / f"view{v}.png" for v in (1, 5) for scene in scenes]
+    return [p for p in pictures if p.is_file()][:count]
+
+
+def twelve_mp_items(data: Path, count: int) -> list[Path]:
+    """4000×3000 PNGs made by upscaling the shared pictures (cached between runs)."""
+    import cv2
+
+    sources = sorted((data / "photos").glob("*.png")) + sorted((data / "photos").glob("*.jpg"))
+    sources += middlebury_items(data, 20)
+    folder = CACHE / "12mp"
+    folder.mkdir(parents=True, exist_ok=True)
+    made = []
+    for index in range(count):
+        path = folder / f"p{index:02d}.png"
+        if not path.is_file():
+            picture = cv2.imread(str(sources[index % len(sources)]), cv2.IMREAD_COLOR)
+            if index >= len(sources):
+                picture = cv2.flip(picture, 1)  # another picture, not a copy
+            big = cv2.resize(picture, (4000, 3000), interpolation=cv2.INTER_CUBIC)
+            cv2.imwrite(str(path), big, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        made.append(path)
+    return made
+
+
+def fleet_profiles(count: int) -> list[Path]:
+    """Portrait units with their own lens centre and tilt (a fleet of one model)."""
+    from lfd.profiles import resolve_profile
+    from lfd.profiles.model import profile_from_dict
+
+    folder = CACHE / "profiles"
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for index in range(count):
+        data = json.loads(resolve_profile("lkg-portrait").to_json())
+        data["identity"]["serial"] = f"LKG-PBENCH{index}"
+        data["lens"]["center"] = round(0.1 + 0.27 * index, 4)
+        path = folder / f"unit{index}.json"
+        path.write_text(profile_from_dict(data).to_json())
+        paths.append(path)
+    return paths
+
+
+def api_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
+    from conversion.pipeline import convert, write_conversion
+
+    started = time.perf_counter()
+    for item in items:
+        for profile in profiles:
+            result = convert(item, profile=str(profile), depth_model="heuristic")
+            write_conversion(
+                result, out / profile.stem / f"{item.parent.name}-{item.stem}.png",
+                quilt_path=out / "quilts" / profile.stem,
+            )  # fmt: skip
+    return time.perf_counter() - started
+
+
+def cli_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
+    started = time.perf_counter()
+    for item in items:
+        for profile in profiles:
+            panel = out / profile.stem / f"{item.parent.name}-{item.stem}.png"
+            subprocess.run(
+                [sys.executable, "-m", "lfd", "convert", str(item), "--profile", str(profile),
+                 "--depth-model", "heuristic",
+                 "-o", str(panel), "--quilt", str(out / "quilts" / profile.stem)],
+                check=True, stdout=subprocess.DEVNULL,
+            )  # fmt: skip
+    return time.perf_counter() - started
+
+
+def ray_run(items: list[Path], profiles: list[Path], out: Path, workers: int, warm: bool) -> float:
+    """Seconds for one batch on a fresh local Ray (``warm``: Ray and actors started first)."""
+    import ray
+
+    from lfd.batch import batch_convert
+
+    if ray.is_initialized():
+        ray.shutdown()
+    from lfd.batch import runner
+
+    runner._pool.clear()
+    started = time.perf_counter()
+    if warm:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 logging_level="ERROR")  # fmt: skip
+        warm_out = out.parent / f"{out.name}-warmup"
+        # One item per actor, so every actor has imported and loaded its kernels.
+        batch_convert([str(p) for p in items[:workers]], [str(p) for p in profiles],
+                      str(warm_out), workers=workers, settings=SETTINGS)  # fmt: skip
+        shutil.rmtree(warm_out, ignore_errors=True)
+        started = time.perf_counter()
+    result = batch_convert([str(p) for p in items], [str(p) for p in profiles], str(out),
+                           workers=workers, settings=SETTINGS)  # fmt: skip
+    seconds = time.perf_counter() - started
+    if result.count("converted") != len(items):
+        failed = [r for r in result.records if r["status"] != "converted"]
+        raise SystemExit(f"batch did not convert every item: {failed[:2]}")
+    if ray.is_initialized():
+        runner._pool.clear()
+        ray.shutdown()
+    return seconds
+
+
+def ray_call_overhead() -> float:
+    """Median round trip of an empty actor call, seconds (a warm local Ray)."""
+    import ray
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+
+    @ray.remote(num_cpus=1)
+    class Echo:
+        def call(self, value: Any) -> Any:
+            return value
+
+    actor = Echo.remote()
+    ray.get(actor.call.remote(0))
+    times = []
+    for index in range(200):
+        started = time.perf_counter()
+        ray.get(actor.call.remote({"source": f"s3://bucket/item{index}.png"}))
+        times.append(time.perf_counter() - started)
+    ray.shutdown()
+    return statistics.median(times)
+
+
+def same_outputs(loop_out: Path, ray_out: Path, profiles: list[Path]) -> bool:
+    """Every Ray panel and quilt equals the loop's, byte for byte."""
+    report = [
+        json.loads(line) for line in (ray_out / "batch-report.jsonl").read_text().splitlines()
+    ]
+    from lfd.profiles import resolve_profile
+
+    for record in report:
+        source = Path(record["source"])
+        name = f"{source.parent.name}-{source.stem}"
+        for profile in profiles:
+            serial = resolve_profile(str(profile)).name
+            if (
+                Path(record["outputs"][f"panel:{serial}"]).read_bytes()
+                != (loop_out / profile.stem / f"{name}.png").read_bytes()
+            ):
+                return False
+        loop_quilt = next((loop_out / "quilts" / profiles[0].stem).glob(f"{name}_qs*.png"))
+        if Path(record["outputs"]["quilt"]).read_bytes() != loop_quilt.read_bytes():
+            return False
+    return True
+
+
+def chart(results: list[dict[str, Any]], path: Path, cpu: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = [(r["set"], r["profiles"]) for r in results]
+    configs = list(results[0]["rates"])
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    width = 0.8 / len(configs)
+    for index, config in enumerate(configs):
+        rates = [r["rates"][config] for r in results]
+        bars = ax.bar([g + index * width for g in range(len(groups))], rates, width, label=config)
+        for bar, result in zip(bars, results, strict=True):
+            ratio = result["rates"][config] / result["rates"]["API loop (floor)"]
+            ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height(), f"{ratio:.2f}x",
+                    ha="center", va="bottom", fontsize=7)  # fmt: skip
+    ax.set_xticks([g + 0.4 - width / 2 for g in range(len(groups))])
+    ax.set_xticklabels([f"{s}\n{p} profile(s)" for s, p in groups])
+    ax.set_ylabel("items/s (higher is better)")
+    ax.set_title(f"lfd batch throughput; labels: ratio to the API loop\n{cpu}", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.text(0.01, 0.01, "quality: every Ray output byte-identical to the loop's", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--items", type=int, default=20)
+    parser.add_argument("--sets", default="middlebury,12mp")
+    parser.add_argument("--profiles", default="1,3")
+    parser.add_argument("--no-cli", action="store_true", help="skip the CLI loop (slow)")
+    parser.add_argument("--chart", type=Path, default=REPO / "docs" / "batch_throughput.png")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args(argv)
+
+    cpu = cpu_model()
+    print(f"CPU {cpu}; {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} at start")
+    overhead = ray_call_overhead()
+    print(f"Ray empty actor call: {overhead * 1e3:.2f} ms (median of 200)")
+    all_profiles = fleet_profiles(3)
+    results = []
+    for set_name in args.sets.split(","):
+        maker = middlebury_items if set_name == "middlebury" else twelve_mp_items
+        items = maker(args.data, args.items)
+        for count in (int(c) for c in args.profiles.split(",")):
+            profiles = all_profiles[:count]
+            work = Path(tempfile.mkdtemp(prefix="lfd-batch-bench-"))
+            try:
+                api_loop(items[:1], profiles, work / "warmup")  # imports, numba cache
+                seconds: dict[str, float] = {
+                    "API loop (floor)": api_loop(items, profiles, work / "api")
+                }
+                if not args.no_cli:
+                    seconds["CLI loop"] = cli_loop(items, profiles, work / "cli")
+                for workers in (1, 2):
+                    for warm in (False, True):
+                        label = f"Ray {workers} worker{'s' if workers > 1 else ''}, {'warm' if warm else 'cold'}"
+                        out = work / label.replace(" ", "_").replace(",", "")
+                        seconds[label] = ray_run(items, profiles, out, workers, warm)
+                        if not same_outputs(work / "api", out, profiles):
+                            raise SystemExit(f"{label}: outputs differ from the loop's")
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
+            rates = {k: len(items) / v for k, v in seconds.items()}
+            results.append({"set": set_name, "profiles": count, "items": len(items),
+                            "seconds": seconds, "rates": rates,
+                            "load": os.getloadavg()[0]})  # fmt: skip
+            floor = rates["API loop (floor)"]
+            print(
+                f"\n{set_name}, {len(items)} items, {count} profile(s); load {os.getloadavg()[0]:.2f}"
+            )
+            print(f"  {'configuration':<24} {'s':>8} {'items/s':>8} {'vs floor':>9}")
+            for label, rate in rates.items():
+                print(f"  {label:<24} {seconds[label]:8.2f} {rate:8.3f} {rate / floor:8.2f}x")
+            print("  outputs: byte-identical to the loop's (panel and quilt of every item)")
+    by_key = {(r["set"], r["profiles"]): r for r in results}
+    for set_name in args.sets.split(","):
+        one, three = by_key.get((set_name, 1)), by_key.get((set_name, 3))
+        if one and three:
+            for label in one["seconds"]:
+                ratio = three["seconds"][label] / one["seconds"][label]
+                print(f"{set_name}: 3 profiles cost {ratio:.2f}x one profile ({label})")
+    # The per-item cost at one worker, warm: the measured input of the scaling model.
+    for result in results:
+        per_item = result["seconds"]["Ray 1 worker, warm"] / result["items"]
+        print(
+            f"{result['set']}, {result['profiles']} profile(s): {per_item:.3f} s per item per worker (warm)"
+        )
+    if args.json is not None:
+        args.json.write_text(
+            json.dumps({"cpu": cpu, "ray_call_s": overhead, "results": results}, indent=2)
+        )
+    if args.chart:
+        chart(results, args.chart, cpu)
+        print(f"chart {args.chart}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
