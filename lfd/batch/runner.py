@@ -26,11 +26,11 @@ import contextlib
 import json
 import os
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from lfd.batch.items import BatchItem, collect_items
+from lfd.batch.items import BatchItem, check_settings, collect_items
 from lfd.errors import BackendUnavailableError, InputError
 
 __all__ = ["INSTALL_HINT", "REPORT_NAME", "BatchResult", "batch_convert", "require_ray"]
@@ -269,6 +269,7 @@ def batch_convert(
     address: str | None = None,
     workers: int | None = None,
     resume: bool = False,
+    settings: Mapping[str, Any] | None = None,
     progress: BatchProgress | None = None,
 ) -> BatchResult:
     """Convert many pictures and videos for several profiles, on Ray.
@@ -289,6 +290,9 @@ def batch_convert(
         A Ray cluster to join (``ray://host:10001`` or ``host:6379``); None: a local Ray.
     workers
         Actors (default: every CPU of the Ray cluster; locally the machine's cores).
+    settings
+        Defaults for every item (keys of :data:`lfd.batch.items.ITEM_SETTINGS`); a
+        manifest row's own settings win.
     resume
         Keep the earlier report's records and remove the temporary files a killed run
         left; items whose outputs exist are skipped either way.
@@ -321,7 +325,11 @@ def batch_convert(
     names = [p.name for p in resolved]
     if len(set(names)) != len(names):
         raise InputError(f"a profile is given twice: {', '.join(names)}")
-    items = _outside_output(collect_items(inputs, manifests=manifests), out)
+    defaults = check_settings(settings or {})
+    items = [
+        replace(item, settings={**defaults, **item.settings})
+        for item in _outside_output(collect_items(inputs, manifests=manifests), out)
+    ]
     if not items:
         raise InputError("every input is inside the output folder")
     report = _Report(out, resume)

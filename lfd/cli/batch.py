@@ -21,6 +21,9 @@ from typing import Any
 
 import click
 
+from lfd.batch.items import ITEM_SETTINGS
+from lfd.cli.options import FiniteFloat
+
 __all__ = ["batch", "batch_progress", "summary_lines"]
 
 #: Failed items listed one per line in the summary (the report has all of them).
@@ -113,6 +116,11 @@ def batch() -> None:
     "--resume", is_flag=True, help="Keep the earlier report; clear a killed run's temp files."
 )
 @click.option("--manifest", "manifests", multiple=True, help="A CSV or JSON Lines manifest.")
+@click.option("--depth-model", type=click.Choice(ITEM_SETTINGS["depth_model"]), default=None)
+@click.option("--inpaint", type=click.Choice(ITEM_SETTINGS["inpaint"]), default=None)
+@click.option("--fit", type=click.Choice(ITEM_SETTINGS["fit"]), default=None)
+@click.option("--views", type=click.IntRange(1, 256), default=None)
+@click.option("--depthiness", type=FiniteFloat(0, 100), default=None)
 def convert(
     inputs: tuple[str, ...],
     profiles: tuple[str, ...],
@@ -121,8 +129,17 @@ def convert(
     workers: int | None,
     resume: bool,
     manifests: tuple[str, ...],
+    depth_model: str | None,
+    inpaint: str | None,
+    fit: str | None,
+    views: int | None,
+    depthiness: float | None,
 ) -> int:
-    """Convert INPUTS for every --profile into --out (skips what is already done)."""
+    """Convert INPUTS for every --profile into --out (skips what is already done).
+
+    --depth-model, --inpaint, --fit, --views, --depthiness are defaults for every item
+    (as in lfd convert); a manifest row's own settings win.
+    """
     from lfd.batch.runner import batch_convert, require_ray
 
     require_ray()  # before anything else: without Ray, say how to install it
@@ -135,6 +152,13 @@ def convert(
             address=address,
             workers=workers,
             resume=resume,
+            settings={
+                "depth_model": depth_model,
+                "inpaint": inpaint,
+                "fit": fit,
+                "views": views,
+                "depthiness": depthiness,
+            },
             progress=progress,
         )
     for line in summary_lines(result):
