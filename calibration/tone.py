@@ -538,6 +538,14 @@ def _measure(
         if name != "tone-markers"
     }
     black = frames["tone-black"]
+    # A black box half clipped at zero holds no value; the black is far below the noise
+    # there, so the region's median black (vignetting scales it by a few % only) stands in
+    # rather than losing the box for every code.
+    missing = ~np.isfinite(black)
+    if missing.any():
+        fill = np.nanmedian(np.where(missing.all(axis=0), 0.0, black), axis=0)
+        black = np.where(missing, fill[None, :], black)
+        frames["tone-black"] = black
     signal = float(np.max(np.nanmean(frames[white_names["grey"]] - black, axis=0)))
     if signal < settings.min_signal:
         raise CalibrationError(
@@ -612,9 +620,11 @@ def _fit_channel(
     dropped = [int(c) for c in codes[~measured]]
     codes, y, sigma = codes[measured], y[measured], sigma[measured]
     if (codes > 0).sum() - (codes == 255).sum() < 2:
+        kept = int(((codes > 0) & (codes < 255)).sum())
         raise CalibrationError(
-            f"the {channel} ramp is below the camera's noise at all but "
-            f"{int((codes > 0).sum())} codes",
+            f"the {channel} ramp is below the camera's noise at "
+            + ("every code" if kept == 0 else f"all but {kept} code{'s' if kept > 1 else ''}")
+            + " between black and white",
             hint="raise the exposure (keeping white below saturation) or lower the camera's "
             "noise (lower ISO, longer shutter), or use RAW-derived linear images",
         )
