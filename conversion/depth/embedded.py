@@ -60,6 +60,7 @@ __all__ = [
     "HEIF_EXTENSIONS",
     "MAX_XMP_BYTES",
     "is_heif",
+    "open_heif",
     "picture_with_embedded_depth",
     "read_embedded_depth",
     "read_heif_picture",
@@ -97,7 +98,8 @@ def _heif_module():  # type: ignore[no-untyped-def]
     return pillow_heif
 
 
-def _open_heif(data: bytes, path: str):  # type: ignore[no-untyped-def]
+def open_heif(data: bytes, path: str):  # type: ignore[no-untyped-def]
+    """Open HEIF bytes with pillow-heif; a corrupt file is a one-line :class:`InputError`."""
     pillow_heif = _heif_module()
     try:
         return pillow_heif.open_heif(io.BytesIO(data), convert_hdr_to_8bit=True)
@@ -120,7 +122,7 @@ def read_heif_picture(path: str | os.PathLike[str], index: int = 0) -> NDArray[n
     from lfd.files import read_regular_file
 
     file = str(path)
-    heif = _open_heif(read_regular_file(Path(path)), file)
+    heif = open_heif(read_regular_file(Path(path)), file)
     if index >= len(heif):
         raise InputError(f"the HEIF file holds {len(heif)} image(s), not {index + 1}", path=file)
     try:
@@ -134,7 +136,7 @@ def read_heif_picture(path: str | os.PathLike[str], index: int = 0) -> NDArray[n
 
 
 def _heif_depth(data: bytes, path: str) -> DepthMap | None:
-    heif = _open_heif(data, path)
+    heif = open_heif(data, path)
     images = heif.info.get("depth_images") or []
     if not images:
         return None

@@ -140,9 +140,9 @@ def load_stereo_pair(
         return StereoPair(left, right, f"{file.name} + {Path(stereo).name}")
     data = read_regular_file(file)
     if is_heif(data):
-        import pillow_heif
+        from conversion.depth.embedded import open_heif
 
-        count = len(pillow_heif.open_heif(io.BytesIO(data)))
+        count = len(open_heif(data, name))
         if count < 2:
             raise InputError(
                 "this HEIF holds one image, not a stereo pair (use --stereo RIGHT or sbs/ou)",

@@ -93,3 +93,19 @@ def test_views_needs_depth_or_stereo(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["views", str(tmp_path / "one.jpg"), "--stereo", "pair", "--positions", "0.5",
                  "--out", str(tmp_path / "o")]) == 2  # fmt: skip
     assert "holds one image" in capsys.readouterr().err
+
+
+def test_truncated_heic_exits_2(
+    tmp_path: Path, shared_data: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
+    data = (shared_data / "phone_depth" / "pug.heic").read_bytes()
+    (tmp_path / "cut.heic").write_bytes(data[:2000])
+    for command in (
+        ["convert", str(tmp_path / "cut.heic"), "-o", str(tmp_path / "p.png")],
+        ["views", str(tmp_path / "cut.heic"), "--stereo", "pair", "--positions", "0.5",
+         "--out", str(tmp_path / "o")],
+    ):  # fmt: skip
+        assert main(command) == 2
+        err = capsys.readouterr().err.strip()
+        assert "not a readable HEIF file" in err and len(err.splitlines()) == 1
