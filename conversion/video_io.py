@@ -811,6 +811,21 @@ def _resample(
 # --------------------------------------------------------------------------- threaded
 
 
+def _rewind(container: Any, stream: Any) -> bool:
+    """Seek an open container back to its first frame for the next loop; False if it cannot.
+
+    Seeking keeps the demuxer, the decoder and its threads (PyAV's ``seek`` flushes the
+    decoder's buffers, so no frame of the previous pass comes out again); reopening the
+    file instead stalled playback 0.5-0.7 s per pass of a short clip (docs/benchmarks.md,
+    Audio and loops).
+    """
+    try:
+        container.seek(int(stream.start_time or 0), stream=stream, backward=True, any_frame=False)
+    except (av.error.FFmpegError, OSError, ValueError):
+        return False
+    return True
+
+
 class ThreadedVideoReader:
     """Decode on a background thread into a bounded queue (for real-time playback).
 
@@ -833,8 +848,9 @@ class ThreadedVideoReader:
         ``"none"``: software; a device type name (``"cuda"``): that one, falling back
         the same way.
     loop
-        Start again at the end. Timestamps keep increasing across loops (each loop adds
-        the file's duration), ``index`` too.
+        Start again at the end, by seeking the open file back to its first frame (a file
+        that cannot seek is reopened). Timestamps keep increasing across loops (each loop
+        adds the end of the pass's last frame: its pts plus its duration), ``index`` too.
 
     Attributes
     ----------
@@ -951,25 +967,29 @@ class ThreadedVideoReader:
     def _run(self) -> None:
         offset = 0.0
         index = 0
+        container = None
         try:
             while not self._stopping:
-                container, stream = _open_input(self.path, **self._options)
-                with container:
-                    count = 0
-                    end = offset
-                    for decoded in _decode_timed(container, stream, self.path, None):
-                        if self._stopping:
-                            return
-                        decoded.pts_s += offset
-                        frame = _make_frame(decoded, index, self.output)
-                        index += 1
-                        count += 1
-                        end = decoded.pts_s + decoded.duration_s
-                        if not self._put(frame):
-                            return
+                if container is None:
+                    container, stream = _open_input(self.path, **self._options)
+                count = 0
+                end = offset
+                for decoded in _decode_timed(container, stream, self.path, None):
+                    if self._stopping:
+                        return
+                    decoded.pts_s += offset
+                    frame = _make_frame(decoded, index, self.output)
+                    index += 1
+                    count += 1
+                    end = decoded.pts_s + decoded.duration_s
+                    if not self._put(frame):
+                        return
                 if not self.loop or count == 0:
                     return
                 offset = end
+                if not _rewind(container, stream):
+                    container.close()
+                    container = None
         except _StreamBroken as broken:
             self.error = f"{self.path}: {broken}"
         except InputError as error:
@@ -977,6 +997,9 @@ class ThreadedVideoReader:
         except Exception as error:  # the thread must report, never die silently
             self.error = f"{self.path}: decoding failed ({type(error).__name__}: {error})"
         finally:
+            if container is not None:
+                with contextlib.suppress(Exception):
+                    container.close()
             with self._lock:
                 self._finished = True
                 self._lock.notify_all()
