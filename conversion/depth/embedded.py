@@ -125,6 +125,16 @@ def read_heif_picture(path: str | os.PathLike[str], index: int = 0) -> NDArray[n
     heif = open_heif(read_regular_file(Path(path)), file)
     if index >= len(heif):
         raise InputError(f"the HEIF file holds {len(heif)} image(s), not {index + 1}", path=file)
+    from conversion.inputs import MAX_INPUT_PIXELS
+
+    width, height = heif[index].size
+    if width * height > MAX_INPUT_PIXELS:
+        # Refused from the header: decoding would allocate the whole image first.
+        raise InputError(
+            f"the HEIF declares {width}x{height} ({width * height / 1e6:.0f} MP), over the "
+            f"{MAX_INPUT_PIXELS / 1e6:.0f} MP limit: not decoded",
+            path=file,
+        )
     try:
         image = heif[index]
         image.convert_to("RGB") if image.mode != "RGB" else None
