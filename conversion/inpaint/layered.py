@@ -46,10 +46,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import cv2
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from conversion._numba_loading import numba
 from lfd.errors import InputError
 
 if TYPE_CHECKING:

@@ -9,9 +9,10 @@ dtype combination).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from conversion._numba_loading import numba
 
 __all__ = ["gather_linear_8bit", "gather_linear_16bit", "gather_nearest"]
 

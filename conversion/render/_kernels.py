@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from conversion._numba_loading import numba
 
 __all__ = ["ROWS_PER_TASK", "nearest_rows", "splat_rows", "splat_two_layers"]
 
