@@ -136,9 +136,8 @@ def read_heif_picture(path: str | os.PathLike[str], index: int = 0) -> NDArray[n
             path=file,
         )
     try:
-        image = heif[index]
-        image.convert_to("RGB") if image.mode != "RGB" else None
-        array = np.asarray(image)
+        # RGB, RGBA (alpha composited over black by to_rgb8) or 16-bit: to_rgb8 handles them.
+        array = np.asarray(heif[index])
     except (ValueError, RuntimeError, OSError) as error:
         reason = " ".join(str(error).split())[:120]
         raise InputError(f"HEIF image {index} cannot be decoded: {reason}", path=file) from None

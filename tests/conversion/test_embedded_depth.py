@@ -285,3 +285,17 @@ def test_iphone_portrait_jpeg_mpf_disparity(tmp_path: Path) -> None:
     assert depth.shape == (60, 80) and depth.kind == "inverse"
     # Larger code = nearer: the map increases left to right like the codes (JPEG-lossy).
     assert np.corrcoef(depth.values.ravel(), codes.ravel())[0, 1] > 0.99
+
+
+def test_heic_written_here_rgba_no_depth(tmp_path: Path) -> None:
+    pillow_heif = pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
+    yy, xx = np.mgrid[:64, :48]
+    rgba = np.stack([yy * 4, xx * 5, 255 - yy * 4, np.full_like(yy, 255)], axis=2).astype(np.uint8)
+    heif = pillow_heif.from_bytes(mode="RGBA", size=(48, 64), data=rgba.tobytes())
+    heif.save(tmp_path / "a.heic", quality=95)
+    picture, depth, notes = picture_with_embedded_depth(tmp_path / "a.heic")
+    assert picture is not None and picture.shape == (64, 48, 3) and depth is None
+    assert np.abs(picture.astype(int) - rgba[:, :, :3]).mean() < 4  # lossy HEVC, smooth ramps
+    assert notes == ["a.heic carries no depth image: depth from the depth model"]
+    # --no-embedded-depth: decoded, no note.
+    assert picture_with_embedded_depth(tmp_path / "a.heic", use_depth=False)[2] == []
