@@ -170,8 +170,25 @@ def chart(rows: list[dict[str, float | str]], phone_rows: list[dict[str, float |
     figure.savefig(path, dpi=110)
 
 
-def edge_crops(path: Path) -> None:
-    """Outer views of the Lens Blur photo, its own depth as stored vs refined (by eye)."""
+def streakiness(views: np.ndarray, holes: np.ndarray, index: int) -> float:
+    """Vertical over horizontal gradient energy in a view's disoccluded pixels.
+
+    A fill that stretches edge colours sideways is made of rows that are each flat and
+    differ from their neighbours: high ratio. 1 = as isotropic as ordinary texture.
+    """
+    grey = views[index].astype(np.float32).mean(axis=2)
+    inside = holes[index][:-1, :-1]
+    vertical = np.abs(np.diff(grey, axis=0))[:, :-1][inside].mean()
+    horizontal = np.abs(np.diff(grey, axis=1))[:-1][inside].mean()
+    return float(vertical / max(horizontal, 1e-6))
+
+
+def edge_crops(path: Path) -> dict[str, float]:
+    """Outer views of the Lens Blur photo, its own depth as stored vs refined.
+
+    Writes the crops (to judge by eye) and returns the streakiness of the leftmost and
+    rightmost views' fills (:func:`streakiness`) for both.
+    """
     import cv2
 
     from conversion.depth.embedded import picture_with_embedded_depth, read_embedded_depth
@@ -204,7 +221,14 @@ def edge_crops(path: Path) -> None:
                 "edges   rows: source tile, leftmost view, rightmost view (Portrait, 48 views)",
                 va="top", fontsize=9)  # fmt: skip
     figure.savefig(path)
-    print(f"edge crops: {path}")
+    last = len(after.views) - 1
+    scores = {f"{name}_{side}": streakiness(result.views, result.holes, index)
+              for name, result in (("stored", before), ("refined", after))
+              for side, index in (("leftmost", 0), ("rightmost", last))}  # fmt: skip
+    print(f"edge crops: {path}; fill streakiness (vertical/horizontal gradient in holes, "
+          f"1 = isotropic): stored {scores['stored_leftmost']:.2f}/{scores['stored_rightmost']:.2f}"
+          f", refined {scores['refined_leftmost']:.2f}/{scores['refined_rightmost']:.2f}")  # fmt: skip
+    return scores
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -225,10 +249,10 @@ def main(argv: list[str] | None = None) -> int:
     speed = stereo_convert()
     chart(rows, phone_rows, args.chart)
     print(f"chart: {args.chart}")
-    edge_crops(args.chart.parent / "lens_blur_edges.png")
+    edges = edge_crops(args.chart.parent / "lens_blur_edges.png")
     if args.json:
         args.json.write_text(json.dumps({"middlebury": rows, "phone": phone_rows,
-                                         "stereo_convert": speed}, indent=1))  # fmt: skip
+                                         "stereo_convert": speed, "edges": edges}, indent=1))  # fmt: skip
     return 0
 
 
