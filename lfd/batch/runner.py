@@ -233,6 +233,26 @@ def _outside_output(items: list[BatchItem], out: str) -> list[BatchItem]:
     return kept
 
 
+def _make_output_folder(out: str) -> None:
+    """Create the output folder, or raise :class:`InputError` saying why it cannot be."""
+    import fsspec
+    from fsspec.implementations.local import LocalFileSystem
+
+    fs, root = fsspec.core.url_to_fs(out)
+    if isinstance(fs, LocalFileSystem):
+        from lfd.files import make_folder
+
+        make_folder(root)
+        if not os.access(root, os.W_OK):
+            raise InputError("cannot write to the output folder", path=out)
+        return
+    try:
+        fs.makedirs(root, exist_ok=True)
+    except (OSError, ValueError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise InputError(f"cannot create the output folder: {first}", path=out) from None
+
+
 def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int, int, bool]:
     """Start or join Ray; return (workers, threads per worker, whether we started it)."""
     started = False
@@ -332,6 +352,7 @@ def batch_convert(
     ]
     if not items:
         raise InputError("every input is inside the output folder")
+    _make_output_folder(out)  # a folder that cannot be made is a usage error, before any work
     report = _Report(out, resume)
     if resume:
         _remove_stale_temporaries(out)

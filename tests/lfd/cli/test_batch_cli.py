@@ -118,3 +118,16 @@ def test_a_batch_killed_with_sigkill_resumes_with_nothing_half_written(tmp_path:
     assert len(records) == 8 and statuses.count("skipped") >= len(done) - 1
     assert len(list((out / "TINY-0001").glob("p*.png"))) == 8
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+
+
+def test_an_output_folder_that_is_a_file_is_refused_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("ray", reason="Ray is the batch extra: pip install 'lfd[batch]'")
+    write_picture(tmp_path / "a.png", 1)
+    (tmp_path / "out").write_text("not a folder")
+    status = main(["batch", "convert", str(tmp_path / "a.png"), "--profile", "lkg-go",
+                   "--out", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "out" in err
+    assert (tmp_path / "out").read_text() == "not a folder"
