@@ -7,7 +7,7 @@
 # green with the tests that need it skipped; elsewhere it warns and exits 0, and those tests
 # skip saying which package they need.
 set -euo pipefail
-PACKAGES=(xvfb x11-xserver-utils x11-apps xauth edid-decode libx11-6 libxrandr2 libxtst6 libgl1 libglx-mesa0 libgl1-mesa-dri libegl1 libusb-1.0-0)
+PACKAGES=(xvfb x11-xserver-utils x11-apps xauth edid-decode libx11-6 libxrandr2 libxtst6 libgl1 libglx-mesa0 libgl1-mesa-dri libegl1 libusb-1.0-0 pulseaudio pulseaudio-utils libasound2-plugins libportaudio2)
 
 in_ci() {
     case "${CI:-}" in

@@ -68,6 +68,21 @@ def _sounddevice() -> tuple[Any, str | None]:
     return sounddevice, None
 
 
+def _output_device(sd: Any, device: int | str | None) -> Any:
+    """PortAudio's description of the output device; rescans once when there is none.
+
+    PortAudio lists devices once, when it initialises: a sound server started later (a
+    kiosk that boots before PulseAudio) is only seen after a rescan (``sd._terminate()``
+    and ``sd._initialize()``, the rescan python-sounddevice documents).
+    """
+    try:
+        return sd.query_devices(device, kind="output")
+    except (sd.PortAudioError, ValueError):
+        sd._terminate()
+        sd._initialize()
+        return sd.query_devices(device, kind="output")
+
+
 def open_audio(
     path: str | os.PathLike[str],
     *,
@@ -96,7 +111,7 @@ def open_audio(
     if sd is None:
         return None, f"audio skipped: {name} has sound but {why}"
     try:
-        info = sd.query_devices(device, kind="output")
+        info = _output_device(sd, device)
     except (sd.PortAudioError, ValueError) as error:
         return None, f"audio skipped: {name} has sound but there is no sound device ({error})"
     rate = round(float(info["default_samplerate"])) or 48000

@@ -33,10 +33,25 @@ SINK = "lfdtest"
 RATE = 48000  # the null sink's rate and the recording's
 TONE_HZ = 1000.0
 
+
+def _sounddevice_works() -> bool:
+    try:
+        import sounddevice  # noqa: F401
+    except (ImportError, OSError):
+        return False
+    return True
+
+
+# Under CI=true nothing skips: a missing part fails the tests that need it.
 pytestmark = pytest.mark.skipif(
     os.environ.get("CI") != "true"
-    and (shutil.which("pulseaudio") is None or shutil.which("parec") is None),
-    reason="needs PulseAudio (pulseaudio, pulseaudio-utils, libasound2-plugins, libportaudio2)",
+    and (
+        shutil.which("pulseaudio") is None
+        or shutil.which("parec") is None
+        or not _sounddevice_works()
+    ),
+    reason="needs PulseAudio and PortAudio (Debian pulseaudio, pulseaudio-utils, "
+    "libasound2-plugins, libportaudio2) and sounddevice (pip install lfd[audio])",
 )
 
 
@@ -297,7 +312,6 @@ def test_without_sounddevice_one_note_and_silent_playback(
 def test_a_sound_server_that_is_not_there_gives_one_note(
     server: XvfbServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    pytest.importorskip("sounddevice", reason="needs sounddevice (pip install lfd[audio])")
     monkeypatch.setenv("PULSE_SERVER", f"unix:{tmp_path / 'nobody-listens'}")
     video = write_tone_video(tmp_path / "b.mp4", seconds=0.4, tone=(0.0, 0.4))
     sound, note = open_audio(video)
