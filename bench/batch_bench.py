@@ -41,26 +41,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bench.video_io_bench import cpu_model
+
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = REPO.parent / "shared" / "data"
 CACHE = Path(tempfile.gettempdir()) / "lfd-batch-bench"
 #: The same depth everywhere: the heuristic (a model, when installed, would dominate the cost).
 SETTINGS = {"depth_model": "heuristic"}
-
-
-def cpu_model() -> str:
-    """``model name`` and ``model`` of /proc/cpuinfo."""
-    name, number = "unknown", "?"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name" and name == "unknown":
-                name = value.strip()
-            elif key.strip() == "model" and number == "?":
-                number = value.strip()
-    except OSError:
-        pass
-    return f"{name} (model {number})"
 
 
 def middlebury_items(data: Path, count: int) -> list[Path]:
