@@ -428,7 +428,9 @@ def read_embedded_depth(path: str | os.PathLike[str]) -> DepthMap | None:
     if is_heif(data):
         return _heif_depth(data, file)
     standard, extended = _xmp_packets(data, file)
-    if standard is not None:
+    # Only XMP that speaks of Google depth is parsed: an ordinary photo's XMP (editors,
+    # cameras), even a broken one, must not stop a conversion that never needed it.
+    if standard is not None and b"ns.google.com/photos" in standard:
         root = _parse_xmp(standard, file)
         fields = _properties(root, _GDEPTH_NS)
         if extended is not None:

@@ -299,3 +299,10 @@ def test_heic_written_here_rgba_no_depth(tmp_path: Path) -> None:
     assert notes == ["a.heic carries no depth image: depth from the depth model"]
     # --no-embedded-depth: decoded, no note.
     assert picture_with_embedded_depth(tmp_path / "a.heic", use_depth=False)[2] == []
+
+
+def test_broken_unrelated_xmp_is_ignored(tmp_path: Path, photo: np.ndarray) -> None:
+    # An editor's XMP, cut short: not depth metadata, so no reason to refuse the photo.
+    broken = b'http://ns.adobe.com/xap/1.0/\x00<x:xmpmeta xmlns:x="adobe:ns:meta/"><rdf:RDF'
+    (tmp_path / "p.jpg").write_bytes(_with_segments(_jpeg(photo), [_app1(broken)]))
+    assert read_embedded_depth(tmp_path / "p.jpg") is None
