@@ -493,7 +493,12 @@ def picture_with_embedded_depth(
     picture = read_heif_picture(file) if heif else None
     if not use_depth:
         return picture, None, []
-    depth = read_embedded_depth(file)
+    try:
+        depth = read_embedded_depth(file)
+    except InputError as error:
+        # The photo itself may be fine: say how to go on without its depth.
+        problem = getattr(error, "problem", None) or str(error)
+        raise InputError(f"{problem} (--no-embedded-depth ignores it)", path=str(file)) from None
     if depth is None:
         note = f"{file.name} carries no depth image: depth from the depth model" if heif else ""
         return picture, None, [note] if note else []

@@ -37,6 +37,7 @@ def test_convert_with_truncated_embedded_depth_exits_2(
     assert main(["convert", str(tmp_path / "g.jpg"), "-o", str(tmp_path / "a.png")]) == 2
     err = capsys.readouterr().err.strip()
     assert "extended XMP" in err and len(err.splitlines()) == 1
+    assert "--no-embedded-depth ignores it" in err
     assert not (tmp_path / "a.png").exists()
 
 
