@@ -10,7 +10,10 @@ What it does (one command: ``python -m bench.audio_loop_bench``):
    the open file back (now) or by reopening it (before; the reader's fallback, forced), each
    silent and with sound. Sound goes to a private PulseAudio daemon with a null sink (as
    ``tests/lfd/playback/test_audio.py`` does); ``parec`` records the sink's monitor.
-3. Prints per case: the longest frame interval (the loop-point stall), as a ratio to the
+   First the decoder alone (``ThreadedVideoReader``, pulled as fast as it decodes) on that
+   clip and on a 2048x2048 one (a quilt-sized decode): the interval at each loop point
+   against the median frame interval (the floor), seek against reopen.
+3. Prints per player case: the longest frame interval (the loop-point stall), as a ratio to the
    clip's frame interval (40 ms, the floor: a player cannot present faster than the
    content), p50 and p99 frame times, drops; with sound the player's A/V offset (the sound's
    clock minus the frame's pts at each swap: p50 and max over the frames after the first)
@@ -256,6 +259,27 @@ def play_case(monitor, profile, clip: Path, *, rewind: bool, audio: bool, second
     return row
 
 
+def make_big_clip(path: Path, side: int = 2048) -> Path:
+    """A 1.0 s H.264 clip of ``side`` x ``side`` (moving 8 px blocks): a quilt-sized decode."""
+    import av
+
+    rng = np.random.default_rng(1)
+    blocks = rng.integers(0, 256, (side // 8, side // 8, 3), dtype=np.uint8)
+    base = blocks.repeat(8, 0).repeat(8, 1)
+    with av.open(str(path), "w") as container:
+        video = container.add_stream("libx264", rate=FPS)
+        video.width = video.height = side
+        video.pix_fmt = "yuv420p"
+        for index in range(round(CLIP_S * FPS)):
+            frame = av.VideoFrame.from_ndarray(np.roll(base, index * 8, 1), format="rgb24")
+            frame.pts, frame.time_base = index, Fraction(1, FPS)
+            for packet in video.encode(frame):
+                container.mux(packet)
+        for packet in video.encode():
+            container.mux(packet)
+    return path
+
+
 def decoder_loop_gaps(clip: Path, *, rewind: bool, passes: int) -> dict:
     """The decoder alone, pulled as fast as it goes: the extra time at each loop point.
 
@@ -335,7 +359,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=6.0, help="playback per case, s")
     parser.add_argument("--clip", type=Path, default=SHARED_CLIP)
-    parser.add_argument("--passes", type=int, default=12, help="loop points for the decoder")
+    parser.add_argument("--passes", type=int, default=6, help="loop points for the decoder")
+    parser.add_argument("--skip-big", action="store_true", help="no 2048x2048 decoder case")
     parser.add_argument("--chart", type=Path, default=DEFAULT_CHART)
     args = parser.parse_args(argv)
     if not args.clip.is_file():
@@ -353,9 +378,13 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["DISPLAY"] = display
         clip = make_clip(Path(folder) / "loop.mp4", args.clip)
         monitor = list_monitors()[0]
-        for rewind in (True, False):
-            gaps = decoder_loop_gaps(clip, rewind=rewind, passes=args.passes)
-            print("decoder " + " ".join(f"{key}={value}" for key, value in gaps.items()))
+        clips = [("640x360", clip)]
+        if not args.skip_big:
+            clips.append(("2048x2048", make_big_clip(Path(folder) / "big.mp4")))
+        for name, decoded in clips:
+            for rewind in (True, False, True, False):  # twice each, interleaved: the load drifts
+                gaps = decoder_loop_gaps(decoded, rewind=rewind, passes=args.passes)
+                print(f"decoder {name} " + " ".join(f"{k}={v}" for k, v in gaps.items()))
         with pulse_server(Path(folder)) as sound:
             if sound is None:
                 print("no PulseAudio/parec: the cases with sound are skipped")

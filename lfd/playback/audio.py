@@ -3,7 +3,7 @@
 Public API
 ----------
 - :func:`open_audio` ``(path, *, loop_s=None, device=None) -> (AudioPlayback | None, note)``
-- :class:`AudioPlayback`: ``start()``, ``begin()``, ``position_s()``, ``stop()``, ``rate``, ``channels``,
+- :class:`AudioPlayback`: ``start()``, ``begin()``, ``position_s()``, ``stalled``, ``stop()``, ``rate``, ``channels``,
   ``underruns``, ``error``.
 
 How it works
@@ -49,10 +49,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["BUFFER_S", "AudioPlayback", "open_audio"]
+__all__ = ["BUFFER_S", "STALL_S", "AudioPlayback", "open_audio"]
 
 #: Seconds of decoded sound kept ahead of the device (the decoder waits beyond this).
 BUFFER_S = 0.5
+#: Seconds without a sample taken by the device after which the sound counts as stalled.
+STALL_S = 0.5
 #: PortAudio block size, frames (a few ms; lets the callback keep up on a loaded machine).
 _BLOCK_FRAMES = 1024
 
@@ -190,6 +192,7 @@ class AudioPlayback:
         self._latency = 0.0
         # Closed: the device plays silence and the clock does not start (see begin()).
         self._gate = threading.Event()
+        self._progress_at = 0.0  # monotonic time the device last took real samples
 
     # -- decoding
 
@@ -270,6 +273,8 @@ class AudioPlayback:
                 filled += take
             self._buffered -= filled
             self._played += filled
+            if filled:
+                self._progress_at = time.monotonic()
             self._lock.notify_all()
         if filled < frames:
             outdata[filled:] = 0
@@ -321,7 +326,17 @@ class AudioPlayback:
 
     def begin(self) -> None:
         """Let the sound play from its first sample (the next device block); idempotent."""
-        self._gate.set()
+        if not self._gate.is_set():
+            self._progress_at = time.monotonic()
+            self._gate.set()
+
+    @property
+    def stalled(self) -> bool:
+        """True when the device has taken no sample for :data:`STALL_S` (a device that went
+        away, a starved decoder): the player then stops following the sound's clock."""
+        if not self._gate.is_set() or self.finished:
+            return False
+        return time.monotonic() - self._progress_at > STALL_S
 
     def position_s(self) -> float | None:
         """The media second being heard now (may be negative before the first sample).

@@ -721,7 +721,9 @@ class Player:
     def _follow_sound(sound: Any, origin: float) -> float:
         """The monotonic time of pts 0 by the sound's clock (``origin`` while it is silent)."""
         heard = sound.position_s()
-        if heard is None or sound.finished:
+        if heard is None or sound.finished or sound.stalled:
+            # A sound that stopped advancing (a device gone, a starved decoder) would hold
+            # the pictures for ever: they go on by the monotonic clock from here.
             return origin
         return time.monotonic() - heard
 

@@ -326,3 +326,19 @@ def test_a_sound_server_that_is_not_there_gives_one_note(
         player.release()
     assert result.stop == "end" and result.error is None
     assert len(player.notes) == 1 and player.notes[0].startswith("audio skipped: b.mp4")
+
+
+def test_a_sound_server_that_dies_mid_item_does_not_freeze_the_pictures(
+    pulse: SoundServer, server: XvfbServer, tmp_path: Path
+) -> None:
+    video = write_tone_video(tmp_path / "c.mp4", seconds=2.0, tone=(0.0, 2.0))
+    killer = threading.Timer(0.6, pulse.process.kill)
+    killer.start()
+    started = time.monotonic()
+    try:
+        _, result, _ = play(video, seconds=6.0)  # a frozen clock would end at "seconds"
+    finally:
+        killer.cancel()
+    assert result.stop == "end" and result.error is None  # type: ignore[attr-defined]
+    assert result.frames_presented + result.frames_dropped >= 45  # type: ignore[attr-defined]
+    assert time.monotonic() - started < 8  # went on by the monotonic clock, no hang
