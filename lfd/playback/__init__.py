@@ -7,6 +7,9 @@ Modules
 - :mod:`lfd.playback.player`: :class:`~lfd.playback.player.Player` (the frame loop),
   :class:`~lfd.playback.player.ItemResult`.
 - :mod:`lfd.playback.stats`: :class:`~lfd.playback.stats.PlaybackStats`.
+- :mod:`lfd.playback.audio`: :func:`~lfd.playback.audio.open_audio`,
+  :class:`~lfd.playback.audio.AudioPlayback` (a video's sound and the clock its frames follow;
+  imported only when a video has sound).
 
 The window and its passes are :mod:`lfd.output.window` (``PanelWindow``, ``InterlacePass``,
 ``WindowLostError``). This package is part of the device layer: it imports ``conversion``

@@ -39,7 +39,7 @@ the panel's monitor is unplugged the player raises :class:`~lfd.output.window.Wi
 Public API
 ----------
 - :class:`Player` ``(window, profile, *, interlacer="auto"|"gpu"|"cpu", filter="nearest",
-  tone=True, rgbd_renderer="auto"|"gpu"|"cpu")``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
+  tone=True, rgbd_renderer="auto"|"gpu"|"cpu", audio=True)``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
   stop=None, transition=None) -> ItemResult``; :meth:`Player.capture` ``-> (H, W, 3) uint8``;
   :attr:`Player.stats` (:class:`~lfd.playback.stats.PlaybackStats`); :attr:`Player.notes`;
   :meth:`Player.release`.

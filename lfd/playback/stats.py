@@ -11,7 +11,8 @@ days is 155 million intervals); the counts are totals.
 Public API
 ----------
 - :class:`PlaybackStats`: the running totals (``frames_presented``, ``frames_dropped``,
-  ``fps``, ``frame_ms_p50``, ``frame_ms_p99``, ``decoder``, ``interlacer``), with
+  ``fps``, ``frame_ms_p50``, ``frame_ms_p99``, ``frame_ms_max``, ``decoder``, ``interlacer``,
+  ``audio``, ``av_offset_ms_p50``, ``av_offset_ms_max``), with
   :meth:`PlaybackStats.to_json` / :meth:`PlaybackStats.as_dict`.
 """
 
