@@ -269,28 +269,41 @@ def speed(clip: Path, seconds: float) -> dict[str, float]:
 
 
 def chart(rows: list[dict[str, Any]], path: Path) -> None:
-    """Warp error (outermost views, own flow, relative to the input's) against frames/s."""
+    """Warp error of the outermost views against frames/s, one column per clip.
+
+    Top: with the input's flow, relative to the per-frame conversion (the issue's measure;
+    lower = steadier). Bottom: with the views' own flow, relative to the input's own.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     datasets = sorted({r["dataset"] for r in rows})
-    figure, axes = plt.subplots(1, len(datasets), figsize=(5.2 * len(datasets), 4.4), squeeze=False)
+    figure, axes = plt.subplots(2, len(datasets), figsize=(5.2 * len(datasets), 8), squeeze=False)
     markers = dict(zip(SETTINGS, "osD^v", strict=True))
-    for axis, dataset in zip(axes[0], datasets, strict=True):
-        for row in rows:
-            if row["dataset"] != dataset:
-                continue
-            axis.scatter(row["fps"], row["outer_own_flow"] / row["input"], s=70, label=row["setting"],
-                         marker=markers[row["setting"]])  # fmt: skip
-        axis.axhline(1.0, color="grey", lw=1, ls="--", label="input video (floor)")
-        axis.axhline(1.3, color="tab:green", lw=1, ls=":", label="target 1.3x")
-        axis.set_xlabel("conversion frames/s (48 views, 420x560)")
-        axis.set_ylabel("warp error of the outermost views / the input's")
-        axis.set_title(dataset, fontsize=10)
-        axis.grid(alpha=0.3)
-        axis.legend(fontsize=7)
+    for column, dataset in enumerate(datasets):
+        mine = [r for r in rows if r["dataset"] == dataset]
+        base = next((r["outer"] for r in mine if r["setting"] == "per-frame"), math.nan)
+        for row_index, (value, label, line, line_label) in enumerate(
+            [
+                (lambda r, b=base: r["outer"] / b, "outer views, input flow / per-frame's", 0.7,
+                 "target: 30 % below per-frame"),
+                (lambda r: r["outer_own_flow"] / r["input"], "outer views, own flow / input's",
+                 1.3, "target 1.3x the input's"),
+            ]
+        ):  # fmt: skip
+            axis = axes[row_index][column]
+            for r in mine:
+                axis.scatter(r["fps"], value(r), s=70, label=r["setting"],
+                             marker=markers[r["setting"]])  # fmt: skip
+            axis.axhline(line, color="tab:green", lw=1, ls=":", label=line_label)
+            axis.axhline(1.0, color="grey", lw=1, ls="--")
+            axis.set_xlabel("conversion frames/s (48 views, 420x560; shared machine)")
+            axis.set_ylabel(label)
+            axis.set_title(dataset, fontsize=10)
+            axis.grid(alpha=0.3)
+            axis.legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=90)
 
@@ -340,7 +353,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--quick", action="store_true", help="fewer frames")
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
     args = parser.parse_args(argv)
+    if args.from_json is not None:
+        saved = json.loads(args.from_json.read_text())
+        _print(saved["rows"], saved["quality"], {})
+        _print([], [], saved["speed"])
+        if args.chart:
+            chart(saved["rows"], args.chart)
+        return 0
     from conversion.video.synthetic import synthetic_video
     from conversion.video_io import read_frames
 
