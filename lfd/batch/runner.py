@@ -253,6 +253,30 @@ def _make_output_folder(out: str) -> None:
         raise InputError(f"cannot create the output folder: {first}", path=out) from None
 
 
+#: Seconds to wait for a cluster's port to answer before giving up on ``--address``.
+CONNECT_TIMEOUT_S = 5.0
+
+
+def _probe_address(address: str) -> None:
+    """Refuse at once a cluster address where nothing listens (ray.init would wait minutes)."""
+    import socket
+
+    if address == "auto":
+        return
+    hostport = address.split("://", 1)[-1].split("/", 1)[0]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise InputError(f"a Ray address is HOST:PORT or ray://HOST:PORT, not {address!r}")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise BackendUnavailableError(
+            f"cannot reach the Ray cluster at {address}: {reason}"
+        ) from None
+
+
 def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int, int, bool]:
     """Start or join Ray; return (workers, threads per worker, whether we started it)."""
     started = False
@@ -265,6 +289,7 @@ def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int,
         if address is None:
             options["num_cpus"] = workers or os.cpu_count() or 1
         else:
+            _probe_address(address)
             options["address"] = address
         try:
             ray.init(**options)

@@ -131,3 +131,21 @@ def test_an_output_folder_that_is_a_file_is_refused_before_any_work(
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "out" in err
     assert (tmp_path / "out").read_text() == "not a folder"
+
+
+def test_a_cluster_address_where_nothing_listens_fails_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("ray", reason="Ray is the batch extra: pip install 'lfd[batch]'")
+    import socket
+
+    with socket.socket() as probe:  # a port that was free a moment ago: nothing listens
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    write_picture(tmp_path / "a.png", 1)
+    started = time.monotonic()
+    status = main(["batch", "convert", str(tmp_path / "a.png"), "--profile", "lkg-go",
+                   "--out", str(tmp_path / "out"), "--address", f"127.0.0.1:{port}"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1
+    assert "cannot reach the Ray cluster" in err and time.monotonic() - started < 30
