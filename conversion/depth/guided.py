@@ -142,7 +142,8 @@ def refine_depth(
     window = radius if radius is not None else max(2, int(np.ceil(2.0 * factor)))
     grey = cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
     try:
-        refined = cv2.ximgproc.guidedFilter(colour, coarse, window, eps)
+        # OpenCV takes eps in the guide's units squared (0..255).
+        refined = cv2.ximgproc.guidedFilter(colour, coarse, window, eps * 255.0**2)
     except AttributeError:  # OpenCV without contrib: the grey-guide reference
         refined = guided_filter_reference(grey, coarse, window, eps)
     if snap:
@@ -154,6 +155,10 @@ def refine_depth(
         nearer_upper = np.abs(refined - upper) < np.abs(refined - lower)
         snapped = np.where(nearer_upper, upper, lower)
         refined = np.where(edge, snapped, refined)
+        # A pixel snapped alone to the other side (a dark background pixel whose colour
+        # matches a dark foreground) is a flying pixel in the outer views: a 5x5 median
+        # removes such islands and keeps edges (medians preserve step edges).
+        refined = np.where(edge, cv2.medianBlur(refined.astype(np.float32), 5), refined)
     out = (low + np.clip(refined, 0.0, 1.0) * span).astype(np.float32)
     if not known.all():
         unknown = cv2.resize((~known).astype(np.uint8), (width, height),

@@ -306,3 +306,18 @@ def test_broken_unrelated_xmp_is_ignored(tmp_path: Path, photo: np.ndarray) -> N
     broken = b'http://ns.adobe.com/xap/1.0/\x00<x:xmpmeta xmlns:x="adobe:ns:meta/"><rdf:RDF'
     (tmp_path / "p.jpg").write_bytes(_with_segments(_jpeg(photo), [_app1(broken)]))
     assert read_embedded_depth(tmp_path / "p.jpg") is None
+
+
+def test_refine_uses_eps_in_the_documented_units() -> None:
+    # With three equal channels the colour guided filter is the grey one with eps / 3
+    # (He et al. eq. 14 with Σ = v·11ᵀ), so refine_depth (OpenCV, colour guide, eps for a
+    # guide in [0, 1]) must equal the plain reference on the grey guide.
+    rng = np.random.default_rng(2)
+    grey = cv2.GaussianBlur(rng.random((48, 64)).astype(np.float32), (0, 0), 1.0)
+    grey = np.round(255 * (grey - grey.min()) / (grey.max() - grey.min())).astype(np.uint8)
+    depth = rng.random((48, 64)).astype(np.float32)
+    depth[0, 0], depth[0, 1] = 0.0, 1.0  # the range the function normalises by
+    guide = np.repeat(grey[:, :, None], 3, axis=2)
+    ours = refine_depth(depth, guide, shape=(48, 64), radius=3, eps=3e-3, snap=False)
+    reference = guided_filter_reference(grey.astype(np.float32) / 255, depth, 3, 1e-3)
+    assert np.abs(ours - np.clip(reference, 0, 1)).max() < 5e-3
