@@ -228,6 +228,37 @@ def chart(results: list[dict[str, Any]], path: Path, cpu: str) -> None:
     fig.savefig(path, dpi=110)
 
 
+def save(
+    results: list[dict[str, Any]], args: argparse.Namespace, cpu: str, overhead: float
+) -> None:
+    """The JSON (when asked for) and the chart of what was measured so far."""
+    if args.json is not None:
+        payload = {"cpu": cpu, "ray_call_s": overhead, "results": results}
+        args.json.write_text(json.dumps(payload, indent=2))
+    if args.chart and results:
+        chart(results, args.chart, cpu)
+
+
+def parse_log(text: str) -> list[dict[str, Any]]:
+    """The results tables a run printed (to chart a run that was stopped early)."""
+    results: list[dict[str, Any]] = []
+    for block in text.split("\n\n")[1:]:
+        lines = block.strip().splitlines()
+        head = lines[0].split(",")
+        if len(head) < 3 or "items" not in head[1]:
+            continue
+        rates, seconds = {}, {}
+        for line in lines[2:]:
+            parts = line.split()
+            if len(parts) < 4 or not parts[-1].endswith("x"):
+                break
+            label = " ".join(parts[:-3])
+            seconds[label], rates[label] = float(parts[-3]), float(parts[-2])
+        results.append({"set": head[0].strip(), "items": int(head[1].split()[0]),
+                        "profiles": int(head[2].split()[0]), "seconds": seconds, "rates": rates})  # fmt: skip
+    return results
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
@@ -237,7 +268,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-cli", action="store_true", help="skip the CLI loop (slow)")
     parser.add_argument("--chart", type=Path, default=REPO / "docs" / "batch_throughput.png")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--chart-from-log", type=Path, default=None,
+                        help="only chart the tables a (stopped) run printed")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.chart_from_log is not None:
+        results = parse_log(args.chart_from_log.read_text())
+        chart(results, args.chart, cpu_model())
+        print(f"chart {args.chart} from {len(results)} table(s)")
+        return 0
 
     cpu = cpu_model()
     print(f"CPU {cpu}; {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} at start")
@@ -279,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
             for label, rate in rates.items():
                 print(f"  {label:<24} {seconds[label]:8.2f} {rate:8.3f} {rate / floor:8.2f}x")
             print("  outputs: byte-identical to the loop's (panel and quilt of every item)")
+            # Written after every combination, so an interrupted run keeps what it measured.
+            save(results, args, cpu, overhead)
     by_key = {(r["set"], r["profiles"]): r for r in results}
     for set_name in args.sets.split(","):
         one, three = by_key.get((set_name, 1)), by_key.get((set_name, 3))
@@ -292,12 +332,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{result['set']}, {result['profiles']} profile(s): {per_item:.3f} s per item per worker (warm)"
         )
-    if args.json is not None:
-        args.json.write_text(
-            json.dumps({"cpu": cpu, "ray_call_s": overhead, "results": results}, indent=2)
-        )
+    save(results, args, cpu, overhead)
     if args.chart:
-        chart(results, args.chart, cpu)
         print(f"chart {args.chart}")
     return 0
 
