@@ -183,25 +183,29 @@ def streakiness(views: np.ndarray, holes: np.ndarray, index: int) -> float:
     return float(vertical / max(horizontal, 1e-6))
 
 
-def edge_crops(path: Path) -> dict[str, float]:
-    """Outer views of the Lens Blur photo, its own depth as stored vs refined.
+def edge_crops(
+    path: Path,
+    name: str = "google_lens_blur_dahlias.jpg",
+    box: tuple[slice, slice] = np.s_[200:380, 40:400],
+) -> dict[str, float]:
+    """Outer views of a phone photo, its own depth as stored vs refined.
 
     Writes the crops (to judge by eye) and returns the streakiness of the leftmost and
-    rightmost views' fills (:func:`streakiness`) for both.
+    rightmost views' fills (:func:`streakiness`) for both. "Stored" is the embedded map
+    resized by the converter itself, the photo at the same working size as "refined".
     """
     import cv2
 
     from conversion.depth.embedded import picture_with_embedded_depth, read_embedded_depth
-    from conversion.inputs import load_picture
     from conversion.pipeline import convert
 
-    photo_path = DATA / "phone_depth" / "google_lens_blur_dahlias.jpg"
+    photo_path = DATA / "phone_depth" / name
     raw = read_embedded_depth(photo_path)
     assert raw is not None
-    before = convert(load_picture(photo_path), depth=raw, depth_kind=raw.kind)
     picture, refined, _ = picture_with_embedded_depth(photo_path)
+    assert picture is not None and refined is not None
+    before = convert(picture, depth=raw, depth_kind=raw.kind)
     after = convert(picture, depth=refined, depth_kind="inverse")
-    box = np.s_[200:380, 40:400]
     rows = []
     for index in (0, len(after.views) - 1):
         rows.append(np.concatenate([before.views[index][box], after.views[index][box]], axis=1))
@@ -217,7 +221,7 @@ def edge_crops(path: Path) -> dict[str, float]:
     axes = figure.add_axes((0, 0, 1, grid.shape[0] / (grid.shape[0] + 50)))
     axes.imshow(grid)
     axes.axis("off")
-    figure.text(0.01, 0.99, "left: embedded depth as stored   right: refined onto the photo's "
+    figure.text(0.01, 0.99, f"{name}   left: embedded depth as stored   right: refined onto the photo's "
                 "edges   rows: source tile, leftmost view, rightmost view (Portrait, 48 views)",
                 va="top", fontsize=9)  # fmt: skip
     figure.savefig(path)
@@ -250,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     chart(rows, phone_rows, args.chart)
     print(f"chart: {args.chart}")
     edges = edge_crops(args.chart.parent / "lens_blur_edges.png")
+    pug = edge_crops(args.chart.parent / "pug_edges.png", "pug.heic", np.s_[220:420, 0:420])
+    edges.update({f"pug_{key}": value for key, value in pug.items()})
     if args.json:
         args.json.write_text(json.dumps({"middlebury": rows, "phone": phone_rows,
                                          "stereo_convert": speed, "edges": edges}, indent=1))  # fmt: skip
