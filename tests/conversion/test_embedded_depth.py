@@ -183,7 +183,6 @@ def test_dynamic_depth_container_item(tmp_path: Path, photo: np.ndarray) -> None
 
 
 def test_real_iphone_heic_depth(shared_data: Path) -> None:
-    pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
     depth = read_embedded_depth(shared_data / "phone_depth" / "pug.heic")
     assert depth is not None and depth.kind == "inverse" and depth.shape == (576, 768)
     assert "disparity" in str(depth.source)
@@ -193,7 +192,6 @@ def test_real_iphone_heic_depth(shared_data: Path) -> None:
 
 
 def test_heic_without_depth_falls_back_with_a_note(shared_data: Path) -> None:
-    pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
     path = shared_data / "phone_depth" / "spatial_photo.heic"
     assert read_embedded_depth(path) is None
     picture, depth, notes = picture_with_embedded_depth(path)
@@ -288,7 +286,8 @@ def test_iphone_portrait_jpeg_mpf_disparity(tmp_path: Path) -> None:
 
 
 def test_heic_written_here_rgba_no_depth(tmp_path: Path) -> None:
-    pillow_heif = pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
+    import pillow_heif  # a dependency (pyproject): no skip
+
     yy, xx = np.mgrid[:64, :48]
     rgba = np.stack([yy * 4, xx * 5, 255 - yy * 4, np.full_like(yy, 255)], axis=2).astype(np.uint8)
     heif = pillow_heif.from_bytes(mode="RGBA", size=(48, 64), data=rgba.tobytes())

@@ -125,7 +125,6 @@ def test_mpo_pair_and_mpo_with_one_image(tmp_path: Path) -> None:
 
 
 def test_real_apple_spatial_photo_is_a_pair(shared_data: Path) -> None:
-    pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
     pair = load_stereo_pair(shared_data / "phone_depth" / "spatial_photo.heic")
     assert pair.left.shape == pair.right.shape == (2560, 2560, 3)
     report = check_rectification(pair.left, pair.right)

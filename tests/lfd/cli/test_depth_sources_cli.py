@@ -99,7 +99,6 @@ def test_views_needs_depth_or_stereo(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_truncated_heic_exits_2(
     tmp_path: Path, shared_data: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    pytest.importorskip("pillow_heif", reason="pillow-heif is not installed")
     data = (shared_data / "phone_depth" / "pug.heic").read_bytes()
     (tmp_path / "cut.heic").write_bytes(data[:2000])
     for command in (
