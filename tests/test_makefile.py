@@ -42,11 +42,15 @@ def virtual_env(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_outside_a_virtual_environment_make_creates_and_uses_dot_venv() -> None:
-    lines = _dry_run("test", SYSTEM_PYTHON=BASE_PYTHON)
-    assert any(f"{BASE_PYTHON} -m venv --system-site-packages .venv" in line for line in lines)
+    # A venv name that does not exist (a checkout that ran make test has a .venv already,
+    # and make then has nothing to create); -n creates nothing.
+    venv = ".venv-dry-run-test"
+    assert not (REPO / venv).exists()
+    lines = _dry_run("test", SYSTEM_PYTHON=BASE_PYTHON, VENV=venv)
+    assert any(f"{BASE_PYTHON} -m venv --system-site-packages {venv}" in line for line in lines)
     commands = [line for line in lines if " -m pip " in line or " -m pytest" in line]
-    assert commands and all(line.startswith(".venv/bin/python -m ") for line in commands)
-    assert '.venv/bin/python -m pip install -q -e ".[ml,dev]"' in lines
+    assert commands and all(line.startswith(f"{venv}/bin/python -m ") for line in commands)
+    assert f'{venv}/bin/python -m pip install -q -e ".[ml,dev]"' in lines
     assert "./scripts/install-system-packages.sh" in lines
 
 
