@@ -180,6 +180,7 @@ class Recorder:
         self.process.terminate()
         self.process.wait(5)
         self.thread.join(5)
+        self.process.stdout.close()  # type: ignore[union-attr]
         start = min(when - frames / RATE for frames, when in self.arrivals)
         left = np.frombuffer(b"".join(self.chunks), np.int16).reshape(-1, 2)[:, 0]
         loud = np.flatnonzero(np.abs(left.astype(np.int32)) > 1600)

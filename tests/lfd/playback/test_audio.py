@@ -124,6 +124,7 @@ class Recording:
         self.process.terminate()
         self.process.wait(5)
         self.thread.join(5)
+        self.process.stdout.close()  # type: ignore[union-attr]
         data = np.frombuffer(b"".join(self.chunks), np.int16).reshape(-1, 2)
         return data[:, 0].astype(np.float64) / 32768.0
 
