@@ -25,7 +25,7 @@ memory** is kept, in the current frame's coordinates:
 4. **Look ahead.** At the start of a shot (no past), :meth:`TemporalFill.prime` runs
    steps 1–2 backwards over the next frames of the look-ahead window, so background
    revealed later in the window fills the first frames too.
-5. **Render.** Both layers in one numba pass (:func:`conversion.render._kernels.splat_two_layers`).
+5. **Render.** Both layers in one numba pass (:func:`conversion.inpaint.layered.render_under`).
 
 Public API
 ----------
@@ -325,9 +325,7 @@ class TemporalFill:
             The views (``holes`` as :func:`conversion.render.render_views` gives them)
             and :class:`FillStats`.
         """
-        from conversion.inpaint.layered import background_layer
-        from conversion.render import RenderedViews
-        from conversion.render._kernels import splat_two_layers
+        from conversion.inpaint.layered import BackgroundLayer, background_layer, render_under
 
         d = np.ascontiguousarray(disparity, dtype=np.float32)
         where = np.ascontiguousarray(np.atleast_1d(positions), dtype=np.float64)
@@ -375,27 +373,7 @@ class TemporalFill:
             from_memory_inpainted=int((usable & ~self._real).sum()),
             inpainted=int(fresh.sum()),
         )
-        height, width = shape
-        pad = int(
-            min(math.ceil(max_position * float(np.max(np.abs(back_disparity)))) + 2, 4 * width)
+        rendered = render_under(
+            image, d, where, BackgroundLayer(colour, back_disparity, band), gap=self.gap
         )
-        border = cv2.BORDER_REFLECT_101 if width > 1 else cv2.BORDER_REPLICATE
-        padded = cv2.copyMakeBorder(colour, 0, 0, pad, pad, border)
-        if padded.ndim == 2:
-            padded = padded[:, :, None]
-        padded_disparity = cv2.copyMakeBorder(back_disparity, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
-        views = np.empty((where.size, height, width, image.shape[2]), dtype=np.uint8)
-        holes = np.empty((where.size, height, width), dtype=np.bool_)
-        splat_two_layers(
-            np.ascontiguousarray(image),
-            d,
-            np.ascontiguousarray(padded),
-            np.ascontiguousarray(padded_disparity, dtype=np.float32),
-            float(pad),
-            where,
-            self.gap,
-            True,
-            views,
-            holes,
-        )
-        return RenderedViews(views=views, holes=holes, depth=None, positions=where), stats
+        return rendered, stats
