@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import threading
 import time
 from collections import deque
@@ -59,8 +60,39 @@ STALL_S = 0.5
 _BLOCK_FRAMES = 1024
 
 
+_ALSA_HANDLER: Any = None
+
+
+def _quiet_alsa() -> None:
+    """Keep libasound's own messages (``ALSA lib pcm.c: ... underrun occurred``) off stderr.
+
+    libasound prints them itself, bypassing PortAudio; lfd's output is one line per
+    problem. ``snd_lib_error_set_handler`` (alsa-lib ``error.h``) takes a handler; a no-op
+    one is installed once, and kept referenced so it is never freed.
+    """
+    global _ALSA_HANDLER
+    if _ALSA_HANDLER is not None or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("asound")
+    if name is None:
+        return
+    try:
+        library = ctypes.CDLL(name)
+    except OSError:
+        return
+    handler_type = ctypes.CFUNCTYPE(
+        None, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p
+    )
+    _ALSA_HANDLER = handler_type(lambda *_: None)
+    library.snd_lib_error_set_handler(_ALSA_HANDLER)
+
+
 def _sounddevice() -> tuple[Any, str | None]:
     """The ``sounddevice`` module, or None and why it cannot be used."""
+    _quiet_alsa()
     try:
         import sounddevice
     except ImportError:

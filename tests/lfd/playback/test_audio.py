@@ -5,6 +5,7 @@ duration, onset against the first video frame, loop passes, silence after the it
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -343,3 +344,42 @@ def test_a_sound_server_that_dies_mid_item_does_not_freeze_the_pictures(
     assert result.stop == "end" and result.error is None  # type: ignore[attr-defined]
     assert result.frames_presented + result.frames_dropped >= 45  # type: ignore[attr-defined]
     assert time.monotonic() - started < 8  # went on by the monotonic clock, no hang
+
+
+def test_lfd_play_plays_the_sound_with_a_clean_stderr(
+    pulse: SoundServer, server: XvfbServer, tmp_path: Path
+) -> None:
+    from lfd.profiles.io import save_profile_file
+
+    profile = tmp_path / "panel.json"
+    save_profile_file(small_profile(), profile)
+    video = write_tone_video(tmp_path / "clip.mp4", seconds=1.0, tone=(0.0, 0.5))
+    stats = tmp_path / "stats.json"
+    recording = record(pulse)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lfd",
+            "play",
+            str(video),
+            "--profile",
+            str(profile),
+            "--cpu",
+            "--stats",
+            str(stats),
+        ],
+        cwd=Path(__file__).resolve().parents[3],
+        env={**os.environ, **server.env, **pulse.env},
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    samples = recording.stop()
+    assert done.returncode == 0, done.stderr
+    # One line saying what plays, nothing else: no note, no ALSA chatter, no traceback.
+    assert [line.split(" ")[1] for line in done.stderr.splitlines()] == ["playing"], done.stderr
+    assert json.loads(stats.read_text())["audio"] == "played"
+    found = bursts(samples)
+    assert len(found) == 1 and abs((found[0][1] - found[0][0]) / RATE - 0.5) < 0.03
