@@ -33,18 +33,24 @@ def _frame(background: np.ndarray, left: int) -> tuple[np.ndarray, np.ndarray]:
     return image, disparity
 
 
-def test_moving_object_reveals_background_that_the_fill_uses() -> None:
-    background = _texture(0)
+def _moving_shot(background: np.ndarray, count: int) -> list[tuple]:
+    """``(image, disparity, motion)`` of the square moving right 2 px per frame."""
     tracker = FlowTracker()
-    fill = TemporalFill()
-    previous = None
-    for k in range(11):
+    shot: list[tuple] = []
+    for k in range(count):
         image, disparity = _frame(background, 10 + 2 * k)
         motion = None
-        if previous is not None:
-            motion = background_motion(tracker.track(previous, image), disparity)
+        if shot:
+            motion = background_motion(tracker.track(shot[-1][0], image), disparity)
+        shot.append((image, disparity, motion))
+    return shot
+
+
+def test_moving_object_reveals_background_that_the_fill_uses() -> None:
+    background = _texture(0)
+    fill = TemporalFill()
+    for image, disparity, motion in _moving_shot(background, 11):
         rendered, stats = fill.fill(image, disparity, POSITIONS, motion)
-        previous = image
     assert motion is not None and np.allclose(motion, np.eye(2, 3))
     assert stats.band > 0 and stats.from_memory_real >= 0.9 * stats.band
     still = render_layered(image, disparity, POSITIONS)
@@ -112,16 +118,7 @@ def test_a_cut_forgets_the_memory_and_bad_input_is_refused() -> None:
 
 def test_a_shot_start_is_primed_with_background_revealed_later() -> None:
     background = _texture(7)
-    tracker = FlowTracker()
-    upcoming = []
-    previous = None
-    for k in range(12):
-        image, disparity = _frame(background, 10 + 2 * k)
-        motion = None
-        if previous is not None:
-            motion = background_motion(tracker.track(previous, image), disparity)
-        upcoming.append((image, disparity, motion))
-        previous = image
+    upcoming = _moving_shot(background, 12)
     first_image, first_disparity, _ = upcoming[0]
     plain, plain_stats = TemporalFill().fill(first_image, first_disparity, POSITIONS, None)
     primed_fill = TemporalFill()
