@@ -280,6 +280,8 @@ def _probe_address(address: str) -> None:
 def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int, int, bool]:
     """Start or join Ray; return (workers, threads per worker, whether we started it)."""
     started = False
+    if address is not None:
+        _probe_address(address)
     if not ray.is_initialized():
         options: dict[str, Any] = {
             "include_dashboard": False,
@@ -289,7 +291,6 @@ def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int,
         if address is None:
             options["num_cpus"] = workers or os.cpu_count() or 1
         else:
-            _probe_address(address)
             options["address"] = address
         try:
             ray.init(**options)
