@@ -36,7 +36,7 @@ install: $(VENV_PYTHON)
 
 install-dev: $(VENV_PYTHON)
 	./scripts/install-system-packages.sh
-	$(PIP) install -q -e ".[ml,dev]"
+	$(PIP) install -q -e ".[ml,dev,audio,batch-test]"
 
 demo: install
 	$(PYTHON) -m lfd demo --out $(DEMO_OUT)

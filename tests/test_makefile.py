@@ -50,7 +50,7 @@ def test_outside_a_virtual_environment_make_creates_and_uses_dot_venv() -> None:
     assert any(f"{BASE_PYTHON} -m venv --system-site-packages {venv}" in line for line in lines)
     commands = [line for line in lines if " -m pip " in line or " -m pytest" in line]
     assert commands and all(line.startswith(f"{venv}/bin/python -m ") for line in commands)
-    assert f'{venv}/bin/python -m pip install -q -e ".[ml,dev]"' in lines
+    assert f'{venv}/bin/python -m pip install -q -e ".[ml,dev,audio,batch-test]"' in lines
     assert "./scripts/install-system-packages.sh" in lines
 
 
