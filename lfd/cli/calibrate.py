@@ -407,7 +407,15 @@ def simulate_command(
     type=FiniteFloat(0, 1e5, min_open=True),
     default=None,
     metavar="MM",
-    help="Camera distance, mm, 0 < MM <= 1e5 (default nominal).",
+    help="Camera distance, mm, 0 < MM <= 1e5 (default: measured from the markers' pose).",
+)
+@click.option(
+    "--camera-focal-px",
+    type=FiniteFloat(1, 1e6),
+    default=None,
+    metavar="PX",
+    help="Camera focal length, camera px (default: from the markers photo's EXIF "
+    "35 mm-equivalent focal length, else fitted or the distance assumed nominal).",
 )
 @click.option("--serial", default=None, help="Serial of the unit (a template has none).")
 @click.option(
@@ -425,10 +433,16 @@ def solve_command(
     camera_curve: str,
     camera_offset: tuple[float, float] | None,
     camera_distance: float | None,
+    camera_focal_px: float | None,
     serial: str | None,
     report_file: Path | None,
 ) -> None:
-    """Solve pitch, slope and center from CAPTURES of the PATTERNS; write a new profile."""
+    """Solve pitch, slope and center from CAPTURES of the PATTERNS; write a new profile.
+
+    Where the camera stood is measured from the markers' pose unless --camera-offset or
+    --camera-distance tell it (then the pose only checks it). The pose needs the camera's
+    focal length for the distance: --camera-focal-px, else the markers photo's EXIF.
+    """
     _check_outputs([out_file, report_file], [profile_name, patterns_dir, captures_dir])
     from calibration.solve import solve_lens_from_folders
     from calibration.viewpoint import Viewpoint
@@ -437,12 +451,24 @@ def solve_command(
     from lfd.profiles.io import atomic_write_text
 
     profile = resolve_profile(profile_name)
-    viewpoint = Viewpoint(
-        offset_mm=tuple(camera_offset) if camera_offset else (0.0, 0.0),  # type: ignore[arg-type]
-        distance_mm=camera_distance,
+    viewpoint = (
+        None
+        if camera_offset is None and camera_distance is None
+        else Viewpoint(
+            offset_mm=tuple(camera_offset) if camera_offset else (0.0, 0.0),  # type: ignore[arg-type]
+            distance_mm=camera_distance,
+        )
     )
+    focal_source = "given"
+    if camera_focal_px is None:
+        camera_focal_px = _exif_focal_px(captures_dir)
+        focal_source = "EXIF"
     manifest, result = solve_lens_from_folders(
-        patterns_dir, captures_dir, camera_curve=camera_curve, viewpoint=viewpoint
+        patterns_dir,
+        captures_dir,
+        camera_curve=camera_curve,
+        viewpoint=viewpoint,
+        camera_focal_px=camera_focal_px,
     )
     if manifest.profile.panel != profile.panel:
         raise InputError(
@@ -459,6 +485,18 @@ def solve_command(
     )
     click.echo(f"center {est.center:.9g} ± {sd['center']:.2g} lens periods")
     click.echo(f"model  {result.model}: {result.model_reason}")
+    seen = result.viewpoint
+    where = f"offset {seen.offset_mm[0]:.1f}, {seen.offset_mm[1]:.1f} mm"
+    if seen.distance_mm is not None:
+        where += f", distance {seen.distance_mm:.0f} mm"
+    if result.viewpoint_sigma_mm is not None:
+        where += " (1σ " + ", ".join(f"{v:.2g}" for v in result.viewpoint_sigma_mm) + " mm)"
+    focal_note = (
+        f"; focal length {camera_focal_px:.0f} px ({focal_source})"
+        if camera_focal_px is not None
+        else "; no focal length (give --camera-focal-px for the distance)"
+    )
+    click.echo(f"camera {where}, {result.viewpoint_source}{focal_note}")
     if result.distortion is not None:
         d = result.distortion
         click.echo(
@@ -685,3 +723,13 @@ def tone_verify_command(
         click.echo(f"wrote {out_file}")
     if not verification.passed:
         raise click.exceptions.Exit(1)
+
+
+def _exif_focal_px(captures_dir: Path) -> float | None:
+    """The focal length (camera px) recorded in the markers photo's EXIF, or None."""
+    from calibration.exif_focal import focal_px_from_exif
+
+    for path in sorted(captures_dir.glob("markers.*")):
+        if path.is_file():
+            return focal_px_from_exif(path)
+    return None
