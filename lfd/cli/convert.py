@@ -146,6 +146,12 @@ def _check_outputs(
     help="Make a 3D title card of this text (INPUT, if given, is its background picture).",
 )
 @click.option(
+    "--text-model",
+    default=None,
+    help="With --text: a local diffusers text-to-image pipeline (folder or cached repo id) "
+    "that paints the prompt instead of a title card.",
+)
+@click.option(
     "--profile",
     "profile_name",
     default="lkg-portrait",
@@ -259,6 +265,7 @@ def _check_outputs(
 def convert(
     input_path: Path | None,
     card_text: str | None,
+    text_model: str | None,
     profile_name: str,
     out_path: Path,
     quilt_path: Path | None,
@@ -288,6 +295,8 @@ def convert(
         if rgbd_input or depth_path is not None or stereo is not None:
             raise InputError("--text makes its own depth: drop --depth, --rgbd-input, --stereo")
         depth_kind, depth_invalid = "inverse", None
+    elif text_model is not None:
+        raise InputError('--text-model needs --text "prompt"')
     elif input_path is None:
         raise InputError('give a picture (INPUT) or a title card text (--text "...")')
     _check_outputs(input_path, depth_path, profile_name, out_path, quilt_path, views_dir,
@@ -300,7 +309,14 @@ def convert(
     image: Any = input_path
     depth: Any = depth_path
     source_notes: list[str] = []
-    if card_text is not None:
+    if card_text is not None and text_model is not None:
+        if input_path is not None:
+            raise InputError("--text-model paints the whole picture: give no INPUT")
+        from conversion.text_to_image import text_to_image
+
+        image, depth = text_to_image(card_text, model=text_model), None
+        source_notes = [f"text-to-image: {text_model}"]
+    elif card_text is not None:
         image, depth, source_notes = _title_card(card_text, input_path, profile_name)
     elif stereo is not None:
         if rgbd_input or depth_path is not None:
