@@ -41,7 +41,7 @@ import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from lfd import __version__
 from lfd.batch.items import BatchItem
@@ -238,14 +238,19 @@ def _local_input(url: str, data: bytes, stack: contextlib.ExitStack) -> str:
     return handle.name
 
 
-def _convert_picture(
-    local: str,
-    depth_local: str | None,
-    settings: Mapping[str, Any],
-    plan: list[tuple[list[Any], str, dict[str, str]]],
-    output: _Output,
-    stage: list[str],
-) -> tuple[dict[str, str], list[str]]:
+class _Job(NamedTuple):
+    """One item's conversion: local input files, settings, the plan, where and how far."""
+
+    local: str
+    depth_local: str | None
+    settings: Mapping[str, Any]
+    plan: list[tuple[list[Any], str, dict[str, str]]]
+    output: _Output
+    stage: list[str]  # the stage now, for the report of a failure
+
+
+def _convert_picture(job: _Job) -> tuple[dict[str, str], list[str]]:
+    local, depth_local, settings, plan, output, stage = job
     from conversion.imageio import write_image
     from conversion.interlace import interlace
     from conversion.pipeline import convert
@@ -294,14 +299,8 @@ def _convert_picture(
     return written, notes
 
 
-def _convert_video(
-    local: str,
-    depth_local: str | None,
-    settings: Mapping[str, Any],
-    plan: list[tuple[list[Any], str, dict[str, str]]],
-    output: _Output,
-    stage: list[str],
-) -> tuple[dict[str, str], list[str]]:
+def _convert_video(job: _Job) -> tuple[dict[str, str], list[str]]:
+    local, depth_local, settings, plan, output, stage = job
     from conversion.video import convert_video
 
     written: dict[str, str] = {}
@@ -390,7 +389,7 @@ def convert_item(item: BatchItem, profiles: Sequence[Any], out: str) -> dict[str
             )
             del data, depth_data  # one item at a time: the decoded picture is what stays
             run = _convert_video if item.is_video else _convert_picture
-            written, notes = run(local, depth_local, item.settings, plan, output, stage)
+            written, notes = run(_Job(local, depth_local, item.settings, plan, output, stage))
         record.update(status="converted", outputs=written, notes=notes)
     except (Exception, MemoryError) as error:  # one item's failure never aborts the batch
         record.update(status="failed", stage=stage[0], reason=_one_line(error))
