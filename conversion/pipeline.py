@@ -59,6 +59,7 @@ __all__ = [
     "Conversion",
     "ProgressCallback",
     "ViewSet",
+    "checked_settings",
     "convert",
     "disparity_from_depth",
     "render_views",
@@ -419,6 +420,48 @@ class Conversion:
         return np.concatenate([self.picture, np.repeat(grey[:, :, None], 3, axis=2)], axis=1)
 
 
+def checked_settings(
+    profile: str | DisplayProfile,
+    views: int | None,
+    fit: str,
+    depthiness: float,
+    *,
+    min_views: int = 1,
+) -> tuple[DisplayProfile, int]:
+    """Check a conversion's settings; return the profile and the number of views.
+
+    Parameters
+    ----------
+    profile
+        A profile or a name (:func:`lfd.profiles.resolve_profile`).
+    views
+        Views to render; None takes the profile's quilt preset (columns × rows).
+    fit
+        ``"cover"`` or ``"contain"``.
+    depthiness
+        Depth scale, finite and ≥ 0.
+    min_views
+        Fewest views accepted (a video needs 2: its temporal checks compare views).
+
+    Raises
+    ------
+    InputError
+        A setting out of range, named with the valid values.
+    """
+    from lfd.profiles import resolve_profile
+
+    if fit not in ("cover", "contain"):
+        raise InputError(f"fit must be 'cover' or 'contain', not {fit!r}")
+    if not (math.isfinite(depthiness) and depthiness >= 0):
+        raise InputError(f"depthiness must be a finite number ≥ 0, not {depthiness!r}")
+    display = resolve_profile(profile) if isinstance(profile, str) else profile
+    preset = display.viewing.quilt
+    count = preset.columns * preset.rows if views is None else int(views)
+    if not min_views <= count <= MAX_VIEWS:
+        raise InputError(f"view count must be {min_views}..{MAX_VIEWS}, not {views!r}")
+    return display, count
+
+
 def _quilt_layout(count: int, tile_width: int, tile_height: int, preset: Any) -> QuiltLayout:
     """The preset's layout when ``count`` matches it, else the squarest ``cols × rows = count``."""
     from conversion.quilt import QuiltLayout
@@ -565,7 +608,7 @@ def convert(
     from conversion.geometry import camera_rig, depth_budget, disparity_from_normalised
     from conversion.interlace import interlace
     from conversion.quilt import views_to_quilt
-    from lfd.profiles import render_parameters, resolve_profile
+    from lfd.profiles import render_parameters
 
     timings: dict[str, float] = {}
     clock = time.perf_counter()
@@ -578,15 +621,8 @@ def convert(
         if progress is not None:
             progress(name, fraction)
 
-    if fit not in ("cover", "contain"):
-        raise InputError(f"fit must be 'cover' or 'contain', not {fit!r}")
-    if not (math.isfinite(depthiness) and depthiness >= 0):
-        raise InputError(f"depthiness must be a finite number ≥ 0, not {depthiness!r}")
-    display = resolve_profile(profile) if isinstance(profile, str) else profile
+    display, count = checked_settings(profile, views, fit, depthiness)
     preset = display.viewing.quilt
-    count = preset.columns * preset.rows if views is None else int(views)
-    if not 1 <= count <= MAX_VIEWS:
-        raise InputError(f"view count must be 1..{MAX_VIEWS}, not {views!r}")
     tile_width, tile_height = preset.width // preset.columns, preset.height // preset.rows
     layout = _quilt_layout(count, tile_width, tile_height, preset)
 

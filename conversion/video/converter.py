@@ -29,7 +29,6 @@ Public API
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -149,7 +148,7 @@ class VideoConverter:
         estimate_every: int | None = None,
     ) -> None:
         from conversion.geometry import camera_rig, depth_budget
-        from conversion.pipeline import MAX_VIEWS, _quilt_layout
+        from conversion.pipeline import _quilt_layout, checked_settings
         from conversion.video.scene_cuts import SceneCutDetector
         from conversion.video.temporal_depth import (
             EMA_DECAY,
@@ -159,17 +158,9 @@ class VideoConverter:
             RangeSmoother,
         )
         from conversion.video.temporal_fill import TemporalFill
-        from lfd.profiles import resolve_profile
 
-        if fit not in ("cover", "contain"):
-            raise InputError(f"fit must be 'cover' or 'contain', not {fit!r}")
-        if not (math.isfinite(depthiness) and depthiness >= 0):
-            raise InputError(f"depthiness must be a finite number ≥ 0, not {depthiness!r}")
-        display = resolve_profile(profile) if isinstance(profile, str) else profile
+        display, count = checked_settings(profile, views, fit, depthiness, min_views=2)
         preset = display.viewing.quilt
-        count = preset.columns * preset.rows if views is None else int(views)
-        if not 2 <= count <= MAX_VIEWS:
-            raise InputError(f"view count must be 2..{MAX_VIEWS} for video, not {views!r}")
         self.display = display
         self.tile_width = preset.width // preset.columns
         self.tile_height = preset.height // preset.rows
