@@ -258,6 +258,8 @@ def _open_input(path: str | os.PathLike[str], **options: Any) -> tuple[Any, Any]
         raise InputError("no such file", path=str(file))
     if file.is_dir():
         raise InputError("is a folder, not a video file", path=str(file))
+    if not file.is_file():  # FFmpeg would block on a FIFO and read a device for ever
+        raise InputError("not a regular file (a device, pipe or socket)", path=str(file))
     if file.stat().st_size == 0:
         raise InputError("is empty (0 bytes), not a video", path=str(file))
     try:

@@ -1351,6 +1351,44 @@ def _calibrate_cases() -> list[Case]:
     ]
 
 
+def _playback_and_fleet_cases() -> list[Case]:
+    """lfd play, lfd kiosk, lfd models, lfd batch and video conversion: refused before any
+    window, download or worker starts (DISPLAY unset: none of these may need one to refuse)."""
+    play = ("play", "--profile", PORTRAIT)
+    kiosk = ("kiosk", "--profile", PORTRAIT)
+    no_display = {"DISPLAY": None}
+    junk_video = raw_file("junk.mp4", b"\x00" * 500)
+    return [
+        Case("play-junk-video", (*play, "{d}/junk.mp4"), 2, "not a readable video", junk_video,
+             env=no_display),
+        Case("play-missing", (*play, "{d}/missing.mp4"), 2, "no such file", env=no_display),
+        Case("play-seconds-nan", (*play, "{d}/q_qs2x2a0.75.png", "--seconds", "nan"), 2,
+             "not a finite number", quilt(), env=no_display),
+        Case("play-stats-over-input", (*play, "{d}/q_qs2x2a0.75.png", "--stats",
+             "{d}/q_qs2x2a0.75.png"), 2, "refusing to overwrite an input", quilt(),
+             env=no_display),
+        Case("play-fifo", (*play, "{d}/pipe.mp4"), 2, "not a regular file", fifo("pipe.mp4"),
+             env=no_display, timeout=20),
+        Case("kiosk-malformed-playlist", (*kiosk, "{d}/bad.json"), 2, "malformed json",
+             raw_file("bad.json", "{not json"), env=no_display),
+        Case("kiosk-duration-overflow", (*kiosk, "{d}/pl.json"), 2, "capped at 86400",
+             raw_file("pl.json", '{"version": 1, "items": [{"source": "a.png", '
+                      '"duration": 1e308}]}'), env=no_display),
+        Case("kiosk-dev-zero", (*kiosk, "/dev/zero"), 2, "not a playlist", env=no_display,
+             timeout=20),
+        Case("models-unknown", ("models", "fetch", "no-such-model"), 2, "unknown model"),
+        Case("models-licence-not-accepted", ("models", "fetch", "depth-anything-v2-large"), 2,
+             "--accept-license"),
+        Case("batch-manifest-without-source", ("batch", "convert", "--manifest", "{d}/m.csv",
+             "--profile", PORTRAIT, "--out", "{d}/out"), 2, "'source' column",
+             raw_file("m.csv", "nope,columns\n1,2\n")),
+        Case("convert-junk-video", ("convert", "{d}/junk.mp4", "-o", "{d}/panel.mkv"), 2,
+             "not a readable video", junk_video),
+        Case("convert-video-420-panel", ("convert", "{d}/junk.mp4", "-o", "{d}/panel.mp4",
+             "--pix-fmt", "yuv420p"), 2, "crosstalk", junk_video),
+    ]  # fmt: skip
+
+
 CASES: list[Case] = [
     *_profiles_cases(),
     *_image_cases(),
@@ -1360,6 +1398,7 @@ CASES: list[Case] = [
     *_device_cases(),
     *_calibrate_cases(),
     *_more_cases(),
+    *_playback_and_fleet_cases(),
 ]
 
 
