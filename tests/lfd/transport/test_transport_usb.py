@@ -340,7 +340,28 @@ def test_permission_denied_on_open_is_lfd_permission_error_with_udev_hint() -> N
     assert "udevadm" in caught.value.hint and "/dev/bus/usb/001/007" in caught.value.hint
 
 
-def test_url_options_select_the_device_by_serial_bus_address_and_interface() -> None:
+@pytest.fixture
+def devices_kept_alive(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    """Every pyusb Device made during the test, referenced until it ends.
+
+    pyusb closes a device's handle when the Device object is freed, so without this a
+    handle lfd forgot to dispose would be closed by reference counting anyway and the
+    handle counts below could not fail.
+    """
+    kept: list[Any] = []
+    original = usb_core.Device.__init__
+
+    def init(self: Any, *args: Any, **kwargs: Any) -> None:
+        original(self, *args, **kwargs)
+        kept.append(self)
+
+    monkeypatch.setattr(usb_core.Device, "__init__", init)
+    return kept
+
+
+def test_url_options_select_the_device_by_serial_bus_address_and_interface(
+    devices_kept_alive: list[Any],
+) -> None:
     backend = FakeGen1UsbBackend(
         [FakeDevice(serial="A", bus=1, address=5), FakeDevice(serial="B", bus=2, address=9)]
     )
@@ -359,9 +380,12 @@ def test_url_options_select_the_device_by_serial_bus_address_and_interface() -> 
     assert all(not device.claimed for device in backend.devices)
     # Every handle opened to read a serial, on the device taken or on the others, is closed.
     assert [device.open_handles for device in backend.devices] == [0, 0]
+    assert devices_kept_alive  # the handles were closed by lfd, not by freeing the objects
 
 
-def test_a_device_on_the_gen1_id_with_another_product_string_is_not_a_panel() -> None:
+def test_a_device_on_the_gen1_id_with_another_product_string_is_not_a_panel(
+    devices_kept_alive: list[Any],
+) -> None:
     other = FakeDevice(serial="X", bus=1, address=3, product="PICkit 3")
     backend = FakeGen1UsbBackend([other, FakeDevice(serial="A", bus=1, address=5)])
     found = UsbTransport.detect(backend=backend)
