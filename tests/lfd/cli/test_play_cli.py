@@ -269,7 +269,7 @@ def bad_input(kind: str, folder: Path) -> Path:
         ("quilt", ["--quilt", "8x"], "--quilt must be COLUMNSxROWS"),
         ("no-frames", [], "has no video stream"),
         ("fifo-image", [], "not a regular file"),
-        ("fifo-video", [], "is empty (0 bytes), not a video"),
+        ("fifo-video", [], "pipe.mp4: not a regular file (a device, pipe or socket)"),
         ("wrong-size", [], "is 50x40, not the panel's 64x48"),
         ("quilt", ["--capture", "{input}"], "refusing to overwrite an input"),
         ("quilt", ["--seconds", "1", "--frames", "2"], "either --seconds or --frames"),
