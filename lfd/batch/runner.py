@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from lfd.batch.items import BatchItem, check_settings, collect_items
+from lfd.batch.work import usable_cores
 from lfd.errors import BackendUnavailableError, InputError
 
 __all__ = ["INSTALL_HINT", "REPORT_NAME", "BatchResult", "batch_convert", "require_ray"]
@@ -101,41 +102,47 @@ class BatchResult:
         return 1 if self.count("failed") else 0
 
 
+#: Thread-count variables of the numeric libraries, set to the worker's share of the cores
+#: in its environment (before numba or OpenMP start their pools), so that ``N`` workers on
+#: ``C`` cores run ``C`` threads in all, not ``N * C`` fighting for the cores.
+THREAD_ENV = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
 class _Worker:
     """A Ray actor: converts items one at a time, for the profiles and folder of each call."""
 
     def __init__(self, threads: int) -> None:
-        # Two workers on two cores each using two numba/OpenCV threads would fight.
+        # The environment (THREAD_ENV) caps the pools; these set what the kernels use.
         import cv2
         import numba
 
+        self.threads = threads
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         cv2.setNumThreads(threads)
 
     def convert(self, item: BatchItem, profiles: Sequence[Any], out: str) -> dict[str, Any]:
         from lfd.batch.work import convert_item
 
-        return convert_item(item, profiles, out)
+        return convert_item(item, profiles, out, threads=self.threads)
 
 
 #: Warm actors kept between batches of one process while its Ray runs: key and actors.
 _pool: dict[str, Any] = {}
 
 
-def _actor_class(ray: Any) -> tuple[Any, dict[str, str]]:
-    """The actor class, and the environment forwarded to it."""
+def _actor_class(ray: Any, threads: int) -> tuple[Any, dict[str, str]]:
+    """The actor class for workers of ``threads`` threads, and the environment it gets."""
     # Object-store settings (endpoint, credentials) reach the workers as the driver has them.
-    forwarded = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
-    options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0}
-    if forwarded:
-        options["runtime_env"] = {"env_vars": forwarded}
-    return ray.remote(**options)(_Worker), forwarded
+    env = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
+    env.update(dict.fromkeys(THREAD_ENV, str(threads)))
+    options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0, "runtime_env": {"env_vars": env}}
+    return ray.remote(**options)(_Worker), env
 
 
 def _actors(ray: Any, count: int, threads: int) -> list[Any]:
     """``count`` actors, reusing the warm ones an earlier batch of this process left."""
-    actor_class, forwarded = _actor_class(ray)
-    key = json.dumps([ray.get_runtime_context().get_job_id(), threads, forwarded])
+    actor_class, env = _actor_class(ray, threads)
+    key = json.dumps([ray.get_runtime_context().get_job_id(), threads, env])
     if _pool.get("key") != key:
         for actor in _pool.get("actors", []):
             with contextlib.suppress(Exception):
@@ -154,7 +161,7 @@ def _replace_actor(ray: Any, dead: Any, threads: int) -> Any:
         ray.kill(dead)
     if dead in actors:
         actors.remove(dead)
-    fresh = _actor_class(ray)[0].remote(threads)
+    fresh = _actor_class(ray, threads)[0].remote(threads)
     actors.append(fresh)
     return fresh
 
@@ -289,7 +296,7 @@ def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int,
             "logging_level": "ERROR",
         }
         if address is None:
-            options["num_cpus"] = workers or os.cpu_count() or 1
+            options["num_cpus"] = workers or usable_cores()
         else:
             options["address"] = address
         try:
@@ -301,8 +308,7 @@ def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int,
         started = True
     cpus = int(ray.cluster_resources().get("CPU", 1))
     count = max(1, min(workers or cpus, cpus))
-    local_cores = os.cpu_count() or 1
-    threads = max(1, local_cores // count) if address is None else 1
+    threads = max(1, usable_cores() // count) if address is None else 1
     return count, threads, started
 
 

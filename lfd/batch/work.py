@@ -16,6 +16,12 @@ and is skipped; a changed input or setting gets new names. Outputs are written u
 temporary name in their folder and renamed when complete (on an object store the upload
 appears whole), so a killed batch leaves no half-written output.
 
+Encoding. A rig's quilt and panel images are PNG-encoded on up to ``threads`` threads at
+once (the deflate releases the GIL), as :func:`conversion.pipeline.write_conversion` does:
+on 2 cores that is 40-50 ms of a Portrait item's ~400 ms, the largest part of what a
+1-worker batch lost to the plain loop (measured, ``docs/benchmarks.md``). With one thread
+(one worker per core) the encodes run one after another: the other core has its own worker.
+
 Layout under the output folder ``OUT``::
 
     OUT/<profile>/<stem>-<hash16>.png              panel image, one per profile
@@ -25,9 +31,10 @@ Layout under the output folder ``OUT``::
 
 Public API
 ----------
-- :func:`convert_item` ``(item, profiles, out) -> dict`` (a report record)
+- :func:`convert_item` ``(item, profiles, out, *, threads=None) -> dict`` (a report record)
 - :func:`item_key` ``(data, depth_data, settings) -> str``
 - :func:`view_rig` ``(profile, views) -> tuple``
+- :func:`usable_cores` ``() -> int``
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ import posixpath
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -47,7 +55,14 @@ from lfd import __version__
 from lfd.batch.items import BatchItem
 from lfd.errors import InputError, LfdError
 
-__all__ = ["MAX_ITEM_BYTES", "convert_item", "item_key", "profile_key", "view_rig"]
+__all__ = [
+    "MAX_ITEM_BYTES",
+    "convert_item",
+    "item_key",
+    "profile_key",
+    "usable_cores",
+    "view_rig",
+]
 
 #: Largest input read (as :data:`lfd.files.MAX_INPUT_FILE_BYTES` for pictures; videos 16 GiB).
 MAX_ITEM_BYTES = 1 << 30
@@ -55,6 +70,14 @@ MAX_VIDEO_BYTES = 16 << 30
 
 #: Length of the hash in output names (hex digits: 64 bits, collisions ~2^-32 at 2^16 items).
 HASH_DIGITS = 16
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity: ``taskset``, cgroups), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _digest(*parts: bytes | str) -> str:
@@ -238,6 +261,74 @@ def _local_input(url: str, data: bytes, stack: contextlib.ExitStack) -> str:
     return handle.name
 
 
+class _Stages:
+    """The stage an item is in (for a failure's record) and the seconds spent in each."""
+
+    def __init__(self) -> None:
+        self.now = "read"
+        self.seconds: dict[str, float] = {}
+        self._since = time.perf_counter()
+
+    def enter(self, stage: str) -> None:
+        """Close the current stage's interval and start ``stage``."""
+        now = time.perf_counter()
+        self.seconds[self.now] = self.seconds.get(self.now, 0.0) + now - self._since
+        self.now, self._since = stage, now
+
+    def rounded(self) -> dict[str, float]:
+        """Seconds per stage so far (the current one included), to 0.1 ms."""
+        self.enter(self.now)
+        return {name: round(value, 4) for name, value in self.seconds.items()}
+
+
+class _Writer:
+    """Encodes and writes a rig's images, up to ``threads`` at once (see the module docstring).
+
+    Used as a context manager: leaving it waits for every write, so no encode outlives the
+    item (and its scratch file is removed) even when a later stage fails.
+    """
+
+    def __init__(self, output: _Output, threads: int, stages: _Stages) -> None:
+        self.output, self.stages = output, stages
+        self.pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
+        self.pending: list[tuple[str, str, Future[None]]] = []
+        self.written: dict[str, str] = {}
+
+    def __enter__(self) -> _Writer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+
+    def _write(self, final: str, array: Any) -> None:
+        from conversion.imageio import write_image
+
+        with self.output.scratch(final) as scratch:
+            write_image(scratch, array)
+            self.output.put(scratch, final)
+
+    def submit(self, kind: str, final: str, array: Any) -> None:
+        """Write ``array`` to ``final`` (now with one thread, else on the pool)."""
+        if self.pool is None:
+            resumed = self.stages.now
+            self.stages.enter("write")
+            self._write(final, array)
+            self.written[kind] = final
+            self.stages.enter(resumed)
+            return
+        self.pending.append((kind, final, self.pool.submit(self._write, final, array)))
+
+    def finish(self) -> dict[str, str]:
+        """Wait for every write; kind -> path. Re-raises the first write's failure."""
+        self.stages.enter("write")
+        for kind, final, job in self.pending:
+            job.result()
+            self.written[kind] = final
+        self.pending.clear()
+        return self.written
+
+
 class _Job(NamedTuple):
     """One item's conversion: local input files, settings, the plan, where and how far."""
 
@@ -246,61 +337,57 @@ class _Job(NamedTuple):
     settings: Mapping[str, Any]
     plan: list[tuple[list[Any], str, dict[str, str]]]
     output: _Output
-    stage: list[str]  # the stage now, for the report of a failure
+    stages: _Stages  # the stage now (for the report of a failure) and the time in each
+    threads: int  # PNG encodes at once
 
 
 def _convert_picture(job: _Job) -> tuple[dict[str, str], list[str]]:
-    local, depth_local, settings, plan, output, stage = job
-    from conversion.imageio import write_image
+    local, depth_local, settings, plan, output, stages, threads = job
     from conversion.interlace import interlace
     from conversion.pipeline import convert
     from conversion.quilt import format_quilt_name
     from lfd.profiles import render_parameters
 
-    written: dict[str, str] = {}
     notes: list[str] = []
-    for rig, (group, quilt_prefix, panels) in enumerate(plan):
-        stage[0] = "convert"
-        result = convert(
-            local,
-            profile=group[0],
-            depth=depth_local,
-            depth_kind=settings.get("depth_kind", "inverse"),
-            depth_model=settings.get("depth_model", "auto"),
-            inpaint=settings.get("inpaint", "layered"),
-            views=settings.get("views"),
-            depthiness=settings.get("depthiness", 1.0),
-            fit=settings.get("fit", "cover"),
-        )
-        notes += [n for n in result.warnings if n not in notes]
-        stage[0] = "write"
-        folder, prefix = posixpath.split(quilt_prefix)
-        quilt_path = f"{folder}/{format_quilt_name(prefix, result.layout)}"
-        images = [("quilt" if rig == 0 else f"quilt:{rig}", quilt_path, result.quilt)]
-        for index, profile in enumerate(group):
-            if index == 0:
-                panel = result.panel
-            else:
-                # Same rig, so the same quilt: what convert() would interlace for this profile.
-                stage[0] = "interlace"
-                panel = interlace(result.quilt, render_parameters(profile), result.layout)
-                colour = getattr(profile, "colour", None)
-                if colour is not None:
-                    from conversion.tone import apply_tone_response
+    with _Writer(output, threads, stages) as writer:
+        for rig, (group, quilt_prefix, panels) in enumerate(plan):
+            stages.enter("convert")
+            result = convert(
+                local,
+                profile=group[0],
+                depth=depth_local,
+                depth_kind=settings.get("depth_kind", "inverse"),
+                depth_model=settings.get("depth_model", "auto"),
+                inpaint=settings.get("inpaint", "layered"),
+                views=settings.get("views"),
+                depthiness=settings.get("depthiness", 1.0),
+                fit=settings.get("fit", "cover"),
+            )
+            notes += [n for n in result.warnings if n not in notes]
+            folder, prefix = posixpath.split(quilt_prefix)
+            quilt_path = f"{folder}/{format_quilt_name(prefix, result.layout)}"
+            # Each image is encoded as soon as it exists, while the next is interlaced.
+            writer.submit("quilt" if rig == 0 else f"quilt:{rig}", quilt_path, result.quilt)
+            for index, profile in enumerate(group):
+                if index == 0:
+                    panel = result.panel
+                else:
+                    # Same rig, so the same quilt: what convert() would interlace for it.
+                    stages.enter("interlace")
+                    panel = interlace(result.quilt, render_parameters(profile), result.layout)
+                    colour = getattr(profile, "colour", None)
+                    if colour is not None:
+                        from conversion.tone import apply_tone_response
 
-                    panel = apply_tone_response(panel, colour)
-            images.append((f"panel:{profile.name}", panels[profile.name], panel))
-        stage[0] = "write"
-        for kind, final, array in images:
-            with output.scratch(final) as scratch:
-                write_image(scratch, array)
-                output.put(scratch, final)
-            written[kind] = final
+                        panel = apply_tone_response(panel, colour)
+                writer.submit(f"panel:{profile.name}", panels[profile.name], panel)
+            del result, panel  # one rig's images at a time
+            written = writer.finish()
     return written, notes
 
 
 def _convert_video(job: _Job) -> tuple[dict[str, str], list[str]]:
-    local, depth_local, settings, plan, output, stage = job
+    local, depth_local, settings, plan, output, stages, _ = job
     from conversion.video import convert_video
 
     written: dict[str, str] = {}
@@ -308,7 +395,7 @@ def _convert_video(job: _Job) -> tuple[dict[str, str], list[str]]:
     model = settings.get("depth_model", "heuristic")
     for rig, (group, quilt_prefix, panels) in enumerate(plan):
         for index, profile in enumerate(group):
-            stage[0] = "convert"
+            stages.enter("convert")
             final_panel = panels[profile.name]
             with (
                 output.scratch(final_panel) as scratch_panel,
@@ -330,7 +417,7 @@ def _convert_video(job: _Job) -> tuple[dict[str, str], list[str]]:
                 notes += [n for n in result.warnings if n not in notes]
                 if result.broken is not None:
                     notes.append(f"the video breaks at {result.broken}; frames before it kept")
-                stage[0] = "write"
+                stages.enter("write")
                 output.put(Path(result.written["panel"]), final_panel)
                 written[f"panel:{profile.name}"] = final_panel
                 if index == 0:
@@ -343,7 +430,9 @@ def _convert_video(job: _Job) -> tuple[dict[str, str], list[str]]:
     return written, notes
 
 
-def convert_item(item: BatchItem, profiles: Sequence[Any], out: str) -> dict[str, Any]:
+def convert_item(
+    item: BatchItem, profiles: Sequence[Any], out: str, *, threads: int | None = None
+) -> dict[str, Any]:
     """Convert one item for every profile; never raises for a problem with the item.
 
     Parameters
@@ -354,17 +443,22 @@ def convert_item(item: BatchItem, profiles: Sequence[Any], out: str) -> dict[str
         Resolved :class:`lfd.profiles.DisplayProfile` values (at least one).
     out
         The output folder (a local path or an fsspec URL).
+    threads
+        PNG encodes at once (the worker's share of the cores); None: :func:`usable_cores`.
 
     Returns
     -------
     dict
         A report record: ``source``, ``status`` (``"converted"``, ``"skipped"`` or
         ``"failed"``), ``seconds``; when done, ``outputs`` (kind -> path or URL) and
-        ``notes``; when failed, ``stage`` (``read``, ``convert``, ``interlace``, ``write``)
-        and ``reason`` (one line).
+        ``notes``; when converted, ``stage_seconds`` (stage -> wall seconds of the
+        worker's main thread: ``read`` covers the read, hash and skip check, ``write``
+        the wait for encodes still running); when failed, ``stage`` (``read``,
+        ``convert``, ``interlace``, ``write``) and ``reason`` (one line).
     """
     started = time.perf_counter()
-    stage = ["read"]
+    stages = _Stages()
+    threads = max(1, threads if threads is not None else usable_cores())
     record: dict[str, Any] = {"source": item.source}
     try:
         output = _Output(out)
@@ -389,10 +483,13 @@ def convert_item(item: BatchItem, profiles: Sequence[Any], out: str) -> dict[str
             )
             del data, depth_data  # one item at a time: the decoded picture is what stays
             run = _convert_video if item.is_video else _convert_picture
-            written, notes = run(_Job(local, depth_local, item.settings, plan, output, stage))
-        record.update(status="converted", outputs=written, notes=notes)
+            job = _Job(local, depth_local, item.settings, plan, output, stages, threads)
+            written, notes = run(job)
+        record.update(
+            status="converted", outputs=written, notes=notes, stage_seconds=stages.rounded()
+        )
     except (Exception, MemoryError) as error:  # one item's failure never aborts the batch
-        record.update(status="failed", stage=stage[0], reason=_one_line(error))
+        record.update(status="failed", stage=stages.now, reason=_one_line(error))
     finally:
         record["seconds"] = round(time.perf_counter() - started, 4)
     return record
