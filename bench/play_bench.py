@@ -24,6 +24,10 @@ What it measures, all in one window at 1536x2048 (the Portrait panel):
   the GPU interlacer (nearest, linear) and ``--cpu`` (numba): achieved fps, frames dropped,
   frame-time p50 and p99, the decoder. Target (issue 9): >= 30 fps under llvmpipe on the
   faster CPU model.
+- **The CPU path's parts** for the H.264 quilt video: decoding alone (``decode``), the
+  numba interlace of one frame's planes (:func:`conversion.interlace.fast_yuv.interlace_yuv_fast`)
+  and upload + blit + swap; the bound they set on 2 cores (the largest part, or their sum
+  over the cores). ``auto`` is what ``lfd play`` picks (the CPU under llvmpipe).
 - **Accuracy** of each interlacer setting: the share of subpixels of the presented panel
   image (read back from the framebuffer) that differ from the float64 reference
   interlacer on the still quilt, and the largest difference in code values.
@@ -151,6 +155,27 @@ def decode_ms(path: Path) -> dict[str, float]:
     return result
 
 
+def yuv_interlace_ms(path: Path, profile) -> float:  # type: ignore[no-untyped-def]
+    """Median ms of the CPU path's interlace of one decoded frame's planes (numba, nearest)."""
+    from conversion.interlace.fast_yuv import interlace_yuv_fast
+    from conversion.quilt import QuiltLayout
+    from conversion.video_io import read_frames
+    from lfd.profiles import render_parameters
+
+    params = render_parameters(profile)
+    layout = QuiltLayout(8, 6, 3360, 3360, 0.75)
+    frame = next(iter(read_frames(path, output="planes")))
+    out = np.empty((params.height, params.width, 3), np.uint8)
+    matrix, colour_range = frame.matrix, "pc" if frame.full_range else "tv"
+
+    def step() -> None:
+        interlace_yuv_fast(
+            *frame.planes, params, layout, matrix=matrix, range=colour_range, out=out
+        )
+
+    return median_ms(step, 12)
+
+
 def interlace_error(captured: NDArray[np.uint8], expected: NDArray[np.uint8]) -> tuple[float, int]:
     """Share of subpixels that differ, and the largest difference in code values."""
     difference = np.abs(captured.astype(np.int16) - expected.astype(np.int16))
@@ -205,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         write_image(still_path, still)
         print(f"media made in {time.perf_counter() - started:.1f} s", file=sys.stderr)
         decoding = {name: decode_ms(path) for name, path in videos.items()}
+        yuv_ms = yuv_interlace_ms(videos["quilt h264"], profile)
         reference = interlace_reference(still, params, QuiltLayout(8, 6, 3360, 3360, 0.75))
         reference_linear = interlace_reference(
             still, params, QuiltLayout(8, 6, 3360, 3360, 0.75), filter="linear"
@@ -212,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         with x_display(*PORTRAIT_PANEL):
             report = run_cases(args, profile, videos, still_path, reference, reference_linear)
         report["decode_ms_per_frame"] = decoding
+        report["cpu_yuv_interlace_ms"] = round(yuv_ms, 2)
+        report["cpu_path_bound"] = cpu_path_bound(report, decoding["quilt h264"]["planes"], yuv_ms)
     print_report(report)
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
@@ -227,8 +255,8 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
     from lfd.playback import Player, open_media
 
     monitor = select_monitor(list_monitors(), args.display, image_size=PORTRAIT_PANEL)
-    settings = [("gpu", "nearest"), ("gpu", "linear"), ("cpu", "nearest")]
-    still_settings = [*settings, ("cpu", "linear")]
+    settings = [("auto", "nearest"), ("gpu", "nearest"), ("gpu", "linear")]
+    still_settings = [("gpu", "nearest"), ("gpu", "linear"), ("cpu", "nearest"), ("cpu", "linear")]
     cases: list[Case] = []
     with PanelWindow(monitor, title="lfd play bench") as window:
         info = window.gl_info
@@ -255,11 +283,11 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
                     filter=filter_name,
                     seconds=args.seconds,
                 )
-                share, largest = errors[interlacer, filter_name]
+                share, largest = errors[stats.interlacer, filter_name]
                 cases.append(
                     Case(
                         name=name,
-                        interlacer=interlacer,
+                        interlacer=stats.interlacer + (" (auto)" if interlacer == "auto" else ""),
                         filter=filter_name,
                         decoder=stats.decoder,
                         fps=round(stats.fps, 2),
@@ -296,6 +324,30 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
     }
 
 
+def cpu_path_bound(report: dict, decode: float, interlace: float) -> dict:  # type: ignore[type-arg]
+    """What the 2 cores allow the CPU path of the H.264 quilt video, from its measured parts.
+
+    Per frame: decode (its own thread), numba interlace of the planes (both cores) and
+    upload + blit + swap (llvmpipe and the X server). They overlap across threads, so the
+    frame time is at least the largest part and at least the sum spread over the cores.
+    """
+    present = report["floor"]["present_ms"]
+    parts = decode + interlace + present
+    cores = report["cores"] or 1
+    bound = max(decode, interlace + present, parts / cores)
+    return {
+        "decode_ms": round(decode, 2),
+        "interlace_ms": round(interlace, 2),
+        "present_ms": round(present, 2),
+        "sum_ms": round(parts, 2),
+        "bound_ms": round(bound, 2),
+        "bound_fps": round(1000.0 / bound, 1),
+        "decode_only_fps": round(1000.0 / decode, 1),
+        "blit_swap_fps": round(1000.0 / report["floor"]["redraw_ms"], 1),
+        "upload_blit_swap_fps": round(1000.0 / present, 1),
+    }
+
+
 def print_report(report: dict) -> None:  # type: ignore[type-arg]
     print(f"CPU: {report['cpu']}, {report['cores']} cores; renderer {report['renderer']}")
     print(f"date {report['date']}, 1-min load average {report['load_average_1min']:.2f}")
@@ -308,6 +360,16 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
         print(
             f"decode floor {name}: {times['planes']:.1f} ms/frame to planes, "
             f"{times['rgb']:.1f} ms/frame to RGB (at most {1000 / times['planes']:.1f} fps)"
+        )
+    bound = report.get("cpu_path_bound")
+    if bound:
+        print(
+            f"CPU path of the H.264 quilt video, its parts: decode {bound['decode_ms']:.1f} + "
+            f"interlace planes {bound['interlace_ms']:.1f} + upload/blit/swap "
+            f"{bound['present_ms']:.1f} = {bound['sum_ms']:.1f} ms; on "
+            f"{report['cores']} cores at best {bound['bound_ms']:.1f} ms "
+            f"({bound['bound_fps']:.1f} fps); decode alone {bound['decode_only_fps']:.1f} fps, "
+            f"blit + swap alone {bound['blit_swap_fps']:.1f} fps"
         )
     print("still 3360x3360 8x6 quilt, draw + swap (p50), x blit, subpixels != reference:")
     for name, row in report["still_quilt"].items():
@@ -338,7 +400,12 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
 
     figure, axis = plt.subplots(figsize=(7.5, 4.8))
     markers = {"quilt h264": "o", "quilt hevc": "s", "rgbd h264": "^"}
-    colours = {"gpu nearest": "tab:blue", "gpu linear": "tab:orange", "cpu nearest": "tab:green"}
+    colours = {
+        "gpu nearest": "tab:blue",
+        "gpu linear": "tab:orange",
+        "cpu (auto) nearest": "tab:green",
+        "cpu nearest": "tab:green",
+    }
     for case in report["cases"]:
         setting = f"{case['interlacer']} {case['filter']}"
         error = 100 * (case["error_share"] or 0.0)
@@ -355,6 +422,16 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
     floor_fps = 1000.0 / report["floor"]["redraw_ms"]
     axis.axhline(floor_fps, color="tab:red", linestyle=":", linewidth=1)
     axis.text(0.002, floor_fps + 0.5, "llvmpipe blit floor", color="tab:red", fontsize=8)
+    bound = report.get("cpu_path_bound")
+    if bound:
+        axis.axhline(bound["bound_fps"], color="tab:green", linestyle=":", linewidth=1)
+        axis.text(
+            0.04,
+            bound["bound_fps"] + 0.5,
+            "CPU path's bound from its parts (decode, interlace, present) on 2 cores",
+            color="tab:green",
+            fontsize=7,
+        )
     axis.axvline(0.1, color="grey", linestyle=":", linewidth=1)
     axis.text(0.101, 1, "issue 9 tolerance 0.1 %", color="grey", fontsize=8, rotation=90)
     axis.set_xlim(-0.005, 0.12)

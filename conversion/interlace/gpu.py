@@ -130,6 +130,7 @@ __all__ = [
     "shader_source",
     "split_phase_terms",
     "tone_table",
+    "yuv_planes",
     "yuv_to_rgb_matrix",
     "yuv_to_rgb_reference",
 ]
@@ -364,16 +365,38 @@ def yuv_to_rgb_reference(
     InputError
         Bad plane shapes or dtypes, unknown matrix or range.
     """
-    y, u, v = (_check_plane(p, n) for p, n in ((y, "Y"), (u, "U"), (v, "V")))
-    chroma = _chroma_format(y, u, v)
-    if chroma == _FORMAT_YUV420:
+    y, u, v, chroma = yuv_planes(y, u, v)
+    if chroma == "yuv420p":
         height, width = y.shape
         u = np.repeat(np.repeat(u, 2, axis=0), 2, axis=1)[:height, :width]
         v = np.repeat(np.repeat(v, 2, axis=0), 2, axis=1)[:height, :width]
     m, offset = yuv_to_rgb_matrix(matrix, range)
-    yuv = np.stack([y, u, v], axis=-1).astype(np.float64) - offset
-    rgb = yuv @ m.T
-    return np.clip(np.floor(rgb + 0.5), 0, 255).astype(np.uint8)
+    luma, blue, red = (
+        plane.astype(np.float64) - o for plane, o in zip((y, u, v), offset, strict=True)
+    )
+    rgb = np.empty((*y.shape, 3), np.uint8)
+    for channel, row in enumerate(m):
+        # Summed in this order, luma + (chroma terms), not as a matmul (whose order BLAS
+        # picks): conversion.interlace.fast_yuv tabulates the two parts and gets these codes.
+        value = luma * row[0] + (blue * row[1] + red * row[2])
+        rgb[:, :, channel] = np.clip(np.floor(value + 0.5), 0, 255)
+    return rgb
+
+
+def yuv_planes(
+    y: Any, u: Any, v: Any
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8], str]:
+    """Check three planes; ``(y, u, v, "yuv420p" | "yuv444p")`` from their shapes.
+
+    Raises
+    ------
+    InputError
+        A plane that is not 2D uint8, or chroma neither ``(ceil(H/2), ceil(W/2))`` nor
+        ``(H, W)``, or U and V of different sizes.
+    """
+    y, u, v = (_check_plane(p, n) for p, n in ((y, "Y"), (u, "U"), (v, "V")))
+    chroma = _chroma_format(y, u, v)
+    return y, u, v, "yuv420p" if chroma == _FORMAT_YUV420 else "yuv444p"
 
 
 def _check_lut3d(lut3d: Any) -> NDArray[np.float32] | None:

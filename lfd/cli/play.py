@@ -73,6 +73,11 @@ FOLDER_STILL_S = 5.0
 )
 @click.option("--cpu", is_flag=True, help="Interlace on the CPU (numba) instead of the GPU.")
 @click.option(
+    "--gpu",
+    is_flag=True,
+    help="Interlace with the GPU shader even under software OpenGL (where the CPU is faster).",
+)
+@click.option(
     "--filter",
     "filter_name",
     type=click.Choice(["nearest", "linear"]),
@@ -115,6 +120,7 @@ def play(
     capture: Path | None,
     stats_path: Path | None,
     cpu: bool,
+    gpu: bool,
     filter_name: str,
     quilt_layout: str | None,
     rgbd_side: str | None,
@@ -126,7 +132,8 @@ def play(
     folder of them in name order.
 
     Videos are decoded on their own thread and paced by their timestamps; late frames are
-    dropped and counted. Without OpenGL 3.3 it interlaces on the CPU, with a note.
+    dropped and counted. Under software OpenGL (llvmpipe) or without OpenGL 3.3 it interlaces
+    on the CPU, with a note; --gpu forces the shader, --cpu the CPU.
     """
     # Heavy modules (numpy, OpenCV, PyAV, GLFW, PyOpenGL) load only when the command runs.
     from lfd.errors import InputError
@@ -136,6 +143,8 @@ def play(
 
     if seconds is not None and frames is not None:
         raise InputError("give either --seconds or --frames, not both")
+    if cpu and gpu:
+        raise InputError("give either --cpu or --gpu, not both")
     if quilt_layout is not None:
         parse_quilt_option(quilt_layout)  # a bad value fails before anything is read
     items = media_items(input_path)
@@ -173,7 +182,7 @@ def play(
             "frames": frames,
             "loop": loop,
             "transition": transition,
-            "interlacer": "cpu" if cpu else "auto",
+            "interlacer": "cpu" if cpu else "gpu" if gpu else "auto",
             "filter": filter_name,
             "quilt": quilt_layout,
             "rgbd_side": rgbd_side,

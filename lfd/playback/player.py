@@ -15,16 +15,20 @@ Per item kind (:mod:`lfd.playback.sources`):
   (:func:`conversion.pipeline.convert`, the same views as ``lfd convert``) renders a quilt,
   interlaced as above.
 
-With ``interlacer="auto"`` the GPU is used when the window has OpenGL 3.3; a GPU
-interlacer that still fails at first use switches the player to the CPU, with a note.
+With ``interlacer="auto"`` the GPU is used when the window has OpenGL 3.3 on a hardware
+renderer; under a software rasteriser (llvmpipe, softpipe, swrast: the renderer string)
+the CPU, which measures faster there for every input kind, with one note saying so
+(``"gpu"`` forces the shader). A GPU interlacer that still fails at first use switches the
+player to the CPU, with a note.
 
 Timing: a still is presented once and then only redrawn on an expose; the loop sleeps in
 the window's event wait (no busy loop). A video is paced by its presentation timestamps
 against :func:`time.monotonic`: a frame is shown when its time comes (with vsync, swap
-interval 1); a frame already late by more than one frame interval is dropped and counted,
-unless nothing was shown for :data:`MAX_FROZEN_S` (then it is shown anyway, so a source
-slower than real time still moves). The decoder thread's own drops (its queue was full)
-are counted too.
+interval 1). A frame already late by more than one frame interval is dropped and counted
+only when a newer decoded frame is already waiting (:meth:`MediaSource.take_ready`); else
+it is shown at once. So the screen never waits for the decoder because of a drop, and a
+source slower than real time plays as fast as it decodes and draws. The decoder thread's
+own drops (its queue was full) are counted too.
 
 A crossfade (``transition=seconds``) blends the previous item's last panel image into the new
 item's first one, ``(1 − m)·A + m·B`` per subpixel (rounded), ``m`` rising linearly over the
@@ -78,10 +82,8 @@ from lfd.playback.stats import PlaybackStats
 if TYPE_CHECKING:
     from lfd.profiles.model import DisplayProfile
 
-__all__ = ["MAX_FROZEN_S", "STOP_REASONS", "ItemResult", "Player", "gl_version"]
+__all__ = ["STOP_REASONS", "ItemResult", "Player", "gl_version"]
 
-#: Longest a video may stand still because every frame arrives late, seconds.
-MAX_FROZEN_S = 0.25
 #: Frames per second of a crossfade (a Looking Glass panel refreshes at 60 Hz).
 FADE_FPS = 60.0
 #: Longest wait for the decoder's next frame before the stream counts as broken, seconds.
@@ -169,7 +171,8 @@ class Player:
     interlacer
         ``"gpu"`` (the shader; :class:`~lfd.errors.BackendUnavailableError` when the
         context is older than OpenGL 3.3 or the GPU interlacer is missing), ``"cpu"`` (numba),
-        or ``"auto"``: the GPU when it can, else the CPU with one line in :attr:`notes`.
+        or ``"auto"``: the GPU on a hardware renderer with OpenGL 3.3, else the CPU with one
+        line in :attr:`notes` (under a software rasteriser the CPU path is the faster one).
     filter
         ``"nearest"`` or ``"linear"`` (see :mod:`conversion.interlace`).
     tone
@@ -268,8 +271,20 @@ class Player:
                 import conversion.interlace.gpu  # noqa: F401
             except ImportError as error:
                 problem = f"the GPU interlacer cannot be imported ({error})"
-        if problem is None:
+        if problem is None and (wanted == "gpu" or not info.is_software):  # type: ignore[union-attr]
             return "gpu"
+        if problem is None:
+            # Measured under llvmpipe (docs/benchmarks.md, Playback and GPU interlacer): the
+            # shader runs on the same CPU cores and loses for every kind of input, a still
+            # quilt (2.6x slower draw), a quilt video (its YUV shader draw is slower than
+            # decoding and interlacing the planes with numba) and RGB-D (its views come from
+            # the CPU converter there anyway, then one interlace like a still's).
+            self.notes.append(
+                f"software OpenGL ({info.renderer.split(' (')[0]}): interlacing on the CPU "  # type: ignore[union-attr]
+                "(numba), faster there than the shader for stills, quilt videos and RGB-D "
+                "(--gpu forces the shader)"
+            )
+            return "cpu"
         if wanted == "gpu":
             raise BackendUnavailableError("gpu-interlacer", reason=problem, hint="use --cpu")
         self.notes.append(f"{problem}: interlacing on the CPU (numba) instead")
@@ -320,7 +335,12 @@ class Player:
         )
         self._gpu_pass.attach(renderer.quilt_texture, layout, slot, bottom_up=renderer.bottom_up)
 
-    def _cpu_panel(self, quilt: NDArray[np.uint8], layout: Any) -> NDArray[np.uint8]:
+    def _cpu_panel(
+        self, quilt: NDArray[np.uint8] | None, layout: Any, video: Any = None
+    ) -> NDArray[np.uint8]:
+        """The panel image of an RGB quilt, or of a video frame's YUV planes (``video``,
+        nearest: :func:`conversion.interlace.fast_yuv.interlace_yuv_fast`, which converts
+        only the texels shown)."""
         from conversion.interlace import interlace
 
         # Two buffers in turn: the one on screen (the crossfade's start) is never overwritten.
@@ -329,7 +349,19 @@ class Player:
             self._panel_buffers = [np.empty(shape, np.uint8), np.empty(shape, np.uint8)]
         buffer = self._panel_buffers[1] if self._last_panel is self._panel_buffers[0] else None
         buffer = self._panel_buffers[0] if buffer is None else buffer
-        panel = interlace(quilt, self.params, layout, filter=self.filter, out=buffer)
+        if quilt is None:
+            from conversion.interlace.fast_yuv import interlace_yuv_fast
+
+            panel = interlace_yuv_fast(
+                *video.planes,
+                self.params,
+                layout,
+                matrix=video.matrix,
+                range="pc" if video.full_range else "tv",
+                out=buffer,
+            )
+        else:
+            panel = interlace(quilt, self.params, layout, filter=self.filter, out=buffer)
         if self.tone is not None:
             from conversion.tone import apply_tone_response
 
@@ -357,11 +389,14 @@ class Player:
                 # The context claimed 3.3 but the shader cannot run: the CPU from now on.
                 self.interlacer = self.stats.interlacer = "cpu"
                 self.notes.append(f"the GPU interlacer failed ({error}): interlacing on the CPU")
+        planes = getattr(frame.video, "planes", None)
         if source.kind == "rgbd":
             quilt, layout = self._rgbd_quilt(source, _rgb_of(frame))
+        elif rgb is None and planes is not None and self.filter == "nearest":
+            quilt, layout = None, source.layout
         else:
             quilt, layout = (_rgb_of(frame) if rgb is None else rgb), source.layout
-        panel = self._cpu_panel(quilt, layout)
+        panel = self._cpu_panel(quilt, layout, frame.video)
         return _Prepared(lambda: self._present_image(panel), panel)
 
     def _prepare_gpu(self, source: MediaSource, frame: MediaFrame, slot: int) -> _Prepared:
@@ -596,7 +631,14 @@ class Player:
         transition: float | None,
     ) -> tuple[str, float | None, float | None]:
         interval = 1.0 / source.frame_rate if source.frame_rate else 1.0 / 30.0
-        wants_planes = self.interlacer == "gpu" and source.kind == "quilt" and source.planes_upright
+        # YUV planes, not RGB, for a quilt: the shader converts them, and so does the CPU
+        # path on nearest while interlacing (converting the whole quilt to RGB in the
+        # decoder cost 2.8x the decoding itself at Portrait size: docs/benchmarks.md).
+        wants_planes = (
+            source.kind == "quilt"
+            and source.planes_upright
+            and (self.interlacer == "gpu" or self.filter == "nearest")
+        )
         origin: float | None = None  # monotonic time of pts 0
         shown_from: float | None = None
         last_shown = time.monotonic()
@@ -619,22 +661,22 @@ class Player:
                     if (reason := self._stop_reason(stop, 0.0)) is not None:
                         return reason, last_pts, shown_from
                     continue
-                pts = frame.pts_s + pts_offset
-                if pts <= previous_pts:  # the video started again (loop)
-                    pts_offset = previous_pts + interval - frame.pts_s
-                    pts = frame.pts_s + pts_offset
-                previous_pts = pts
-                now = time.monotonic()
+                pts, pts_offset, previous_pts = _timeline(frame, pts_offset, previous_pts, interval)
                 if sound is not None and origin is not None:
                     origin = self._follow_sound(sound, origin)
-                if origin is not None:
-                    due = origin + pts
-                    late = now - due
-                    if late > interval and now - last_shown < MAX_FROZEN_S:
-                        self.stats.dropped()
-                        if (reason := self._stop_reason(stop, 0.0)) is not None:
-                            return reason, last_pts, shown_from
-                        continue
+                # A frame late by more than an interval is dropped only for a newer one that
+                # is already decoded, never to wait for the decoder: dropping every late frame
+                # for up to 0.25 s after each shown one (session 3) held a video that fell
+                # behind at 3 fps (measured: docs/benchmarks.md, Playback).
+                while origin is not None and time.monotonic() - (origin + pts) > interval:
+                    newer = source.take_ready()
+                    if newer is None:
+                        break
+                    self.stats.dropped()
+                    frame = newer
+                    pts, pts_offset, previous_pts = _timeline(
+                        frame, pts_offset, previous_pts, interval
+                    )
                 first = origin is None
                 prepared = self._prepare(
                     source, frame, other_slot=first and self._fades_on_gpu(transition)
@@ -756,6 +798,21 @@ class _Prepared:
     draw: Callable[[], None]
     panel: NDArray[np.uint8] | None
     slot: int | None = None
+
+
+def _timeline(
+    frame: MediaFrame, offset: float, previous: float, interval: float
+) -> tuple[float, float, float]:
+    """``(pts, offset, previous)``: the frame's time on the item's timeline, seconds.
+
+    A pts that does not increase means the video started again (a loop): the offset moves
+    it one interval after the previous frame.
+    """
+    pts = frame.pts_s + offset
+    if pts <= previous:
+        offset = previous + interval - frame.pts_s
+        pts = frame.pts_s + offset
+    return pts, offset, pts
 
 
 def _split_rgbd_codes(

@@ -29,8 +29,8 @@ Public API
 ----------
 - :func:`open_media` ``(path, *, quilt=None, rgbd_side=None, panel_size) -> MediaSource``
 - :class:`MediaSource`: ``path, kind, layout, is_video, duration_s, frame_size,
-  rgbd_side, rgbd_near, frame_rate``; :meth:`MediaSource.frames`, :meth:`MediaSource.close`,
-  ``frames_dropped``, ``decoder``, ``error``, ``has_audio``.
+  rgbd_side, rgbd_near, frame_rate``; :meth:`MediaSource.frames`,
+  :meth:`MediaSource.take_ready`, :meth:`MediaSource.close`, ``frames_dropped``, ``decoder``, ``error``, ``has_audio``.
 - :class:`MediaFrame`: ``pts_s``, ``rgb`` and (for YUV uploads) ``video``.
 - :func:`media_items` ``(path) -> list[Path]``; :func:`parse_quilt_option` ``("8x6a0.75")``.
 - :data:`MEDIA_KINDS`, :data:`VIDEO_EXTENSIONS`.
@@ -401,6 +401,23 @@ class MediaSource:
                 yield MediaFrame(float(frame.pts_s), frame.rgb, frame)
         finally:
             self.close()
+
+    def take_ready(self) -> MediaFrame | None:
+        """The next decoded frame if one is already waiting in the queue, else None (no wait).
+
+        The player asks for it when the frame in hand is late: a frame is dropped only when a
+        newer one is there to show instead, so the screen never waits on a drop.
+        """
+        from lfd.errors import LfdTimeoutError
+
+        reader = self._reader
+        if reader is None:
+            return None
+        try:
+            frame = reader.get(timeout=0.0)
+        except LfdTimeoutError:
+            return None
+        return None if frame is None else MediaFrame(float(frame.pts_s), frame.rgb, frame)
 
     @property
     def frames_dropped(self) -> int:

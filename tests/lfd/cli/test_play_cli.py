@@ -88,7 +88,7 @@ def test_frames_n_presents_exactly_n_and_the_capture_is_the_reference(
     capture, stats_file = tmp_path / "shown.png", tmp_path / "stats.json"
     arguments = [str(clip), "--profile", str(profile_file), "--frames", "7"]
     arguments += ["--capture", str(capture), "--stats", str(stats_file)]
-    status, stderr = run_play(arguments + (["--cpu"] if interlacer == "cpu" else []), panel_display)
+    status, stderr = run_play([*arguments, f"--{interlacer}"], panel_display)
     assert status == 0, stderr
     stats = json.loads(stats_file.read_text())
     assert stats["frames_presented"] == 7
@@ -98,18 +98,17 @@ def test_frames_n_presents_exactly_n_and_the_capture_is_the_reference(
     assert 0 < stats["frame_ms_p50"] <= stats["frame_ms_p99"] < 2000
     assert 0 < stats["fps"] < 100
     # The capture is the last presented frame, identified by its timestamp.
-    output = "rgb" if interlacer == "cpu" else "planes"
-    decoded = [f for f in read_frames(clip, output=output) if f.pts_s == stats["last_pts_s"]]
+    decoded = [f for f in read_frames(clip, output="planes") if f.pts_s == stats["last_pts_s"]]
     assert len(decoded) == 1
     frame = decoded[0]
+    # YUV -> RGB in the shader or in the numba kernel: the float64 formula is the reference.
+    rgb = yuv_to_rgb_reference(
+        *frame.planes, matrix=frame.matrix, range="pc" if frame.full_range else "tv"
+    )
+    expected = interlace_reference(rgb, PARAMS, LAYOUT)
     if interlacer == "cpu":
-        expected = interlace_reference(frame.rgb, PARAMS, LAYOUT)
         assert np.array_equal(read_image(capture), expected)
-    else:  # YUV -> RGB in the shader: the GPU module's float64 formula is the reference
-        rgb = yuv_to_rgb_reference(
-            *frame.planes, matrix=frame.matrix, range="pc" if frame.full_range else "tv"
-        )
-        expected = interlace_reference(rgb, PARAMS, LAYOUT)
+    else:
         assert differing(read_image(capture), expected) <= GPU_TOLERANCE
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
@@ -205,6 +204,30 @@ def test_without_opengl_3_3_it_interlaces_on_the_cpu_with_one_note(
     ]
     assert json.loads(stats_file.read_text())["interlacer"] == "cpu"
     assert np.array_equal(read_image(capture), interlace_reference(quilt, PARAMS, LAYOUT))
+
+
+def test_under_software_opengl_it_picks_the_cpu_with_one_note_and_gpu_forces_the_shader(
+    panel_display: XvfbServer, tmp_path: Path, profile_file: Path
+) -> None:
+    quilt = noise(64, 48, 81)
+    path = write_image(tmp_path / "scene_qs4x3a0.75.png", quilt)
+    stats_file = tmp_path / "stats.json"
+    arguments = [str(path), "--profile", str(profile_file), "--frames", "1"]
+    status, stderr = run_play([*arguments, "--stats", str(stats_file)], panel_display)
+    assert status == 0, stderr
+    notes = [line for line in stderr.splitlines() if line.startswith("lfd: note:")]
+    assert notes == [
+        "lfd: note: software OpenGL (llvmpipe): interlacing on the CPU (numba), faster there "
+        "than the shader for stills, quilt videos and RGB-D (--gpu forces the shader)"
+    ]
+    assert json.loads(stats_file.read_text())["interlacer"] == "cpu"
+    status, stderr = run_play([*arguments, "--gpu", "--stats", str(stats_file)], panel_display)
+    assert status == 0, stderr
+    assert [line for line in stderr.splitlines() if line.startswith("lfd: note:")] == []
+    assert json.loads(stats_file.read_text())["interlacer"] == "gpu"
+    status, stderr = run_play([*arguments, "--gpu", "--cpu"], panel_display)
+    assert status == 2
+    assert stderr.strip() == "lfd: error: give either --cpu or --gpu, not both"
 
 
 def test_sound_is_skipped_with_one_note(

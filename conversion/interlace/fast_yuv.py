@@ -1,0 +1,174 @@
+"""The fast interlacer for video frames: YUV planes straight to the panel image (numba).
+
+A decoded video frame is three planes, Y at the quilt's size and U, V at half its size
+(4:2:0) or full size (4:4:4). Converting the whole quilt to RGB first (FFmpeg's swscale)
+costs more than decoding it: measured 2.8x the decode time for a 3360x3360 quilt
+(docs/benchmarks.md, Playback). Each panel subpixel shows one channel of one quilt
+texel, so here every subpixel reads that texel's Y, U and V and converts its own channel
+only: 9.4 M conversions for the Portrait panel instead of 34 M for the quilt, and no
+34 MB RGB quilt written and read back.
+
+Exactness: the view of every subpixel and its texel come from the plan of
+:func:`conversion.interlace.fast.plan_for` (the float64 reference's choice), and the
+colour is :func:`conversion.interlace.gpu.yuv_to_rgb_reference`'s formula with the same
+float64 operations in the same order, so the result equals
+``interlace_reference(yuv_to_rgb_reference(y, u, v), ...)`` bit for bit (nearest; tested
+on random planes).
+
+Public API
+----------
+- :func:`interlace_yuv_fast` ``(y, u, v, params, layout, *, matrix="bt709", range="tv",
+  out=None) -> (H, W, 3) uint8``
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from conversion.interlace._common import check_output
+from conversion.interlace.fast import _numba_kernels, plan_for
+from conversion.interlace.gpu import yuv_planes, yuv_to_rgb_matrix, yuv_to_rgb_reference
+from conversion.quilt import QuiltLayout
+from lfd.errors import BackendUnavailableError, InputError
+from lfd.profiles.render import RenderParameters
+
+__all__ = ["interlace_yuv_fast"]
+
+
+@dataclass(frozen=True, slots=True)
+class _TexelTables:
+    """Where each subpixel's texel is: quilt row ``rows[y] + tops[v]``, column
+    ``columns[x] + lefts[v]``, for the view ``views[y, x, o]`` (int64 tables, read-only)."""
+
+    views: NDArray[np.unsignedinteger]
+    rows: NDArray[np.int64]
+    columns: NDArray[np.int64]
+    tops: NDArray[np.int64]
+    lefts: NDArray[np.int64]
+
+
+@functools.lru_cache(maxsize=8)
+def _texel_tables(params: RenderParameters, layout: QuiltLayout) -> _TexelTables:
+    """Split the RGB plan's flat offsets into quilt rows and columns (exact: they are
+    multiples of the row stride and of 3 by construction; checked)."""
+    plan = plan_for(params, layout, "nearest", "numba")
+    assert plan.views is not None and plan.row_offsets is not None
+    assert plan.column_offsets is not None and plan.view_offsets is not None
+    stride = layout.width * 3
+    rows, row_rest = np.divmod(plan.row_offsets, stride)
+    columns, column_rest = np.divmod(plan.column_offsets, 3)
+    tops, within = np.divmod(plan.view_offsets, stride)
+    lefts, left_rest = np.divmod(within, 3)
+    if row_rest.any() or column_rest.any() or left_rest.any():  # pragma: no cover - invariant
+        raise AssertionError("the interlace plan's offsets are not whole texels")
+    return _TexelTables(plan.views, rows, columns, tops, lefts)
+
+
+def interlace_yuv_fast(
+    y: NDArray[np.uint8],
+    u: NDArray[np.uint8],
+    v: NDArray[np.uint8],
+    params: RenderParameters,
+    layout: QuiltLayout,
+    *,
+    matrix: str = "bt709",
+    range: str = "tv",
+    out: NDArray[np.uint8] | None = None,
+) -> NDArray[np.uint8]:
+    """Interlace a YUV quilt frame for a panel (nearest filter), converting only what is shown.
+
+    Parameters
+    ----------
+    y
+        ``(layout.height, layout.width)`` uint8 luma, row 0 at the top.
+    u, v
+        Chroma: ``(ceil(H/2), ceil(W/2))`` (4:2:0, each sample covering 2x2 texels) or
+        ``(H, W)`` (4:4:4), uint8.
+    params, layout
+        The panel's render parameters and the quilt's layout.
+    matrix, range
+        ``"bt709"``/``"bt601"`` and ``"tv"``/``"pc"`` (ITU-R BT.709-6 / BT.601-7; see
+        :func:`conversion.interlace.gpu.yuv_to_rgb_matrix`).
+    out
+        Optional preallocated ``(params.height, params.width, 3)`` uint8 output.
+
+    Returns
+    -------
+    NDArray[np.uint8]
+        The panel image ``(params.height, params.width, 3)``: equal to
+        ``interlace_reference(yuv_to_rgb_reference(y, u, v, ...), params, layout)``.
+
+    Raises
+    ------
+    InputError
+        Planes of the wrong shape or dtype, a quilt size other than the layout's, an
+        unknown matrix or range, a bad ``out``.
+    BackendUnavailableError
+        numba cannot be imported.
+    """
+    y, u, v, chroma = yuv_planes(y, u, v)
+    if y.shape != (layout.height, layout.width):
+        raise InputError(
+            f"the Y plane is {y.shape[1]}x{y.shape[0]}, the quilt layout {layout.width}x"
+            f"{layout.height}"
+        )
+    colour = _colour_tables(matrix, range)
+    result = check_output(out, params, np.dtype(np.uint8))
+    kernels = _yuv_kernels()
+    tables = _texel_tables(params, layout)
+    kernels.gather_nearest_yuv(
+        y,
+        u,
+        v,
+        1 if chroma == "yuv420p" else 0,
+        tables.views,
+        tables.rows,
+        tables.columns,
+        tables.tops,
+        tables.lefts,
+        *colour,
+        result,
+    )
+    return result  # type: ignore[return-value]
+
+
+@functools.lru_cache(maxsize=4)
+def _colour_tables(
+    matrix: str, range: str
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.float64], NDArray[np.float64]]:
+    """``(red[Y, V], blue[Y, U], green_luma[Y], green_chroma[U, V])`` for the kernel.
+
+    Red and blue come from :func:`conversion.interlace.gpu.yuv_to_rgb_reference` itself
+    over every ``(Y, V)`` / ``(Y, U)`` pair (its red has no U term, its blue no V term);
+    green's two float64 parts are its ``luma`` and ``(chroma terms)`` sums.
+    """
+    conversion, offset = yuv_to_rgb_matrix(matrix, range)
+    codes = np.arange(256, dtype=np.uint8)
+    luma, chroma = np.meshgrid(codes, codes, indexing="ij")  # [Y, C]
+    if conversion[0, 1] != 0.0 or conversion[2, 2] != 0.0:  # pragma: no cover - BT.601/709
+        raise AssertionError("red must not depend on U, nor blue on V")
+    middle = np.full_like(luma, 128)
+    red = yuv_to_rgb_reference(luma, middle, chroma, matrix=matrix, range=range)[:, :, 0]
+    blue = yuv_to_rgb_reference(luma, chroma, middle, matrix=matrix, range=range)[:, :, 2]
+    levels = np.arange(256, dtype=np.float64)
+    green_luma = (levels - offset[0]) * conversion[1, 0]
+    green_chroma = (levels[:, None] - offset[1]) * conversion[1, 1] + (
+        levels[None, :] - offset[2]
+    ) * conversion[1, 2]
+    tables = (np.ascontiguousarray(red), np.ascontiguousarray(blue), green_luma, green_chroma)
+    for table in tables:
+        table.setflags(write=False)
+    return tables
+
+
+@functools.cache
+def _yuv_kernels():  # type: ignore[no-untyped-def]
+    if _numba_kernels() is None:
+        raise BackendUnavailableError("numba", hint="pip install numba", reason="cannot import it")
+    from conversion.interlace import _yuv_kernels
+
+    return _yuv_kernels
