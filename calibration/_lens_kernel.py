@@ -18,12 +18,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+
+from conversion._numba_loading import numba
 
 __all__ = ["lens_response_kernel"]
 
 
-@njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always")
 def _cell(x: int, y: int, height: int, mode: int, n_cells: int) -> int:
     # holoplaycore.js GetCellForPixel with py counted from the bottom (looking-glass-notes §4.3).
     py = height - 1 - y
@@ -40,7 +41,7 @@ def _cell(x: int, y: int, height: int, mode: int, n_cells: int) -> int:
     return c % n_cells
 
 
-@njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always")
 def _z(
     x: float, y: float, p: float, q: float, center: float, w: int, h: int, d: np.ndarray
 ) -> float:
@@ -51,7 +52,7 @@ def _z(
     return p * u + q * v - center + d[0] * bx * bx + d[1] * bx * by + d[2] * by * by
 
 
-@njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True)
 def lens_response_kernel(
     height: int,
     width: int,
@@ -81,7 +82,7 @@ def lens_response_kernel(
     weight = np.empty((height, width, 3), dtype=np.float32)
     sub_bin = np.empty((height, width, 3), dtype=np.int32)
     pix_bin = np.empty((height, width, 3), dtype=np.int32)
-    for y in prange(height):
+    for y in numba.prange(height):
         zpix = np.empty(width)
         zsub = np.empty(width)
         wrow = np.empty(width)
@@ -123,7 +124,7 @@ def lens_response_kernel(
     return weight, sub_bin, pix_bin
 
 
-@njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True)
 def apply_response_kernel(
     weight: np.ndarray,
     sub_bin: np.ndarray,
@@ -139,7 +140,7 @@ def apply_response_kernel(
     """
     height, width = weight.shape[0], weight.shape[1]
     out = np.empty((height, width, 3), dtype=np.float32)
-    for y in prange(height):
+    for y in numba.prange(height):
         acc = np.zeros(3 * bins_per_row)
         base = 3 * y * bins_per_row
         for x in range(width):

@@ -16,20 +16,33 @@ without it. The one difference: with SciPy installed but broken, jitted ``np.cor
 / ``np.convolve`` would fail to compile instead of using numba's plain inner product.
 Without SciPy nothing is changed (the probe is quick and answers "no").
 
+:func:`lean_cache_loads` makes lfd's own kernels (functions of the ``conversion``,
+``calibration`` and ``lfd`` packages) load from numba's cache without the registry
+refresh numba does first (numba 0.68 ``numba/core/caching.py``: ``Cache.load_overload``
+calls ``target_context.refresh()``). That refresh imports and installs every typing and
+lowering registry (~250), which only a compilation uses; loading cached machine code
+needs the runtime (NRT) symbols linked, which ``rtsys.initialize`` does. Measured on a
+2-core EPYC with ``time.process_time``: the first two kernel loads of a process took
+0.24 s of CPU, 0.07 s without the refresh. A cache miss compiles as before (numba's
+compiler refreshes the registries itself, ``CompilerBase.__init__``), and functions of
+other packages in the process load exactly as numba loads them.
+
 Public API
 ----------
 - ``numba``: the numba module (re-exported)
 - :func:`defer_blas_probe` ``() -> bool``
+- :func:`lean_cache_loads` ``() -> bool``
 """
 
 from __future__ import annotations
 
 import sys
 from importlib.util import find_spec
+from typing import Any
 
 import numba
 
-__all__ = ["defer_blas_probe", "numba"]
+__all__ = ["defer_blas_probe", "lean_cache_loads", "numba"]
 
 _ARRAYMATH = "numba.np.arraymath"
 
@@ -61,4 +74,43 @@ def defer_blas_probe() -> bool:
     return True
 
 
+#: Packages whose kernels load without the registry refresh (lfd's own import packages).
+LEAN_PACKAGES: tuple[str, ...] = ("conversion", "calibration", "lfd")
+
+
+def _is_ours(py_func: Any) -> bool:
+    module = getattr(py_func, "__module__", None) or ""
+    return module.split(".", 1)[0] in LEAN_PACKAGES
+
+
+def lean_cache_loads() -> bool:
+    """Load lfd's cached kernels without numba's registry refresh; idempotent.
+
+    Returns
+    -------
+    bool
+        True when this call installed the lean load; False when it was already there.
+    """
+    from numba.core.caching import Cache
+
+    numbas_load = Cache.load_overload
+    if getattr(numbas_load, "_lfd_lean", False):
+        return False
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        if not _is_ours(getattr(self, "_py_func", None)):
+            return numbas_load(self, sig, target_context)
+        from numba.core.runtime import nrt
+
+        nrt.rtsys.initialize(target_context)  # the NRT symbols cached code links against
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    load_overload._lfd_lean = True  # type: ignore[attr-defined]
+    load_overload.__doc__ = numbas_load.__doc__
+    Cache.load_overload = load_overload  # type: ignore[method-assign]
+    return True
+
+
 defer_blas_probe()
+lean_cache_loads()

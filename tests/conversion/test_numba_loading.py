@@ -1,0 +1,110 @@
+"""Every kernel module takes numba through ``conversion._numba_loading`` (no BLAS probe)."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: Modules that define numba kernels; each must import numba through the loader.
+KERNEL_MODULES = [
+    "conversion/interlace/_kernels.py",
+    "conversion/render/_kernels.py",
+    "calibration/_lens_kernel.py",
+]
+
+
+@pytest.mark.parametrize("relative", KERNEL_MODULES)
+def test_kernel_module_imports_numba_only_through_the_loader(relative: str) -> None:
+    tree = ast.parse((ROOT / relative).read_text(encoding="utf-8"))
+    direct = [
+        node.lineno
+        for node in ast.walk(tree)
+        if (isinstance(node, ast.Import) and any(a.name.startswith("numba") for a in node.names))
+        or (isinstance(node, ast.ImportFrom) and (node.module or "").startswith("numba"))
+    ]
+    assert direct == [], f"{relative} imports numba directly on lines {direct}"
+    assert "from conversion._numba_loading import numba" in (ROOT / relative).read_text()
+
+
+def test_calibration_kernel_runs_without_scipys_blas() -> None:
+    # The lens kernel of the calibration simulator, run for real (cache load or compile),
+    # leaves scipy.linalg unimported: the probe numba runs at target set-up is deferred.
+    code = """
+import sys
+import numpy as np
+from calibration._lens_kernel import apply_response_kernel
+weight = np.ones((1, 2, 3), np.float32)
+sub_bin = np.array([[[0, 1, 2], [0, 1, 2]]], np.int32)
+pattern = np.array([[[10, 20, 30], [40, 50, 60]]], np.uint8)
+lut = np.arange(256, dtype=np.float64)
+out = apply_response_kernel(weight, sub_bin, sub_bin, pattern, lut, 1)
+# Bins 0, 1, 2 each sum the two pixels' subpixels of that channel.
+assert out.reshape(-1).tolist() == [50.0, 70.0, 90.0] * 2, out
+print('SCIPY_LINALG:', 'scipy.linalg' in sys.modules)
+"""
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    assert "SCIPY_LINALG: False" in result.stdout
+
+
+#: Imported by numba's registry refresh (``load_additional_registries``), not by ``import numba``.
+REGISTRY_MODULE = "numba.np.polynomial.polynomial_core"
+
+LEAN_LOAD = """
+import sys
+import numpy as np
+from conversion.interlace import _kernels
+flat = np.arange(12, dtype=np.uint8)
+out = np.empty((1, 2, 3), np.uint8)
+offsets = np.zeros(1, np.int64)
+_kernels.gather_nearest(flat, np.zeros((1, 2, 3), np.uint8), offsets,
+                        np.array([0, 3], np.int64), offsets, out)
+assert out.reshape(-1).tolist() == [0, 1, 2, 3, 4, 5], out
+print('REFRESHED_AFTER_OURS:', {module!r} in sys.modules)
+import foreign_kernel
+assert foreign_kernel.twice(np.arange(3.0)).tolist() == [0.0, 2.0, 4.0]
+print('REFRESHED_AFTER_FOREIGN:', {module!r} in sys.modules)
+import numba
+assert numba.njit(lambda a: a + 1)(1) == 2  # a compilation still works in the process
+"""
+
+FOREIGN_KERNEL = """
+from conversion._numba_loading import numba
+
+@numba.njit(cache=True)
+def twice(a):
+    return a * 2
+"""
+
+
+def test_our_cached_kernels_load_without_the_registry_refresh(tmp_path: Path) -> None:
+    # Second process: both kernels come from the cache. Ours loads without numba's
+    # registry refresh; a cached function of another package still gets numba's own load.
+    (tmp_path / "foreign_kernel.py").write_text(FOREIGN_KERNEL, encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    code = LEAN_LOAD.format(module=REGISTRY_MODULE)
+    for _ in range(2):  # the first run may compile (and write the caches)
+        result = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=300,
+            cwd=ROOT,
+            env=env,
+        )
+    assert "REFRESHED_AFTER_OURS: False" in result.stdout
+    assert "REFRESHED_AFTER_FOREIGN: True" in result.stdout
