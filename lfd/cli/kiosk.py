@@ -50,6 +50,11 @@ __all__ = ["kiosk"]
 )
 @click.option("--cpu", is_flag=True, help="Interlace on the CPU.")
 @click.option(
+    "--gpu",
+    is_flag=True,
+    help="Interlace with the GPU shader even under software OpenGL (where the CPU is faster).",
+)
+@click.option(
     "--time-scale",
     type=click.FloatRange(min=0, min_open=True, max=10_000),
     default=1.0,
@@ -87,6 +92,7 @@ def kiosk(
     seconds: float | None,
     stats_path: Path | None,
     cpu: bool,
+    gpu: bool,
     time_scale: float,
     ports: tuple[str, ...],
     emulate: tuple[str, ...],
@@ -102,9 +108,11 @@ def kiosk(
     from lfd.errors import InputError
     from lfd.kiosk.playlist import load_playlist
 
+    if cpu and gpu:
+        raise InputError("give either --cpu or --gpu, not both")
     if install_service:
         return _install_service(
-            playlist, profile_name, display, stats_path, cpu, ports, emulate, seconds
+            playlist, profile_name, display, stats_path, cpu, ports, emulate, seconds, gpu=gpu
         )
     from lfd.files import check_not_input
     from lfd.kiosk.runner import Kiosk, KioskOptions
@@ -125,6 +133,7 @@ def kiosk(
             seconds=seconds,
             stats_path=stats_path,
             cpu=cpu,
+            gpu=gpu,
             time_scale=time_scale,
             ports=ports,
             emulate=emulate,
@@ -149,6 +158,8 @@ def _install_service(
     ports: tuple[str, ...],
     emulate: tuple[str, ...],
     seconds: float | None,
+    *,
+    gpu: bool = False,
 ) -> int:
     from lfd.errors import InputError
     from lfd.kiosk.playlist import load_playlist
@@ -170,6 +181,8 @@ def _install_service(
         arguments += ["--stats", str(stats_path.resolve())]
     if cpu:
         arguments.append("--cpu")
+    if gpu:
+        arguments.append("--gpu")
     for port in ports:
         arguments += ["--port", port]
     for spec in emulate:

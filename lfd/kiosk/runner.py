@@ -97,6 +97,9 @@ class KioskOptions:
         Where the statistics JSON is rewritten (atomically) every ``stats_every_s`` and at exit.
     cpu
         Interlace on the CPU (the numba interlacer).
+    gpu
+        Interlace with the GPU shader even under a software rasteriser (neither: the
+        player's ``"auto"``, the CPU under llvmpipe, the shader on a hardware GPU).
     time_scale
         Divide every item duration by this (a testing aid: 10 plays 30 min of playlist in 3).
     ports, emulate
@@ -111,6 +114,7 @@ class KioskOptions:
     seconds: float | None = None
     stats_path: Path | None = None
     cpu: bool = False
+    gpu: bool = False
     time_scale: float = 1.0
     ports: tuple[str, ...] = ()
     emulate: tuple[str, ...] = ()
@@ -478,7 +482,8 @@ class Kiosk:
         window = PanelWindow(monitor, title="lfd kiosk")
         window.open()
         try:
-            player = Player(window, self.profile, interlacer="cpu" if self.options.cpu else "auto")
+            interlacer = "cpu" if self.options.cpu else "gpu" if self.options.gpu else "auto"
+            player = Player(window, self.profile, interlacer=interlacer)
         except BaseException:
             window.close()
             raise

@@ -286,3 +286,58 @@ def test_a_hung_frame_loop_stops_the_watchdog(
     after = [t for t in pings if t > end]
     assert len(before) >= 3 and len(after) >= 3  # and alive on both sides
     assert statistics.median(np.diff(before)) < 0.2
+
+
+@pytest.mark.parametrize("flag", ["--cpu", "--gpu"])
+def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
+    server: XvfbServer, tmp_path: Path, flag: str
+) -> None:
+    from conversion.interlace.reference import interlace_reference
+    from conversion.quilt import QuiltLayout
+    from lfd.profiles import render_parameters, resolve_profile
+
+    profile = small_profile(tmp_path)
+    params = render_parameters(resolve_profile(str(profile)))
+    layout = QuiltLayout(4, 3, 64, 48, 0.75)
+    panels = []
+    for seed, name in enumerate(["a_qs4x3a0.75.png", "b_qs4x3a0.75.png"]):
+        quilt = noise_png(tmp_path / name, 64, 48, seed=10 + seed)
+        panels.append(interlace_reference(quilt, params, layout).astype(np.int16))
+    first, second = panels
+    playlist = tmp_path / "playlist.json"
+    items = [
+        {"source": "a_qs4x3a0.75.png", "duration": 1.0},
+        {
+            "source": "b_qs4x3a0.75.png",
+            "duration": 60,
+            "transition": {"kind": "crossfade", "seconds": 4.0},
+        },
+    ]
+    write_json_atomically(playlist, {"version": 1, "items": items})
+    low, high = np.minimum(first, second), np.maximum(first, second)
+    # The shader differs from the float64 reference on ties at view boundaries (a few per
+    # million subpixels; tests/conversion/test_interlace_gpu.py): a share, not every one.
+    tolerance = 0.0 if flag == "--cpu" else 0.002
+    process = kiosk(playlist, profile, server, flag)
+    try:
+        process.wait_for(r"showing on monitor 1 PANEL 160x120\+200\+0")
+        deadline = time.monotonic() + 30
+        while np.mean(panel_pixels(server).astype(np.int16) != first) > tolerance:
+            assert time.monotonic() < deadline, "the first item never showed"
+            time.sleep(0.02)
+        blends = 0
+        while time.monotonic() < deadline:
+            shown = panel_pixels(server).astype(np.int16)
+            if np.mean(shown != second) <= tolerance:
+                break
+            if np.mean(shown != first) > tolerance:  # mid-fade: between the two, per subpixel
+                outside = (shown < low) | (shown > high)
+                assert np.mean(outside) <= tolerance
+                blends += 1
+            time.sleep(0.05)
+        else:
+            raise AssertionError("the second item never showed")
+        assert blends >= 3  # several blended frames were on screen during the 4 s fade
+        assert process.terminate() == 0
+    finally:
+        process.kill()
