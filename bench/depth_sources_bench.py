@@ -123,15 +123,15 @@ def stereo_convert(repeat: int = 2) -> dict[str, float]:
     # 2560x2560 -> crop 1920x2560 (3:4) -> 1536x2048.
     eyes = [cv2.resize(e[:, 320:2240], (1536, 2048), interpolation=cv2.INTER_AREA) for e in eyes]
     pair = StereoPair(eyes[0], eyes[1], "spatial 1536x2048")
-    depth, _ = stereo_depth(pair)
+    depth = stereo_depth(pair).depth
     floor, total = [], []
     for _ in range(repeat):
         started = time.perf_counter()
         convert(pair.left, depth=depth, depth_kind="disparity")
         floor.append(time.perf_counter() - started)
         started = time.perf_counter()
-        found, _ = stereo_depth(pair)
-        convert(pair.left, depth=found, depth_kind="disparity")
+        found = stereo_depth(pair)
+        convert(pair.left, depth=found.depth, other_eye=found.other_eye)
         total.append(time.perf_counter() - started)
     result = {"given_depth_s": min(floor), "stereo_s": min(total)}
     print(

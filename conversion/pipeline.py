@@ -28,11 +28,12 @@ Public API
 - :func:`disparity_from_depth` ``(depth, *, kind, ...) -> NDArray``
 - :func:`write_conversion` ``(conversion, panel_path, *, quilt_path, views_dir,
   preview_path, rgbd_path) -> dict[str, Path]``
-- :class:`ViewSet`, :class:`Conversion`, :data:`MAX_VIEWS`
+- :class:`ViewSet`, :class:`Conversion`, :class:`StereoRig`, :data:`MAX_VIEWS`
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -52,12 +53,14 @@ if TYPE_CHECKING:
     from conversion.geometry import DepthBudget
     from conversion.inputs import DepthMap
     from conversion.quilt import QuiltLayout
+    from conversion.stereo import OtherEye
     from lfd.profiles import DisplayProfile
 
 __all__ = [
     "MAX_VIEWS",
     "Conversion",
     "ProgressCallback",
+    "StereoRig",
     "ViewSet",
     "checked_settings",
     "convert",
@@ -364,6 +367,28 @@ def render_views(
 
 
 @dataclass(frozen=True, slots=True)
+class StereoRig:
+    """Where the views of a stereo conversion sit along the pair's baseline.
+
+    Attributes
+    ----------
+    positions
+        ``(N,)`` baselines (0 = left eye, 1 = right eye), centred on 0.5: view ``i`` is
+        the real view from ``positions[i]``, moved right by ``positions[i] ·
+        focal_disparity`` pixels (the panel plane stays put).
+    focal_disparity
+        Disparity (pixels at the view size, a whole number) of the surface that lands on
+        the panel plane.
+    from_other_eye
+        Fraction of the left eye's disocclusions filled with the right eye's pixels.
+    """
+
+    positions: NDArray[np.float64]
+    focal_disparity: int
+    from_other_eye: float
+
+
+@dataclass(frozen=True, slots=True)
 class Conversion:
     """Everything :func:`convert` made.
 
@@ -397,6 +422,8 @@ class Conversion:
         Seconds per stage.
     warnings
         One-line notes for the user.
+    stereo
+        For a stereo pair (``other_eye``): the views' places along the baseline; else None.
     """
 
     quilt: NDArray[np.uint8]
@@ -413,6 +440,7 @@ class Conversion:
     profile_name: str
     timings: dict[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    stereo: StereoRig | None = None
 
     def rgbd(self) -> NDArray[np.uint8]:
         """The Looking Glass RGB-D image: colour left, depth right (white = near)."""
@@ -537,6 +565,101 @@ def _normalise(estimate: DepthEstimate) -> tuple[NDArray[np.float32], bool]:
     return np.where(np.isfinite(nearness), normalised, np.nan).astype(np.float32), False
 
 
+@dataclass(frozen=True, slots=True)
+class _PairGeometry:
+    """The affine map from a pair's disparity to the converter's (per unit position).
+
+    ``D = scale · (d − focal)`` with ``d`` in pixels at the view size: a view at rig
+    position ``p`` is the real view at ``centre + p·scale`` baselines (shifted by that
+    times ``focal`` pixels), so the right eye is the rig's view at ``(1 − centre)/scale``.
+    """
+
+    scale: float
+    focal: int
+    low: float
+    high: float
+    centre: float = 0.5
+
+    def linear(self, pixels: NDArray[np.float32]) -> NDArray[np.float32]:
+        """Converter disparity of real disparities (pixels; NaN stays NaN)."""
+        clipped = np.clip(pixels, self.low, self.high)
+        return (self.scale * (clipped - self.focal)).astype(np.float32)
+
+
+def _pair_geometry(
+    pixels: NDArray[np.float32], budget: DepthBudget, fx: float, flat: bool
+) -> _PairGeometry | None:
+    """Fit the pair's disparity range onto the budget's (the mono path's extremes).
+
+    The mono path maps the 0.5-99.5th percentiles of nearness to the budget's nearest and
+    farthest disparities through EYE3 eq. 3 (``Z`` linear in nearness); a pair's
+    disparity is already ``∝ 1/Z``, so here it maps *linearly* between the same two
+    extremes, which keeps the views on the pair's real baseline.
+    """
+    from conversion.geometry import disparity_from_normalised
+
+    known = pixels[np.isfinite(pixels)]
+    if flat or known.size == 0:
+        return None
+    low, high = (float(v) for v in np.percentile(known, [0.5, 99.5]))
+    far, near = (float(v) for v in disparity_from_normalised(
+        np.array([[0.0, 1.0]], np.float32), budget, fx)[0])  # fmt: skip
+    if not (high > low and near > far):
+        return None
+    scale = (near - far) / (high - low)
+    return _PairGeometry(scale, round(low - far / scale), low, high)
+
+
+def _render_other_eye(
+    other_eye: OtherEye,
+    pair: _PairGeometry,
+    positions: NDArray[np.float64],
+    aspect: float,
+    fit: str,
+    tile: tuple[int, int],
+    interpolation: int,
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+    """The right eye rendered to the rig's views: ``(N, h, w, 3)`` views and their holes.
+
+    The right eye is fitted and resized like the left, shifted right by the focal
+    disparity (a whole number of pixels, so no resampling), and rendered at
+    ``p − (1 − centre)/scale``; the columns the shift left empty are holes.
+    """
+    import cv2
+
+    from conversion.depth.cleanup import resize_depth
+
+    tile_height, tile_width = tile
+    fitted, box = _fit(other_eye.image, aspect, fit)  # type: ignore[arg-type]
+    values = _fit_depth(other_eye.disparity, box, fitted.shape[:2], fit)
+    if fit == "contain" and box != (0, 0, 0, 0):
+        top, left, bottom, right = box
+        fitted = np.pad(fitted, ((top, bottom), (left, right), (0, 0)))
+    scale_px = tile_width / fitted.shape[1]
+    small = cv2.resize(fitted, (tile_width, tile_height), interpolation=interpolation)
+    pixels = resize_depth(values, (tile_height, tile_width), nearer="larger") * scale_px
+    where = positions - (1.0 - pair.centre) / pair.scale
+    right_d, _ = _clean(pair.linear(pixels), small, float(np.max(np.abs(where))), 1.0,
+                        smooth=3, grow=2)  # fmt: skip
+    shift = pair.focal
+    # Columns the shift leaves empty get a disparity far behind everything: they lose
+    # every z-test, and where they alone are seen the rendered depth says so (a hole).
+    far = float(right_d.min()) - 1e4
+    canvas = np.zeros((tile_height, tile_width, 3), np.uint8)
+    shifted_d = np.full((tile_height, tile_width), far, np.float32)
+    if abs(shift) < tile_width:
+        source, target = (slice(0, tile_width - shift), slice(shift, None)) if shift >= 0 else (
+            slice(-shift, None), slice(0, tile_width + shift))  # fmt: skip
+        canvas[:, target] = small[:, source]
+        shifted_d[:, target] = right_d[:, source]
+    from conversion.render import render_views
+
+    rendered = render_views(canvas, shifted_d, where, return_depth=True)
+    assert rendered.depth is not None
+    holes = rendered.holes | (rendered.depth < far + 5e3)
+    return rendered.views, holes
+
+
 def convert(
     image: PathOrArray,
     *,
@@ -552,6 +675,7 @@ def convert(
     fit: Literal["cover", "contain"] = "cover",
     progress: ProgressCallback | None = None,
     tone: bool = True,
+    other_eye: OtherEye | None = None,
 ) -> Conversion:
     """Convert a 2D picture into a quilt and a panel image for a display.
 
@@ -589,6 +713,15 @@ def convert(
         When the profile carries a measured tone response (``profile.colour``, from
         ``lfd calibrate``), pre-compensate the panel image for it
         (:func:`conversion.tone.apply_tone_response`); the quilt stays as rendered.
+    other_eye
+        The right eye of a stereo pair whose left eye is ``image`` and whose left
+        disparity is ``depth`` (``depth_kind="disparity"``; see
+        :func:`conversion.stereo.stereo_depth`). The views are then placed along the
+        pair's baseline, centred between the eyes, with depth linear in the disparity
+        (so the right eye is one of the rig's views) and the extreme views' parallax of
+        the mono path; each view is rendered from both eyes and joined by
+        :func:`conversion.stereo.synthesis.combine_eyes` (disocclusions from the other
+        eye's real pixels), and only what neither eye saw keeps ``inpaint``'s fill.
 
     Returns
     -------
@@ -671,7 +804,20 @@ def convert(
         notes.append("the depth map is flat: the picture sits on the panel plane")
     disparity = disparity_from_normalised(normalised, budget, cameras[0].fx)
     disparity[~np.isfinite(normalised)] = np.nan
-    max_position = float(np.max(np.abs(positions)))
+    left_positions = positions
+    pair: _PairGeometry | None = None
+    if other_eye is not None:
+        if estimate.kind != "disparity" or other_eye.image.shape != picture.shape:
+            raise InputError("other_eye needs the left eye's disparity and a same-size right eye")
+        pair = _pair_geometry(
+            small_values * (tile_width / fitted.shape[1]), budget, cameras[0].fx, flat
+        )
+        if pair is None:
+            notes.append("the pair's disparity is flat: views from the left eye alone")
+        else:
+            disparity = pair.linear(small_values * (tile_width / fitted.shape[1]))
+            left_positions = positions + pair.centre / pair.scale
+    max_position = float(np.max(np.abs(left_positions)))
     disparity, cleaned = _clean(disparity, small, max_position, 1.0, smooth=3, grow=2)
     notes += cleaned
     filled_normalised = np.nan_to_num(normalised, nan=0.0).astype(np.float32)
@@ -680,12 +826,38 @@ def convert(
     rendered_views, holes = _render_and_fill(
         np.ascontiguousarray(small),
         disparity,
-        positions,
+        left_positions,
         inpaint=inpaint,
         gap=1.0,
         render_method="splat",
         inpaint_options=inpaint_options,
     )
+    rig: StereoRig | None = None
+    if pair is not None and other_eye is not None:
+        baselines = pair.centre + positions * pair.scale
+        right_views, right_holes = _render_other_eye(
+            other_eye,
+            pair,
+            positions,
+            float(preset.aspect),
+            fit,
+            (tile_height, tile_width),
+            interpolation,
+        )
+        seen_by_right = holes & ~right_holes
+        share = float(seen_by_right.sum() / max(1, holes.sum()))
+        if other_eye.fill:
+            from conversion.stereo.synthesis import combine_eyes
+
+            rendered_views, _, holes = combine_eyes(
+                rendered_views, holes, right_views, right_holes, baselines
+            )
+            notes.append(
+                f"views at {baselines[0]:.2f}..{baselines[-1]:.2f} baselines (0 = left eye, "
+                f"1 = right); {100 * share:.0f} % of the left eye's disocclusions filled "
+                "from the right eye's pixels, the rest inpainted"
+            )
+        rig = StereoRig(baselines, pair.focal, share if other_eye.fill else 0.0)
     stage("render", 0.8)
     quilt = views_to_quilt(rendered_views, layout)
     panel = interlace(quilt, render_parameters(display), layout)
@@ -711,7 +883,14 @@ def convert(
         profile_name=str(getattr(display, "name", profile)),
         timings=timings,
         warnings=tuple(notes),
+        stereo=rig,
     )
+
+
+def _staged(final: Path, token: str) -> Path:
+    """A hidden name beside ``final`` (same folder: the rename stays on one filesystem;
+    the extension kept: writers pick the format from it)."""
+    return final.with_name(f".{final.stem}.lfd-{token}{final.suffix}")
 
 
 def write_conversion(
@@ -723,7 +902,12 @@ def write_conversion(
     preview_path: str | os.PathLike[str] | None = None,
     rgbd_path: str | os.PathLike[str] | None = None,
 ) -> dict[str, Path]:
-    """Write a conversion's files.
+    """Write a conversion's files, all or none.
+
+    Every file is first written under a hidden name in its own folder; only when all are
+    complete are they renamed to their names. If any write fails, the hidden files are
+    removed and the error raised: no output of this conversion appears, and files of an
+    earlier run under the same names stay as they were.
 
     Parameters
     ----------
@@ -745,13 +929,21 @@ def write_conversion(
     -------
     dict[str, Path]
         What was written, by kind.
+
+    Raises
+    ------
+    InputError
+        A file or folder that cannot be written (nothing of this conversion is left).
     """
+    import secrets
+    import shutil
+
     from conversion.imageio import write_image
     from conversion.quilt import format_quilt_name, parse_quilt_name, write_view_folder
+    from lfd.files import make_folder
 
-    written: dict[str, Path] = {}
+    token = f"{os.getpid()}-{secrets.token_hex(4)}"
     panel_file = Path(panel_path)
-    panel_file.parent.mkdir(parents=True, exist_ok=True)
     images = {"panel": (panel_file, conversion.panel)}
     if quilt_path is not None:
         quilt_file = Path(quilt_path)
@@ -761,23 +953,52 @@ def write_conversion(
             quilt_file = quilt_file.with_name(
                 format_quilt_name(quilt_file.stem, conversion.layout, quilt_file.suffix)
             )
-        quilt_file.parent.mkdir(parents=True, exist_ok=True)
         images["quilt"] = (quilt_file, conversion.quilt)
-    # The panel and the quilt are encoded at once: the deflate releases the GIL, which
-    # saves 40-50 ms of a Portrait's 120 ms on 2 cores (measured). result() re-raises.
-    with ThreadPoolExecutor(max_workers=len(images)) as pool:
-        pending = {kind: pool.submit(write_image, *job) for kind, job in images.items()}
-        written.update({kind: job.result() for kind, job in pending.items()})
-    if views_dir is not None:
-        files = write_view_folder(views_dir, conversion.views)
-        write_view_folder(views_dir, conversion.holes.astype(np.uint8) * 255, prefix="mask_")
-        written["views"] = files[0].parent
-    if preview_path is not None:
-        from conversion.preview import write_preview
-
-        written["preview"] = write_preview(preview_path, conversion.views)
     if rgbd_path is not None:
-        rgbd_file = Path(rgbd_path)
-        rgbd_file.parent.mkdir(parents=True, exist_ok=True)
-        written["rgbd"] = write_image(rgbd_file, conversion.rgbd())
+        images["rgbd"] = (Path(rgbd_path), conversion.rgbd())
+    finals = [final for final, _ in images.values()]
+    finals += [] if preview_path is None else [Path(preview_path)]
+    staged: list[tuple[Path, Path]] = [(_staged(final, token), final) for final in finals]
+    staging_folder: Path | None = None
+    try:
+        for final in finals:
+            make_folder(final.parent)
+        # The panel and the quilt are encoded at once: the deflate releases the GIL, which
+        # saves 40-50 ms of a Portrait's 120 ms on 2 cores (measured). result() re-raises.
+        with ThreadPoolExecutor(max_workers=len(images)) as pool:
+            pending = [pool.submit(write_image, _staged(final, token), array)
+                       for final, array in images.values()]  # fmt: skip
+            for job in pending:
+                job.result()
+        if preview_path is not None:
+            from conversion.preview import write_preview
+
+            write_preview(_staged(Path(preview_path), token), conversion.views)
+        if views_dir is not None:
+            folder = make_folder(views_dir)
+            staging_folder = folder / f".lfd-{token}"
+            files = write_view_folder(staging_folder, conversion.views)
+            files += write_view_folder(
+                staging_folder, conversion.holes.astype(np.uint8) * 255, prefix="mask_"
+            )
+            staged += [(file, folder / file.name) for file in files]
+        for hidden, final in staged:
+            os.replace(hidden, final)
+    except BaseException:
+        # Every hidden name is known up front: a writer that failed or was interrupted
+        # in a thread leaves nothing behind either.
+        for hidden, _ in staged:
+            with contextlib.suppress(OSError):
+                hidden.unlink()
+        raise
+    finally:
+        if staging_folder is not None:
+            shutil.rmtree(staging_folder, ignore_errors=True)
+    written = {kind: final for kind, (final, _) in images.items() if kind != "rgbd"}
+    if views_dir is not None:
+        written["views"] = Path(views_dir)
+    if preview_path is not None:
+        written["preview"] = Path(preview_path)
+    if rgbd_path is not None:
+        written["rgbd"] = Path(rgbd_path)
     return written

@@ -13,6 +13,8 @@ Public API
 ----------
 - :class:`StereoViews`
 - :func:`stereo_views` ``(pair, positions, *, inpaint="telea") -> StereoViews``
+- :func:`combine_eyes` ``(left_views, left_holes, right_views, right_holes, positions)``:
+  the rule that joins both eyes' renders (also used by :func:`conversion.pipeline.convert`)
 
 References
 ----------
@@ -31,7 +33,7 @@ from numpy.typing import NDArray
 from conversion.stereo.pairs import StereoPair
 from lfd.errors import InputError
 
-__all__ = ["StereoViews", "stereo_views"]
+__all__ = ["StereoViews", "combine_eyes", "stereo_views"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +67,64 @@ def _render(
     from conversion.render import render_views
 
     return render_views(image, disparity, positions, method="splat", gap=1.0)
+
+
+def combine_eyes(
+    left_views: NDArray[np.uint8],
+    left_holes: NDArray[np.bool_],
+    right_views: NDArray[np.uint8],
+    right_holes: NDArray[np.bool_],
+    positions: NDArray[np.float64],
+    *,
+    blend: bool = True,
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Join the views rendered from each eye to the same positions.
+
+    Each view takes the nearer eye (left for ``p <= 0.5``); its disocclusions take the
+    other eye's real pixels; strictly between the eyes, pixels both eyes see are blended,
+    each eye weighted by its nearness to the view (``1 − p`` left, ``p`` right: the usual
+    two-reference DIBR blend, Fehn 2004). What neither eye saw keeps the left view's
+    pixels (black, or whatever fill the caller rendered there).
+
+    Parameters
+    ----------
+    left_views, right_views
+        ``(N, H, W, 3)`` uint8, rendered from the left and the right eye.
+    left_holes, right_holes
+        ``(N, H, W)`` bool: where each render has no source pixel.
+    positions
+        ``(N,)`` view positions, baselines (0 = left eye, 1 = right eye).
+    blend
+        Blend both eyes where both see a pixel (positions strictly between 0 and 1).
+
+    Returns
+    -------
+    tuple
+        ``(views, from_other_eye, neither)``: ``(N, H, W, 3)`` uint8 views; ``(N, H, W)``
+        bool, the nearer eye's disocclusions filled from the other eye; ``(N, H, W)``
+        bool, pixels neither eye saw.
+    """
+    views = left_views.copy()
+    other = np.zeros_like(left_holes)
+    for index, position in enumerate(np.asarray(positions, dtype=np.float64)):
+        left_gap, right_gap = left_holes[index], right_holes[index]
+        right_view = right_views[index]
+        if position <= 0.5:
+            fill = left_gap & ~right_gap
+            np.copyto(views[index], right_view, where=fill[:, :, None])
+        else:
+            fill = right_gap & ~left_gap
+            np.copyto(views[index], right_view, where=~right_gap[:, :, None])
+        if blend and 0.0 < position < 1.0:
+            both = ~left_gap & ~right_gap
+            weight_left = 1.0 - position
+            mixed = weight_left * left_views[index].astype(np.float32)
+            mixed += (1.0 - weight_left) * right_view.astype(np.float32)
+            mixed += 0.5
+            np.clip(mixed, 0, 255, out=mixed)
+            np.copyto(views[index], mixed.astype(np.uint8), where=both[:, :, None])
+        other[index] = fill
+    return views, other, left_holes & right_holes
 
 
 def stereo_views(
@@ -121,26 +181,13 @@ def stereo_views(
     right_d = smooth_depth(fill_unknown_depth(disparity.right), size=3)
     from_left = _render(pair.left, left_d, where)
     from_right = _render(right, right_d, where - 1.0)
-    views = np.empty_like(from_left.views)
-    holes = np.zeros_like(from_left.holes)
-    other = np.zeros_like(from_left.holes)
-    for index, position in enumerate(where):
-        primary, secondary = (from_left, from_right) if position <= 0.5 else (from_right, from_left)
-        view = primary.views[index].copy()
-        gap = primary.holes[index]
-        fill = gap & ~secondary.holes[index]
-        view[fill] = secondary.views[index][fill]
-        if blend and 0.0 < position < 1.0:
-            # Where both eyes see the pixel, weight each by its nearness to the view
-            # (1 − p for the left eye, p for the right): the usual two-reference DIBR blend.
-            both = ~primary.holes[index] & ~secondary.holes[index]
-            weight_left = 1.0 - position
-            left_view = from_left.views[index].astype(np.float32)
-            right_view = from_right.views[index].astype(np.float32)
-            mixed = weight_left * left_view + (1.0 - weight_left) * right_view
-            view[both] = np.clip(mixed[both] + 0.5, 0, 255).astype(np.uint8)
-        left_over = gap & secondary.holes[index]
-        if methods[inpaint] is not None and left_over.any():
-            view = cv2.inpaint(view, left_over.astype(np.uint8), 3, methods[inpaint])
-        views[index], holes[index], other[index] = view, left_over, fill
+    views, other, holes = combine_eyes(
+        from_left.views, from_left.holes, from_right.views, from_right.holes, where, blend=blend
+    )
+    if methods[inpaint] is not None:
+        for index in range(len(where)):
+            if holes[index].any():
+                views[index] = cv2.inpaint(
+                    views[index], holes[index].astype(np.uint8), 3, methods[inpaint]
+                )
     return StereoViews(views, holes, other, left_d, tuple(notes))

@@ -224,7 +224,8 @@ def _check_outputs(
     default=None,
     metavar="RIGHT|sbs|ou|pair",
     help="INPUT is the left eye: the right eye's file, sbs/ou (both in INPUT), or pair "
-    "(INPUT is an MPO or spatial HEIF); depth from the pair's disparity.",
+    "(INPUT is an MPO or spatial HEIF); depth from the pair's disparity, views between and "
+    "beyond the eyes, disocclusions filled from the other eye before --inpaint.",
 )
 @click.option(
     "--inpaint",
@@ -309,6 +310,7 @@ def convert(
     image: Any = input_path
     depth: Any = depth_path
     source_notes: list[str] = []
+    other_eye: Any = None
     if card_text is not None and text_model is not None:
         if input_path is not None:
             raise InputError("--text-model paints the whole picture: give no INPUT")
@@ -329,7 +331,8 @@ def convert(
             check_not_input([out_path, preview_path, rgbd_path], [Path(stereo)])
 
         pair = load_stereo_pair(input_path, None if stereo == "pair" else stereo)
-        depth, source_notes = stereo_depth(pair)
+        found = stereo_depth(pair)
+        depth, source_notes, other_eye = found.depth, list(found.notes), found.other_eye
         image = pair.left
     elif depth_path is None and not rgbd_input:
         from conversion.depth.embedded import picture_with_embedded_depth
@@ -361,6 +364,7 @@ def convert(
             depthiness=depthiness,
             fit=fit,  # type: ignore[arg-type]
             progress=progress,
+            other_eye=other_eye,
         )
         progress("write", 1.0)
         written = write_conversion(
