@@ -57,12 +57,14 @@ DEPTH_BACKENDS: dict[str, tuple[str, str]] = {
     "given": ("conversion.depth.given", "estimate"),
     "heuristic": ("conversion.depth.heuristic", "estimate"),
     "depth-anything-v2": ("conversion.depth.depth_anything", "estimate"),
+    "video-depth-anything-small": ("conversion.depth.video_depth_anything", "estimate"),
 }
 
 #: Model backends in order of preference for ``backend="auto"``, with the libraries
 #: each needs and the install hint given when they are missing.
 MODEL_BACKENDS: dict[str, tuple[tuple[str, ...], str]] = {
     "depth-anything-v2": (("torch", "transformers"), "pip install 'lfd[ml]' transformers"),
+    "video-depth-anything-small": (("torch", "safetensors"), "pip install 'lfd[ml]'"),
 }
 
 

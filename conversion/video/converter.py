@@ -22,6 +22,15 @@ the flow (alignment, carried memory); only the first frame after a cut starts af
 ``temporal=False`` is the per-frame baseline: every frame converted on its own exactly
 as a still (percentile range, ``layered`` fill).
 
+**Windowed depth backends.** A backend whose module defines ``open_stream(**options)``
+(:mod:`conversion.depth.video_depth_anything`) estimates depth over windows of frames
+rather than one frame at a time. Frames then wait, after their cut test and flow, until
+the backend has seen their window; each shot is a stream of its own (a cut closes the
+window so that the network never attends across a cut). Every frame gets its window's
+depth (no carrying along the flow, ``estimate_every`` is 1); the alignment and the range
+EMA still run on it: they are the identity where consecutive depths already agree, and
+they absorb what the window stitching leaves.
+
 Public API
 ----------
 - :class:`VideoConverter`, :class:`ConvertedFrame`
@@ -29,7 +38,9 @@ Public API
 
 from __future__ import annotations
 
+import importlib
 from collections import deque
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -82,6 +93,33 @@ class ConvertedFrame:
     fill: FillStats | None = None
 
 
+@dataclass(frozen=True, slots=True)
+class _Arrival:
+    """A frame after its fit, cut test and flow, before its depth is known."""
+
+    index: int
+    pts_s: float
+    picture: NDArray[np.uint8]
+    cut: bool
+    tracking: Any  # temporal_depth.Tracking | None
+
+
+def _windowed_backend(name: str) -> Callable[..., Any] | None:
+    """The ``open_stream`` hook of a windowed depth backend, or None for a per-frame one."""
+    from conversion.depth import DEPTH_BACKENDS, best_backend
+
+    resolved = best_backend() if name == "auto" else name
+    entry = DEPTH_BACKENDS.get(resolved)
+    if entry is None:
+        return None
+    try:
+        module = importlib.import_module(entry[0])
+    except ImportError:
+        return None  # the per-frame path reports the missing module when it runs
+    hook = getattr(module, "open_stream", None)
+    return hook if callable(hook) else None
+
+
 @dataclass(slots=True)
 class _Pending:
     index: int
@@ -127,7 +165,10 @@ class VideoConverter:
         For frames without given depth: run the depth backend on every ``n``-th frame of a
         shot and carry the aligned depth along the flow in between, while the flow tracks
         at least 80 % of the pixels (default: 1 for the heuristic, which is cheap; 4 for a
-        model backend).
+        model backend; always 1 for a windowed backend).
+    depth_options
+        Passed to the depth backend (``model=``, ``device=``, ``input_size=``, and for a
+        windowed backend ``window=``, ``overlap=``).
     """
 
     def __init__(
@@ -146,6 +187,7 @@ class VideoConverter:
         flow_preset: str = "fast",
         fill_window: int = 30,
         estimate_every: int | None = None,
+        depth_options: dict[str, Any] | None = None,
     ) -> None:
         from conversion.geometry import camera_rig, depth_budget
         from conversion.pipeline import _quilt_layout, checked_settings
@@ -168,6 +210,19 @@ class VideoConverter:
         self.aspect = float(preset.aspect)
         self.fit = fit
         self.depth_model = depth_model
+        self.depth_options = dict(depth_options or {})
+        #: One-line notes collected on the way (each once).
+        self.warnings: list[str] = []
+        self._open_stream = _windowed_backend(depth_model)
+        self._depth_stream: Any = None
+        self._awaiting: deque[_Arrival] = deque()
+        if self._open_stream is not None:
+            if estimate_every not in (None, 1):
+                self.warnings.append(
+                    f"a windowed depth backend estimates every frame; estimate_every="
+                    f"{estimate_every} is not used"
+                )
+            estimate_every = 1
         if estimate_every is None:
             from conversion.depth import best_backend
 
@@ -199,8 +254,6 @@ class VideoConverter:
         self._previous_picture: NDArray[np.uint8] | None = None
         self._last: tuple[ConvertedFrame, tuple[float, float]] | None = None
         self._count = 0
-        #: One-line notes collected on the way (each once).
-        self.warnings: list[str] = []
 
     # ------------------------------------------------------------------ arrival
     def _fit_picture(self, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], Any]:
@@ -263,9 +316,7 @@ class VideoConverter:
         -------
         list[ConvertedFrame]
         """
-        from conversion.depth import estimate_depth
-        from conversion.video.temporal_depth import depth_range, to_inverse, warp_backward
-        from conversion.video.temporal_fill import background_motion
+        from conversion.video.temporal_depth import to_inverse
 
         frame = np.asarray(rgb)
         if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
@@ -278,15 +329,40 @@ class VideoConverter:
         if self.temporal and not cut and self._previous_picture is not None:
             tracking = self._tracker.track(self._previous_picture, picture)
         self._previous_picture = picture
-        held = self._aligner.previous
+        arrival = _Arrival(
+            index, index / 25.0 if pts_s is None else float(pts_s), picture, cut, tracking
+        )
         if depth is not None:
             values = self._fit_depth(
                 np.asarray(depth, dtype=np.float32), depth_kind, box, frame.shape[:2]
             )
-            inverse = to_inverse(values, depth_kind)
-        elif tracking is not None and tracking.static and held is not None:
-            inverse = held  # the same picture: no estimation (the aligner keeps its depth)
-        elif (
+            self._settle(arrival, to_inverse(values, depth_kind))
+        elif self._open_stream is not None:
+            if cut:
+                self._finish_window()  # the network must not attend across a cut
+            self._awaiting.append(arrival)
+            if self._depth_stream is None:
+                self._depth_stream = self._open_stream(**self.depth_options)
+            self._settle_windowed(self._depth_stream.push(picture))
+        else:
+            self._settle(arrival, self._frame_depth(arrival))
+        return self._drain()
+
+    def _note(self, notes: tuple[str, ...]) -> None:
+        for note in notes:
+            if note not in self.warnings:
+                self.warnings.append(note)
+
+    def _frame_depth(self, arrival: _Arrival) -> NDArray[np.float32]:
+        """Depth of a frame from a per-frame backend (or reused, or carried by the flow)."""
+        from conversion.depth import estimate_depth
+        from conversion.video.temporal_depth import to_inverse, warp_backward
+
+        tracking = arrival.tracking
+        held = self._aligner.previous
+        if tracking is not None and tracking.static and held is not None:
+            return held  # the same picture: no estimation (the aligner keeps its depth)
+        if (
             tracking is not None
             and held is not None
             and self._since_estimate + 1 < self.estimate_every
@@ -294,47 +370,75 @@ class VideoConverter:
         ):
             # A pan or moving objects, well tracked: carry the depth along the flow.
             self._since_estimate += 1
-            inverse = warp_backward(held, tracking.backward)
-        else:
-            self._since_estimate = 0
-            estimate = estimate_depth(picture, self.depth_model)
-            inverse = to_inverse(estimate.values, estimate.kind)
-            for note in estimate.warnings:
-                if note not in self.warnings:
-                    self.warnings.append(note)
+            return warp_backward(held, tracking.backward)
+        self._since_estimate = 0
+        estimate = estimate_depth(arrival.picture, self.depth_model, **self.depth_options)
+        self._note(estimate.warnings)
+        return to_inverse(estimate.values, estimate.kind)
+
+    def _settle_windowed(self, estimates: list[Any]) -> None:
+        """Give the oldest frames waiting for their window the depths that came back."""
+        from conversion.video.temporal_depth import to_inverse
+
+        for estimate in estimates:
+            self._note(estimate.warnings)
+            self._settle(self._awaiting.popleft(), to_inverse(estimate.values, estimate.kind))
+
+    def _finish_window(self) -> None:
+        """Run the windowed backend on the frames still waiting (end of a shot or stream)."""
+        if self._depth_stream is not None and self._awaiting:
+            self._settle_windowed(self._depth_stream.flush())
+        if self._awaiting:
+            raise InputError(f"the depth backend left {len(self._awaiting)} frames without depth")
+
+    def _settle(self, arrival: _Arrival, inverse: NDArray[np.float32]) -> None:
+        """Align a frame's depth and queue it for emission."""
+        from conversion.video.temporal_depth import depth_range
+        from conversion.video.temporal_fill import background_motion
+
+        tracking = arrival.tracking
         static = tracking is not None and tracking.static
         motion = None
         if self.temporal:
-            if cut:
+            if arrival.cut:
                 self._aligner.reset()
             inverse = self._aligner.align(inverse, tracking)
             if tracking is not None:
                 motion = background_motion(tracking, inverse)
         raw = depth_range(inverse)
-        self._smoother.push(*raw, cut)
+        self._smoother.push(*raw, arrival.cut)
         self._pending.append(
             _Pending(
-                index,
-                index / 25.0 if pts_s is None else float(pts_s),
-                picture,
+                arrival.index,
+                arrival.pts_s,
+                arrival.picture,
                 inverse,
-                cut,
+                arrival.cut,
                 static,
                 motion,
                 raw,
             )
         )
+
+    def _drain(self) -> list[ConvertedFrame]:
         out = []
         while len(self._pending) > (self.lookahead if self.temporal else 0):
             out.append(self._emit(self._pending.popleft()))
         return out
 
     def flush(self) -> list[ConvertedFrame]:
-        """Convert and return every frame still waiting for its look-ahead."""
-        out = []
+        """Convert and return every frame still waiting for its look-ahead (or its window)."""
+        return list(self.flush_iter())
+
+    def flush_iter(self) -> Iterator[ConvertedFrame]:
+        """As :meth:`flush`, one frame at a time: each is converted when the next is asked for.
+
+        So at most one frame's views are alive (a Portrait's 48 views: 34 MB) instead of
+        the whole look-ahead window's (31 frames: 1 GB), which :meth:`flush` returns at once.
+        """
+        self._finish_window()
         while self._pending:
-            out.append(self._emit(self._pending.popleft()))
-        return out
+            yield self._emit(self._pending.popleft())
 
     # ------------------------------------------------------------------ emission
     def _disparity(
