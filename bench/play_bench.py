@@ -39,6 +39,7 @@ model (``/proc/cpuinfo``) named; machines of this kind differ up to 3x.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -77,6 +78,8 @@ class Case:
     ratio_to_floor: float
     error_share: float | None = None
     error_max: int | None = None
+    cpu_ms_per_frame: float | None = None
+    cores_busy: float | None = None
 
 
 # --------------------------------------------------------------------------- media
@@ -120,43 +123,75 @@ def make_rgbd_video(path: Path, pictures: list[NDArray[np.uint8]]) -> Path:
 # --------------------------------------------------------------------------- measuring
 
 
-def median_ms(step, count: int) -> float:  # type: ignore[no-untyped-def]
+def cpu_s() -> float:
+    """CPU seconds used so far by this process (every thread: the decoder's, FFmpeg's, numba's,
+    llvmpipe's) and by the Xvfb this benchmark started (the X server's side of each swap).
+
+    Core time, unlike wall time, hardly changes when other jobs share the machine: it is what
+    says whether the 2 cores can do a frame's work within 33 ms.
+    """
+    import psutil
+
+    times = os.times()
+    total = times.user + times.system
+    for child in psutil.Process().children():
+        with contextlib.suppress(psutil.Error):
+            if child.name() == "Xvfb":
+                used = child.cpu_times()
+                total += used.user + used.system
+    return total
+
+
+def timed_ms(step, count: int) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """``(wall_ms, cpu_ms)``: the median wall time of a step and its mean core time."""
     times = []
-    for _ in range(count):
+    for index in range(count):
+        if index == 2:  # the first draws compile llvmpipe's shaders
+            cpu_start = cpu_s()
         start = time.perf_counter()
         step()
         times.append((time.perf_counter() - start) * 1000.0)
-    return float(np.median(times[2:]))  # the first draws compile llvmpipe's shaders
+    return float(np.median(times[2:])), (cpu_s() - cpu_start) * 1000.0 / (count - 2)
 
 
-def blit_floor(window, frame: NDArray[np.uint8]) -> tuple[float, float]:  # type: ignore[no-untyped-def]
-    """``(redraw_ms, present_ms)``: blit + swap, and upload + blit + swap, of a panel frame."""
+def blit_floor(window, frame: NDArray[np.uint8]) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Blit + swap (``redraw``) and upload + blit + swap (``present``) of a panel frame:
+    wall ms (median) and core ms (mean, this process and Xvfb)."""
     from lfd.output.window import BlitPass
 
     window.set_pass(BlitPass())
     window.present(frame)
-    redraw = median_ms(window.redraw, STILL_FRAMES)
-    present = median_ms(lambda: window.present(frame), STILL_FRAMES)
-    return redraw, present
+    redraw, redraw_cpu = timed_ms(window.redraw, STILL_FRAMES)
+    present, present_cpu = timed_ms(lambda: window.present(frame), STILL_FRAMES)
+    return {
+        "redraw_ms": round(redraw, 2),
+        "present_ms": round(present, 2),
+        "redraw_cpu_ms": round(redraw_cpu, 2),
+        "present_cpu_ms": round(present_cpu, 2),
+    }
 
 
 def decode_ms(path: Path) -> dict[str, float]:
-    """Median ms per frame to decode the whole file to planes and to RGB (no display)."""
+    """Decoding the whole file alone (no display), to planes and to RGB: the median wall ms
+    per frame and the mean core ms per frame (FFmpeg's threads included)."""
     from conversion.video_io import read_frames
 
     result = {}
     for output in ("planes", "rgb"):
-        times, last = [], time.perf_counter()
+        times, last, count = [], time.perf_counter(), 0
+        cpu_start = cpu_s()
         for _ in read_frames(path, output=output):  # type: ignore[arg-type]
             now = time.perf_counter()
             times.append((now - last) * 1000.0)
             last = now
+            count += 1
         result[output] = round(float(np.median(times[1:])), 2)
+        result[f"{output}_cpu"] = round((cpu_s() - cpu_start) * 1000.0 / max(count, 1), 2)
     return result
 
 
-def yuv_interlace_ms(path: Path, profile) -> float:  # type: ignore[no-untyped-def]
-    """Median ms of the CPU path's interlace of one decoded frame's planes (numba, nearest)."""
+def yuv_interlace_ms(path: Path, profile) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """The CPU path's interlace of one decoded frame's planes (numba, nearest): wall, core ms."""
     from conversion.interlace.fast_yuv import interlace_yuv_fast
     from conversion.quilt import QuiltLayout
     from conversion.video_io import read_frames
@@ -173,7 +208,7 @@ def yuv_interlace_ms(path: Path, profile) -> float:  # type: ignore[no-untyped-d
             *frame.planes, params, layout, matrix=matrix, range=colour_range, out=out
         )
 
-    return median_ms(step, 12)
+    return timed_ms(step, 12)
 
 
 def interlace_error(captured: NDArray[np.uint8], expected: NDArray[np.uint8]) -> tuple[float, int]:
@@ -187,9 +222,15 @@ def play_case(window, profile, source_path: Path, *, interlacer: str, filter: st
 
     player = Player(window, profile, interlacer=interlacer, filter=filter)  # type: ignore[arg-type]
     source = open_media(source_path, panel_size=PORTRAIT_PANEL)
+    cpu_start, wall_start = cpu_s(), time.perf_counter()
     result = player.play(source, seconds=seconds, loop=True)
+    cpu_used, wall = cpu_s() - cpu_start, time.perf_counter() - wall_start
     player.release()
-    return player.stats, result
+    usage = {
+        "cpu_ms_per_frame": round(cpu_used * 1000.0 / max(player.stats.frames_presented, 1), 1),
+        "cores_busy": round(cpu_used / wall, 2),
+    }
+    return player.stats, result, usage
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -230,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
         write_image(still_path, still)
         print(f"media made in {time.perf_counter() - started:.1f} s", file=sys.stderr)
         decoding = {name: decode_ms(path) for name, path in videos.items()}
-        yuv_ms = yuv_interlace_ms(videos["quilt h264"], profile)
+        yuv_ms, yuv_cpu_ms = yuv_interlace_ms(videos["quilt h264"], profile)
         reference = interlace_reference(still, params, QuiltLayout(8, 6, 3360, 3360, 0.75))
         reference_linear = interlace_reference(
             still, params, QuiltLayout(8, 6, 3360, 3360, 0.75), filter="linear"
@@ -238,8 +279,9 @@ def main(argv: list[str] | None = None) -> int:
         with x_display(*PORTRAIT_PANEL):
             report = run_cases(args, profile, videos, still_path, reference, reference_linear)
         report["decode_ms_per_frame"] = decoding
-        report["cpu_yuv_interlace_ms"] = round(yuv_ms, 2)
-        report["cpu_path_bound"] = cpu_path_bound(report, decoding["quilt h264"]["planes"], yuv_ms)
+        report["cpu_path_bound"] = cpu_path_bound(
+            report, decoding["quilt h264"], yuv_ms, yuv_cpu_ms
+        )
     print_report(report)
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
@@ -261,7 +303,8 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
     with PanelWindow(monitor, title="lfd play bench") as window:
         info = window.gl_info
         renderer = f"{info.renderer} (OpenGL {info.version})" if info else "unknown"
-        redraw_ms, present_ms = blit_floor(window, reference)
+        floor = blit_floor(window, reference)
+        redraw_ms = floor["redraw_ms"]
         errors: dict[tuple[str, str], tuple[float, int]] = {}
         still_ms: dict[tuple[str, str], float] = {}
         for interlacer, filter_name in still_settings:
@@ -275,7 +318,7 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
             for interlacer, filter_name in settings:
                 if name.startswith("rgbd") and filter_name == "linear":
                     continue
-                stats, _ = play_case(
+                stats, _, usage = play_case(
                     window,
                     profile,
                     path,
@@ -298,6 +341,7 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
                         ratio_to_floor=round(stats.frame_ms_p50 / redraw_ms, 2),
                         error_share=share,
                         error_max=largest,
+                        **usage,
                     )
                 )
                 print(f"  {cases[-1]}", file=sys.stderr)
@@ -310,7 +354,7 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
         "date": time.strftime("%Y-%m-%d"),
         "renderer": renderer,
         "seconds_per_case": args.seconds,
-        "floor": {"redraw_ms": round(redraw_ms, 2), "present_ms": round(present_ms, 2)},
+        "floor": floor,
         "still_quilt": {
             f"{interlacer} {filter_name}": {
                 "frame_ms_p50": round(still_ms[interlacer, filter_name], 2),
@@ -324,27 +368,39 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
     }
 
 
-def cpu_path_bound(report: dict, decode: float, interlace: float) -> dict:  # type: ignore[type-arg]
-    """What the 2 cores allow the CPU path of the H.264 quilt video, from its measured parts.
+def cpu_path_bound(
+    report: dict,  # type: ignore[type-arg]
+    decoding: dict[str, float],
+    interlace_ms: float,
+    interlace_cpu_ms: float,
+) -> dict[str, float]:
+    """What the cores allow the CPU path of the H.264 quilt video, from its measured parts.
 
-    Per frame: decode (its own thread), numba interlace of the planes (both cores) and
-    upload + blit + swap (llvmpipe and the X server). They overlap across threads, so the
-    frame time is at least the largest part and at least the sum spread over the cores.
+    Per frame: decoding (its own thread), the numba interlace of the planes and upload +
+    blit + swap (llvmpipe and the X server). They overlap across threads, so a frame takes
+    at least the largest part and at least the parts' core time spread over the cores; the
+    core-time bound is the one that does not move when other jobs share the machine.
     """
-    present = report["floor"]["present_ms"]
-    parts = decode + interlace + present
+    floor = report["floor"]
     cores = report["cores"] or 1
-    bound = max(decode, interlace + present, parts / cores)
+    wall = decoding["planes"] + interlace_ms + floor["present_ms"]
+    core = decoding["planes_cpu"] + interlace_cpu_ms + floor["present_cpu_ms"]
+    bound = max(decoding["planes"], interlace_ms + floor["present_ms"], core / cores)
     return {
-        "decode_ms": round(decode, 2),
-        "interlace_ms": round(interlace, 2),
-        "present_ms": round(present, 2),
-        "sum_ms": round(parts, 2),
+        "decode_ms": decoding["planes"],
+        "decode_cpu_ms": decoding["planes_cpu"],
+        "interlace_ms": round(interlace_ms, 2),
+        "interlace_cpu_ms": round(interlace_cpu_ms, 2),
+        "present_ms": floor["present_ms"],
+        "present_cpu_ms": floor["present_cpu_ms"],
+        "sum_ms": round(wall, 2),
+        "sum_cpu_ms": round(core, 2),
         "bound_ms": round(bound, 2),
         "bound_fps": round(1000.0 / bound, 1),
-        "decode_only_fps": round(1000.0 / decode, 1),
-        "blit_swap_fps": round(1000.0 / report["floor"]["redraw_ms"], 1),
-        "upload_blit_swap_fps": round(1000.0 / present, 1),
+        "core_bound_fps": round(1000.0 * cores / core, 1),
+        "decode_only_fps": round(1000.0 / decoding["planes"], 1),
+        "blit_swap_fps": round(1000.0 / floor["redraw_ms"], 1),
+        "upload_blit_swap_fps": round(1000.0 / floor["present_ms"], 1),
     }
 
 
@@ -353,23 +409,30 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
     print(f"date {report['date']}, 1-min load average {report['load_average_1min']:.2f}")
     floor = report["floor"]
     print(
-        f"floor (1536x2048 frame): blit + swap {floor['redraw_ms']:.2f} ms, "
-        f"upload + blit + swap {floor['present_ms']:.2f} ms"
+        f"floor (1536x2048 frame): blit + swap {floor['redraw_ms']:.2f} ms "
+        f"({floor['redraw_cpu_ms']:.2f} core ms), upload + blit + swap "
+        f"{floor['present_ms']:.2f} ms ({floor['present_cpu_ms']:.2f} core ms)"
     )
     for name, times in report.get("decode_ms_per_frame", {}).items():
         print(
-            f"decode floor {name}: {times['planes']:.1f} ms/frame to planes, "
-            f"{times['rgb']:.1f} ms/frame to RGB (at most {1000 / times['planes']:.1f} fps)"
+            f"decode floor {name}: {times['planes']:.1f} ms/frame to planes "
+            f"({times['planes_cpu']:.1f} core ms), {times['rgb']:.1f} ms/frame to RGB "
+            f"({times['rgb_cpu']:.1f} core ms; at most {1000 / times['planes']:.1f} fps)"
         )
     bound = report.get("cpu_path_bound")
     if bound:
         print(
-            f"CPU path of the H.264 quilt video, its parts: decode {bound['decode_ms']:.1f} + "
-            f"interlace planes {bound['interlace_ms']:.1f} + upload/blit/swap "
-            f"{bound['present_ms']:.1f} = {bound['sum_ms']:.1f} ms; on "
-            f"{report['cores']} cores at best {bound['bound_ms']:.1f} ms "
-            f"({bound['bound_fps']:.1f} fps); decode alone {bound['decode_only_fps']:.1f} fps, "
-            f"blit + swap alone {bound['blit_swap_fps']:.1f} fps"
+            "CPU path of the H.264 quilt video, its parts (wall ms / core ms): decode "
+            f"{bound['decode_ms']:.1f} / {bound['decode_cpu_ms']:.1f}, interlace planes "
+            f"{bound['interlace_ms']:.1f} / {bound['interlace_cpu_ms']:.1f}, upload + blit + "
+            f"swap {bound['present_ms']:.1f} / {bound['present_cpu_ms']:.1f}; sum "
+            f"{bound['sum_ms']:.1f} / {bound['sum_cpu_ms']:.1f} ms"
+        )
+        print(
+            f"  bound on {report['cores']} cores: {bound['bound_ms']:.1f} ms a frame "
+            f"({bound['bound_fps']:.1f} fps; by core time alone {bound['core_bound_fps']:.1f} "
+            f"fps); decode alone {bound['decode_only_fps']:.1f} fps, blit + swap alone "
+            f"{bound['blit_swap_fps']:.1f} fps"
         )
     print("still 3360x3360 8x6 quilt, draw + swap (p50), x blit, subpixels != reference:")
     for name, row in report["still_quilt"].items():
@@ -387,7 +450,8 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
             f"dropped {case['frames_dropped']:4d} of "
             f"{case['frames_presented'] + case['frames_dropped']:4d}  "
             f"{case['frame_ms_p50']:7.1f} / {case['frame_ms_p99']:7.1f} ms  "
-            f"{case['ratio_to_floor']:5.1f}x  {case['decoder']}"
+            f"{case['ratio_to_floor']:5.1f}x  {case['cpu_ms_per_frame']:6.1f} core ms/frame "
+            f"({case['cores_busy']:.2f} cores busy)  {case['decoder']}"
         )
 
 

@@ -23,6 +23,7 @@ __all__ = [
     "check_filter",
     "check_inputs",
     "check_output",
+    "check_params",
     "output_sources",
     "pixel_u",
     "pixel_v",
@@ -48,7 +49,9 @@ def check_filter(filter: str) -> Filter:
     return filter  # type: ignore[return-value]
 
 
-def _check_params(params: RenderParameters) -> None:
+def check_params(params: RenderParameters) -> None:
+    """Raise ProfileError unless ``params`` are RenderParameters with a positive panel size
+    and finite lens values (every interlace method checks them the same way)."""
     if not isinstance(params, RenderParameters):
         raise ProfileError(f"expected RenderParameters, not {type(params).__name__}")
     for name in ("width", "height"):
@@ -104,7 +107,7 @@ def check_inputs(quilt: NDArray[np.generic], params: RenderParameters, layout: Q
         )
     if layout.view_count > 65536:
         raise InputError(f"{layout.view_count} views is more than the 65536 supported")
-    _check_params(params)
+    check_params(params)
 
 
 def check_output(

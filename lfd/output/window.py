@@ -60,6 +60,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from conversion.interlace.gpu import OffscreenTarget
 from lfd.errors import (
     BackendUnavailableError,
     DeviceDisconnectedError,
@@ -234,9 +235,10 @@ def _import_gl() -> Any:
     return GL
 
 
-class FrameTexture:
-    """One RGB8 texture of a fixed size with a read framebuffer attached to it.
+class FrameTexture(OffscreenTarget):
+    """One RGB8 texture of a fixed size with a framebuffer attached to it (the blit's source).
 
+    :class:`conversion.interlace.gpu.OffscreenTarget` with ``rgb=True``, plus :meth:`upload`.
     Rows are uploaded top row first, so framebuffer row 0 is the image's top row (GL's
     bottom); passes flip when they draw.
 
@@ -252,30 +254,7 @@ class FrameTexture:
     """
 
     def __init__(self, width: int, height: int) -> None:
-        gl = _import_gl()
-        self.width, self.height = width, height
-        self.texture = int(gl.glGenTextures(1))
-        gl.glBindTexture(gl.GL_TEXTURE_2D, self.texture)
-        for parameter in (gl.GL_TEXTURE_MIN_FILTER, gl.GL_TEXTURE_MAG_FILTER):
-            gl.glTexParameteri(gl.GL_TEXTURE_2D, parameter, gl.GL_NEAREST)
-        for parameter in (gl.GL_TEXTURE_WRAP_S, gl.GL_TEXTURE_WRAP_T):
-            gl.glTexParameteri(gl.GL_TEXTURE_2D, parameter, gl.GL_CLAMP_TO_EDGE)
-        gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MAX_LEVEL, 0)
-        gl.glTexImage2D(
-            gl.GL_TEXTURE_2D, 0, gl.GL_RGB8, width, height, 0, gl.GL_RGB, gl.GL_UNSIGNED_BYTE, None
-        )
-        self.framebuffer = int(gl.glGenFramebuffers(1))
-        gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, self.framebuffer)
-        gl.glFramebufferTexture2D(
-            gl.GL_READ_FRAMEBUFFER, gl.GL_COLOR_ATTACHMENT0, gl.GL_TEXTURE_2D, self.texture, 0
-        )
-        status = gl.glCheckFramebufferStatus(gl.GL_READ_FRAMEBUFFER)
-        gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, 0)
-        if status != gl.GL_FRAMEBUFFER_COMPLETE:
-            self.release()
-            raise BackendUnavailableError(
-                "opengl", reason=f"an RGB8 texture framebuffer is incomplete (status 0x{status:x})"
-            )
+        super().__init__(width, height, rgb=True)
 
     def upload(self, image: NDArray[np.uint8]) -> None:
         """Replace the texture's pixels with ``image``, byte for byte.
@@ -317,16 +296,6 @@ class FrameTexture:
             gl.GL_UNSIGNED_BYTE,
             frame,
         )
-
-    def release(self) -> None:
-        """Delete the GL objects (idempotent; the context must be current)."""
-        gl = _import_gl()
-        if getattr(self, "framebuffer", 0):
-            gl.glDeleteFramebuffers(1, [self.framebuffer])
-            self.framebuffer = 0
-        if getattr(self, "texture", 0):
-            gl.glDeleteTextures(1, [self.texture])
-            self.texture = 0
 
 
 class PanelPass(Protocol):
