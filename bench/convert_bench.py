@@ -4,6 +4,7 @@
 
     python -m bench.convert_bench [--data ../shared/data] [--scenes N] [--chart PNG]
                                   [--json OUT.json] [--skip-speed]
+    python -m bench.convert_bench --cold-only [--cold-repeat N] [--baseline CHECKOUT]
 
 What it measures
 ----------------
@@ -320,11 +321,16 @@ def _child_cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def _timed_run(argv: list[str]) -> tuple[float, float]:
-    """Wall and CPU (user + system) seconds of one new process."""
+def _timed_run(argv: list[str], cwd: Path = REPO) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of one new process run in ``cwd``."""
     cpu, started = _child_cpu_seconds(), time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True, cwd=REPO)
+    subprocess.run(argv, check=True, capture_output=True, cwd=cwd)
     return time.perf_counter() - started, _child_cpu_seconds() - cpu
+
+
+def _medians(runs: list[tuple[float, float]]) -> tuple[float, float]:
+    wall, cpu = (float(np.median(column)) for column in zip(*runs, strict=True))
+    return wall, cpu
 
 
 def sample_inputs(folder: Path) -> tuple[Path, Path]:
@@ -341,12 +347,16 @@ def sample_inputs(folder: Path) -> tuple[Path, Path]:
     return folder / "in.png", folder / "in_z.npy"
 
 
-def cold_convert_speed(folder: Path, repeat: int = 9) -> dict[str, float]:
+def cold_convert_speed(
+    folder: Path, repeat: int = 9, baseline: Path | None = None
+) -> dict[str, float]:
     """A cold ``lfd convert`` (new process) against the I/O floor, interleaved in one run.
 
-    Each round runs the floor (:data:`IO_FLOOR_SCRIPT`) then the command, so both see the
-    same machine load; the ratio is of the medians. CPU seconds (user + system of the
-    child) are reported too: on a shared machine they move less than wall time.
+    Each round runs the floor (:data:`IO_FLOOR_SCRIPT`), then the same command from
+    ``baseline`` (a checkout of another revision, run from its own folder) when given,
+    then the command from this checkout, so all see the same machine load; ratios are of
+    the medians. CPU seconds (user + system of the child) are reported too: on a shared
+    machine they move far less than wall time.
     """
     picture, depth = folder / "in.png", folder / "in_z.npy"
     command = [sys.executable, "-m", "lfd", "convert", str(picture), "--depth", str(depth)]
@@ -355,15 +365,19 @@ def cold_convert_speed(folder: Path, repeat: int = 9) -> dict[str, float]:
         picture=str(picture), depth=str(depth), folder=str(folder)
     )
     floor_command = [sys.executable, "-c", floor_script]
-    _timed_run(command)  # the kernels' cache is written by the first run on a machine
-    cli: list[tuple[float, float]] = []
+    checkouts = [REPO] if baseline is None else [baseline.resolve(), REPO]
+    for checkout in checkouts:
+        _timed_run(command, checkout)  # the first run on a machine writes the kernels' cache
+    runs: dict[Path, list[tuple[float, float]]] = {checkout: [] for checkout in checkouts}
     floor: list[tuple[float, float]] = []
     for _ in range(repeat):
         floor.append(_timed_run(floor_command))
-        cli.append(_timed_run(command))
-    cli_wall, cli_cpu = (float(np.median(column)) for column in zip(*cli, strict=True))
-    floor_wall, floor_cpu = (float(np.median(column)) for column in zip(*floor, strict=True))
-    return {
+        for checkout in checkouts:
+            runs[checkout].append(_timed_run(command, checkout))
+    cli = runs[REPO]
+    cli_wall, cli_cpu = _medians(cli)
+    floor_wall, floor_cpu = _medians(floor)
+    out = {
         "CLI, new process, median s (interpreter start included)": cli_wall,
         "CLI, new process, fastest s": float(min(wall for wall, _ in cli)),
         "CLI, new process, slowest s": float(max(wall for wall, _ in cli)),
@@ -373,6 +387,13 @@ def cold_convert_speed(folder: Path, repeat: int = 9) -> dict[str, float]:
         "I/O floor, median CPU s": floor_cpu,
         "CLI / I/O floor, CPU (medians)": cli_cpu / floor_cpu,
     }
+    if baseline is not None:
+        base_wall, base_cpu = _medians(runs[checkouts[0]])
+        out["baseline CLI, new process, median s"] = base_wall
+        out["baseline CLI / I/O floor, wall (medians)"] = base_wall / floor_wall
+        out["baseline CLI, new process, median CPU s"] = base_cpu
+        out["baseline CLI / I/O floor, CPU (medians)"] = base_cpu / floor_cpu
+    return out
 
 
 def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
@@ -486,6 +507,12 @@ def main(argv: list[str] | None = None) -> int:
         "--cold-only", action="store_true", help="only a cold lfd convert against its I/O floor"
     )
     parser.add_argument("--cold-repeat", type=int, default=9, help="rounds of CLI + floor")
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="with --cold-only: also time this checkout of another revision in each round",
+    )
     parser.add_argument("--quick", action="store_true", help="2 scenes, one synthetic setting")
     parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
     args = parser.parse_args(argv)
@@ -502,7 +529,8 @@ def main(argv: list[str] | None = None) -> int:
         print(machine_line())
         folder = Path(tempfile.mkdtemp(prefix="lfd-bench-"))
         sample_inputs(folder)
-        for key, value in cold_convert_speed(folder, args.cold_repeat).items():
+        cold = cold_convert_speed(folder, args.cold_repeat, args.baseline)
+        for key, value in cold.items():
             print(f"- {key}: {value:.3f}")
         print(machine_line())
         return 0

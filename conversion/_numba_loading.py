@@ -1,8 +1,8 @@
-"""numba, imported for lfd's kernel modules without its start-up BLAS probe.
+"""numba, imported for lfd's kernel modules without its start-up costs that loading needs not.
 
 Every kernel module imports numba through here (``from conversion._numba_loading import
-numba``). The first kernel call of a process (a compile, or a load from the cache)
-initialises numba's CPU target, which imports ``numba.np.arraymath``; that module probes
+numba``). numba loads its registries before a compilation and, unless lfd's lean load
+below applies, before a load from the cache; that imports ``numba.np.arraymath``, which probes
 for BLAS at import time (``_HAVE_BLAS = _check_blas()``, numba 0.68 ``numba/np/arraymath.py``)
 by importing ``scipy.linalg.cython_blas``, i.e. all of ``scipy.linalg``: about 0.2 s of
 CPU on a 2-core EPYC, 10 % of a cold ``lfd convert``, for kernels that use no BLAS.
@@ -15,6 +15,8 @@ function that does use BLAS (``np.dot`` and the ``np.linalg`` functions,
 without it. The one difference: with SciPy installed but broken, jitted ``np.correlate``
 / ``np.convolve`` would fail to compile instead of using numba's plain inner product.
 Without SciPy nothing is changed (the probe is quick and answers "no").
+:func:`defer_blas_probe_to_registry_load` runs it just before numba loads its registries,
+so a process that only loads cached kernels never imports ``numba.np.arraymath``.
 
 :func:`lean_cache_loads` makes lfd's own kernels (functions of the ``conversion``,
 ``calibration`` and ``lfd`` packages) load from numba's cache without the registry
@@ -31,6 +33,7 @@ Public API
 ----------
 - ``numba``: the numba module (re-exported)
 - :func:`defer_blas_probe` ``() -> bool``
+- :func:`defer_blas_probe_to_registry_load` ``() -> bool``
 - :func:`lean_cache_loads` ``() -> bool``
 """
 
@@ -42,7 +45,7 @@ from typing import Any
 
 import numba
 
-__all__ = ["defer_blas_probe", "lean_cache_loads", "numba"]
+__all__ = ["defer_blas_probe", "defer_blas_probe_to_registry_load", "lean_cache_loads", "numba"]
 
 _ARRAYMATH = "numba.np.arraymath"
 
@@ -112,5 +115,34 @@ def lean_cache_loads() -> bool:
     return True
 
 
-defer_blas_probe()
+def defer_blas_probe_to_registry_load() -> bool:
+    """Run :func:`defer_blas_probe` just before numba first loads its registries; idempotent.
+
+    numba imports ``numba.np.arraymath`` when it loads its registries
+    (``CPUContext.load_additional_registries``: before a compilation, never for a lean
+    cache load), so a process that only loads cached kernels does not import it at all
+    (0.05 s of CPU).
+
+    Returns
+    -------
+    bool
+        True when this call installed the hook; False when it was already there.
+    """
+    from numba.core.cpu import CPUContext
+
+    numbas_load = CPUContext.load_additional_registries
+    if getattr(numbas_load, "_lfd_blas_deferred", False):
+        return False
+
+    def load_additional_registries(self: Any) -> Any:
+        defer_blas_probe()
+        return numbas_load(self)
+
+    load_additional_registries._lfd_blas_deferred = True  # type: ignore[attr-defined]
+    load_additional_registries.__doc__ = numbas_load.__doc__
+    CPUContext.load_additional_registries = load_additional_registries  # type: ignore[method-assign]
+    return True
+
+
+defer_blas_probe_to_registry_load()
 lean_cache_loads()

@@ -108,3 +108,30 @@ def test_our_cached_kernels_load_without_the_registry_refresh(tmp_path: Path) ->
         )
     assert "REFRESHED_AFTER_OURS: False" in result.stdout
     assert "REFRESHED_AFTER_FOREIGN: True" in result.stdout
+
+
+def test_a_compilation_defers_the_blas_probe_and_keeps_numbas_check() -> None:
+    # A function compiled in the process (numba loads its registries then) imports no
+    # scipy.linalg; one that uses BLAS still gets it, through numba's own ensure_blas.
+    code = """
+import sys
+import numpy as np
+from conversion._numba_loading import numba
+assert 'numba.np.arraymath' not in sys.modules  # nothing loaded it yet
+assert numba.njit(lambda a: a.sum())(np.ones(3)) == 3.0
+print('SCIPY_LINALG_AFTER_COMPILE:', 'scipy.linalg' in sys.modules)
+from numba.np import arraymath, linalg
+assert arraymath.ensure_blas is linalg.ensure_blas and arraymath._HAVE_BLAS
+assert numba.njit(lambda a, b: np.dot(a, b))(np.ones(3), np.ones(3)) == 3.0
+print('SCIPY_LINALG_AFTER_DOT:', 'scipy.linalg' in sys.modules)
+"""
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    assert "SCIPY_LINALG_AFTER_COMPILE: False" in result.stdout
+    assert "SCIPY_LINALG_AFTER_DOT: True" in result.stdout
