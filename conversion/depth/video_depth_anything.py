@@ -52,6 +52,8 @@ Public API
 - :class:`VideoDepthAnythingConfig`, :func:`build_model` ``(config) -> torch.nn.Module``
 - :func:`official_to_lfd_key`, :func:`lfd_to_official_key`
 - :func:`convert_checkpoint` ``(pth, out_dir=None) -> Path``
+- :func:`random_model` ``(config=None, seed=0)``, :func:`save_model` ``(model, folder) -> Path``
+  (random weights for tests and the benchmark)
 - :func:`find_model` ``(model=None) -> Path | None``, :func:`default_model_dir`
 - :class:`VideoDepthStream` (``push(frame) -> list[DepthEstimate]``, ``flush()``)
 - :func:`estimate_window` ``(frames, **options) -> list[DepthEstimate]``
@@ -117,7 +119,9 @@ __all__ = [
     "lfd_to_official_key",
     "official_to_lfd_key",
     "open_stream",
+    "random_model",
     "release_models",
+    "save_model",
 ]
 
 BACKEND = "video-depth-anything-small"
@@ -212,8 +216,12 @@ class VideoDepthAnythingConfig:
             raise InputError(f"config.json: model_type must be {MODEL_TYPE!r}")
         if len(self.taken_layers) != 4 or len(self.head_channels) != 4:
             raise InputError("config.json: taken_layers and head_channels need 4 entries each")
-        if not all(0 <= layer < self.num_layers for layer in self.taken_layers):
-            raise InputError(f"config.json: taken_layers must be within 0..{self.num_layers - 1}")
+        if not all(0 <= layer < self.num_layers for layer in self.taken_layers) or list(
+            self.taken_layers
+        ) != sorted(set(self.taken_layers)):
+            raise InputError(
+                f"config.json: taken_layers must be 4 increasing layers in 0..{self.num_layers - 1}"
+            )
         if self.hidden_size % self.num_heads:
             raise InputError("config.json: hidden_size must be a multiple of num_heads")
         for channels in (self.head_channels[2], self.head_channels[3], self.features):
@@ -883,8 +891,8 @@ def convert_checkpoint(
     BackendUnavailableError
         torch or safetensors is not installed.
     """
-    torch, safetensors_torch = import_ml(BACKEND, "torch", "safetensors.torch")
-    from lfd.files import atomic_write_bytes, check_not_input, make_folder, read_regular_file
+    torch, _safetensors = import_ml(BACKEND, "torch", "safetensors.torch")
+    from lfd.files import check_not_input, read_regular_file
 
     source = Path(checkpoint)
     raw = read_regular_file(source, max_bytes=_MAX_CHECKPOINT_BYTES)
@@ -923,11 +931,51 @@ def convert_checkpoint(
     _load_state(build_model(architecture), state, str(source))
     folder = default_model_dir() if out_dir is None else Path(out_dir)
     check_not_input([folder / "model.safetensors", folder / "config.json"], [source])
+    return _write_model_folder(folder, architecture, state)
+
+
+def _write_model_folder(
+    folder: Path, config: VideoDepthAnythingConfig, state: dict[str, Any]
+) -> Path:
+    """``model.safetensors`` then ``config.json``, each under a temporary name, renamed."""
+    (safetensors_torch,) = import_ml(BACKEND, "safetensors.torch")
+    from lfd.files import atomic_write_bytes, make_folder
+
     make_folder(folder)
     atomic_write_bytes(folder / "model.safetensors", safetensors_torch.save(state))
-    text = json.dumps(architecture.to_json(), indent=2) + "\n"
+    text = json.dumps(config.to_json(), indent=2) + "\n"
     atomic_write_bytes(folder / "config.json", text.encode("utf-8"))
     return folder
+
+
+def random_model(config: VideoDepthAnythingConfig | None = None, *, seed: int = 0) -> Any:
+    """A randomly initialised network whose output varies with its input (tests, benchmark).
+
+    Weights are normal with σ = 0.3 (LayerScale stays 1) and the last convolution's bias
+    is 1, lifting the final ReLU off zero; speed does not depend on the values.
+
+    Parameters
+    ----------
+    config
+        The architecture (default: the Small model's).
+    seed
+        torch's random seed.
+    """
+    (torch,) = import_ml(BACKEND, "torch")
+    generator = torch.Generator().manual_seed(seed)
+    model = build_model(config or VideoDepthAnythingConfig())
+    with torch.no_grad():
+        for name, parameter in model.named_parameters():
+            if not name.endswith("_scale"):
+                parameter.copy_(torch.randn(parameter.shape, generator=generator) * 0.3)
+        model.head.output_depth.bias.fill_(1.0)
+    return model
+
+
+def save_model(model: Any, folder: str | os.PathLike[str]) -> Path:
+    """Write a network (:func:`build_model`) as a model folder the backend loads."""
+    state = {key: value.detach().contiguous() for key, value in model.state_dict().items()}
+    return _write_model_folder(Path(folder), model.config, state)
 
 
 # --------------------------------------------------------------------------- inference

@@ -216,6 +216,7 @@ class VideoConverter:
         self._open_stream = _windowed_backend(depth_model)
         self._depth_stream: Any = None
         self._awaiting: deque[_Arrival] = deque()
+        self._ready: list[ConvertedFrame] = []  # converted, not yet returned
         if self._open_stream is not None:
             if estimate_every not in (None, 1):
                 self.warnings.append(
@@ -346,7 +347,8 @@ class VideoConverter:
             self._settle_windowed(self._depth_stream.push(picture))
         else:
             self._settle(arrival, self._frame_depth(arrival))
-        return self._drain()
+        ready, self._ready = self._ready, []
+        return ready
 
     def _note(self, notes: tuple[str, ...]) -> None:
         for note in notes:
@@ -419,6 +421,9 @@ class VideoConverter:
                 raw,
             )
         )
+        # A window settles many frames at once: emit each as soon as its look-ahead is
+        # there, before the range smoother's buffer moves past it.
+        self._ready.extend(self._drain())
 
     def _drain(self) -> list[ConvertedFrame]:
         out = []
@@ -437,6 +442,8 @@ class VideoConverter:
         the whole look-ahead window's (31 frames: 1 GB), which :meth:`flush` returns at once.
         """
         self._finish_window()
+        ready, self._ready = self._ready, []
+        yield from ready
         while self._pending:
             yield self._emit(self._pending.popleft())
 

@@ -66,16 +66,7 @@ OFFICIAL_KEYS = (
 
 def tiny_official_state(seed: int = 0) -> dict:
     """A random tiny model's weights under the official checkpoint's key names."""
-    import torch
-
-    torch.manual_seed(seed)
-    model = vda.build_model(TINY)
-    with torch.no_grad():
-        for name, parameter in model.named_parameters():
-            if name.endswith("scale"):
-                continue  # LayerScale stays 1
-            parameter.normal_(0.0, 0.3)  # wide enough that the output varies with the input
-        model.head.output_depth.bias.fill_(1.0)  # lift the final ReLU off zero
+    model = vda.random_model(TINY, seed=seed)
     return {vda.lfd_to_official_key(key): value for key, value in model.state_dict().items()}
 
 
