@@ -20,6 +20,15 @@ What it measures (every figure on the same items in the same run)
 - On **Middlebury-size** pictures (``middlebury_2005_2006_halfsize`` view1/view5,
   about 620×555) and **12 MP** pictures (4000×3000, the shared photos and Middlebury
   views upscaled with bicubic interpolation, written once to a cache folder).
+- **The single-thread item loop**: :func:`lfd.batch.work.convert_item` with one numba,
+  OpenCV and encode thread, in this process: what one of two workers on two cores does per
+  item. With the loop's wall time per item ``T_loop`` and this one's ``T_1``, two such
+  workers can at best give ``2 T_loop / T_1`` times the loop (Amdahl: ``2 - p``, where
+  ``p = 2 (1 - T_loop / T_1)`` is the part of the loop's work that already runs on both
+  cores). Printed with the loop's CPU-seconds per wall-second.
+- **Where a worker's time goes**: the mean ``stage_seconds`` of the 1-worker records
+  (read + hash + skip check, convert, interlace, waiting for the PNG writes) and what is
+  left between the driver's wall time per item and the worker's (Ray's call, the report).
 - **Ray's per-call overhead**: the round trip of an empty actor call (median of 200).
 - **Quality**: the Ray panel and quilt files are byte-compared with the loop's; the
   benchmark stops if one differs.
@@ -32,18 +41,22 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from bench.video_io_bench import cpu_model
 
 REPO = Path(__file__).resolve().parents[1]
+#: The single-thread item loop's label (not charted: it is the Amdahl bound's input).
+SINGLE = "item loop, 1 thread"
 DEFAULT_DATA = REPO.parent / "shared" / "data"
 CACHE = Path(tempfile.gettempdir()) / "lfd-batch-bench"
 #: The same depth everywhere: the heuristic (a model, when installed, would dominate the cost).
@@ -95,6 +108,12 @@ def fleet_profiles(count: int) -> list[Path]:
     return paths
 
 
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process so far (all its threads)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def api_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
     from conversion.pipeline import convert, write_conversion
 
@@ -107,6 +126,37 @@ def api_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
                 quilt_path=out / "quilts" / profile.stem,
             )  # fmt: skip
     return time.perf_counter() - started
+
+
+def single_thread_item_loop(
+    items: list[Path], profiles: list[Path], out: Path
+) -> tuple[float, float]:
+    """Wall and CPU seconds of ``convert_item`` on every item with one thread (one of 2 workers)."""
+    import cv2
+    import numba
+
+    from lfd.batch.items import collect_items
+    from lfd.batch.work import convert_item
+    from lfd.profiles import resolve_profile
+
+    resolved = [resolve_profile(str(p)) for p in profiles]
+    batch_items = [
+        replace(item, settings=SETTINGS) for item in collect_items([str(p) for p in items])
+    ]
+    numba_threads, cv2_threads = numba.get_num_threads(), cv2.getNumThreads()
+    numba.set_num_threads(1)
+    cv2.setNumThreads(1)
+    try:
+        convert_item(batch_items[0], resolved, str(out.parent / f"{out.name}-warmup"), threads=1)
+        started, cpu_started = time.perf_counter(), cpu_seconds()
+        for item in batch_items:
+            record = convert_item(item, resolved, str(out), threads=1)
+            if record["status"] != "converted":
+                raise SystemExit(f"single-thread loop: {record}")
+        return time.perf_counter() - started, cpu_seconds() - cpu_started
+    finally:
+        numba.set_num_threads(numba_threads)
+        cv2.setNumThreads(cv2_threads)
 
 
 def cli_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
@@ -123,8 +173,10 @@ def cli_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
     return time.perf_counter() - started
 
 
-def ray_run(items: list[Path], profiles: list[Path], out: Path, workers: int, warm: bool) -> float:
-    """Seconds for one batch on a fresh local Ray (``warm``: Ray and actors started first)."""
+def ray_run(
+    items: list[Path], profiles: list[Path], out: Path, workers: int, warm: bool
+) -> tuple[float, list[dict[str, Any]]]:
+    """Seconds and records of one batch on a fresh local Ray (``warm``: actors started first)."""
     import ray
 
     from lfd.batch import batch_convert
@@ -153,7 +205,35 @@ def ray_run(items: list[Path], profiles: list[Path], out: Path, workers: int, wa
     if ray.is_initialized():
         runner._pool.clear()
         ray.shutdown()
-    return seconds
+    return seconds, result.records
+
+
+def where_time_goes(records: list[dict[str, Any]], wall_s: float) -> dict[str, float]:
+    """Mean seconds per item: each stage of the worker, and Ray + driver (wall minus worker)."""
+    stages: dict[str, float] = {}
+    for record in records:
+        for stage, value in record.get("stage_seconds", {}).items():
+            stages[stage] = stages.get(stage, 0.0) + value / len(records)
+    worker = sum(float(record["seconds"]) for record in records) / len(records)
+    stages["Ray call + driver"] = wall_s / len(records) - worker
+    return stages
+
+
+def amdahl(loop_s: float, loop_cpu_s: float, single_s: float, ray2_s: float) -> dict[str, float]:
+    """The loop's parallel use of the 2 cores and what 2 single-thread workers can give.
+
+    ``p = 2 (1 - T_loop / T_1)`` is the fraction of one thread's work the loop runs on both
+    cores (Amdahl's law on 2 cores: ``T_loop = T_1 (1 - p/2)``); two single-thread workers
+    sharing the cores perfectly give ``2 T_loop / T_1 = 2 - p`` times the loop.
+    """
+    bound = 2.0 * loop_s / single_s
+    return {
+        "loop_cpu_per_wall": loop_cpu_s / loop_s,
+        "parallel_fraction": 2.0 * (1.0 - loop_s / single_s),
+        "two_worker_bound": bound,
+        "two_worker_measured": loop_s / ray2_s,
+        "two_worker_share_of_bound": (loop_s / ray2_s) / bound,
+    }
 
 
 def ray_call_overhead() -> float:
@@ -208,7 +288,7 @@ def chart(results: list[dict[str, Any]], path: Path, cpu: str) -> None:
     import matplotlib.pyplot as plt
 
     groups = [(r["set"], r["profiles"]) for r in results]
-    configs = list(results[0]["rates"])
+    configs = [c for c in results[0]["rates"] if c != SINGLE]
     fig, ax = plt.subplots(figsize=(10, 4.8))
     width = 0.8 / len(configs)
     for index, config in enumerate(configs):
@@ -218,6 +298,12 @@ def chart(results: list[dict[str, Any]], path: Path, cpu: str) -> None:
             ratio = result["rates"][config] / result["rates"]["API loop (floor)"]
             ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height(), f"{ratio:.2f}x",
                     ha="center", va="bottom", fontsize=7)  # fmt: skip
+    for group, result in enumerate(results):
+        if "amdahl" in result:  # what 2 single-thread workers can give at most
+            bound = result["amdahl"]["two_worker_bound"] * result["rates"]["API loop (floor)"]
+            ax.hlines(bound, group - width / 2, group + 0.8 - width / 2, colors="black",
+                      linestyles="dashed", linewidth=1,
+                      label="2 workers at most (Amdahl, from the loop)" if group == 0 else None)  # fmt: skip
     ax.set_xticks([g + 0.4 - width / 2 for g in range(len(groups))])
     ax.set_xticklabels([f"{s}\n{p} profile(s)" for s, p in groups])
     ax.set_ylabel("items/s (higher is better)")
@@ -291,23 +377,37 @@ def main(argv: list[str] | None = None) -> int:
             work = Path(tempfile.mkdtemp(prefix="lfd-batch-bench-"))
             try:
                 api_loop(items[:1], profiles, work / "warmup")  # imports, numba cache
+                cpu_before = cpu_seconds()
                 seconds: dict[str, float] = {
                     "API loop (floor)": api_loop(items, profiles, work / "api")
                 }
+                loop_cpu = cpu_seconds() - cpu_before
+                seconds[SINGLE], single_cpu = single_thread_item_loop(
+                    items, profiles, work / "single"
+                )
+                single_cpu /= len(items)  # one thread's CPU time: the model's `c`
                 if not args.no_cli:
                     seconds["CLI loop"] = cli_loop(items, profiles, work / "cli")
+                records: dict[str, list[dict[str, Any]]] = {}
                 for workers in (1, 2):
                     for warm in (False, True):
                         label = f"Ray {workers} worker{'s' if workers > 1 else ''}, {'warm' if warm else 'cold'}"
                         out = work / label.replace(" ", "_").replace(",", "")
-                        seconds[label] = ray_run(items, profiles, out, workers, warm)
+                        seconds[label], records[label] = ray_run(
+                            items, profiles, out, workers, warm
+                        )
                         if not same_outputs(work / "api", out, profiles):
                             raise SystemExit(f"{label}: outputs differ from the loop's")
             finally:
                 shutil.rmtree(work, ignore_errors=True)
             rates = {k: len(items) / v for k, v in seconds.items()}
+            floor_s = seconds["API loop (floor)"]
+            bound = amdahl(floor_s, loop_cpu, seconds[SINGLE], seconds["Ray 2 workers, warm"])
+            stages = where_time_goes(records["Ray 1 worker, warm"], seconds["Ray 1 worker, warm"])
+            bound["single_thread_cpu_s_per_item"] = single_cpu
             results.append({"set": set_name, "profiles": count, "items": len(items),
-                            "seconds": seconds, "rates": rates,
+                            "seconds": seconds, "rates": rates, "amdahl": bound,
+                            "ray1_stages_s": stages,
                             "load": os.getloadavg()[0]})  # fmt: skip
             floor = rates["API loop (floor)"]
             print(
@@ -317,6 +417,17 @@ def main(argv: list[str] | None = None) -> int:
             for label, rate in rates.items():
                 print(f"  {label:<24} {seconds[label]:8.2f} {rate:8.3f} {rate / floor:8.2f}x")
             print("  outputs: byte-identical to the loop's (panel and quilt of every item)")
+            print(
+                f"  loop: {bound['loop_cpu_per_wall']:.2f} CPU-s per wall-s; parallel fraction"
+                f" p = {bound['parallel_fraction']:.2f}; 2 single-thread workers can give at most"
+                f" {bound['two_worker_bound']:.2f}x the loop; measured"
+                f" {bound['two_worker_measured']:.2f}x ({bound['two_worker_share_of_bound']:.0%}"
+                " of the bound)"
+            )
+            print(f"  one thread: {single_cpu:.3f} CPU-s per item (the scaling model's c)")
+            overhead = seconds["Ray 1 worker, warm"] / floor_s - 1
+            print(f"  Ray 1 worker, warm: {overhead:+.1%} against the loop; per item, ms:")
+            print("    " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in stages.items()))
             # Written after every combination, so an interrupted run keeps what it measured.
             save(results, args, cpu, overhead)
     by_key = {(r["set"], r["profiles"]): r for r in results}

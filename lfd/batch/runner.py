@@ -9,8 +9,9 @@ dashboard, quiet logs); ``address`` joins a running cluster.
 
 The report ``OUT/batch-report.jsonl`` has one JSON object per item (the record of
 :func:`lfd.batch.work.convert_item`) and is rewritten atomically at most once a second
-and at the end, so it is always whole; a killed batch loses at most the last second of
-records, and the rerun finds those items' outputs and skips them.
+(and at most once per 20 times a rewrite takes, for a long batch) and at the end, so it
+is always whole; a killed batch loses at most the records since the last rewrite, and
+the rerun finds those items' outputs and skips them.
 
 Public API
 ----------
@@ -42,8 +43,12 @@ REPORT_NAME = "batch-report.jsonl"
 #: What to install for ``lfd batch``.
 INSTALL_HINT = "pip install 'lfd[batch]'"
 
-#: Seconds between report rewrites while the batch runs.
+#: Seconds between report rewrites while the batch runs (at least).
 REPORT_EVERY_S = 1.0
+
+#: ...and at least this many times the last rewrite took, so that rewriting a long batch's
+#: whole report (1 kB a record) takes at most 1/20 of the driver's time.
+REPORT_EVERY_WRITES = 20.0
 
 #: Environment variables passed on to the workers (fsspec and S3 endpoint/credentials).
 FORWARDED_ENV_PREFIXES = ("AWS_", "FSSPEC_")
@@ -125,6 +130,18 @@ class _Worker:
 
         return convert_item(item, profiles, out, threads=self.threads)
 
+    def thread_counts(self) -> dict[str, Any]:
+        """The threads this worker runs with: numba (used, pool), OpenCV, and THREAD_ENV."""
+        import cv2
+        import numba
+
+        return {
+            "numba": numba.get_num_threads(),
+            "numba_pool": numba.config.NUMBA_NUM_THREADS,
+            "opencv": cv2.getNumThreads(),
+            "env": {name: os.environ.get(name) for name in THREAD_ENV},
+        }
+
 
 #: Warm actors kept between batches of one process while its Ray runs: key and actors.
 _pool: dict[str, Any] = {}
@@ -179,6 +196,7 @@ class _Report:
         self.url = out.rstrip("/") + "/" + REPORT_NAME
         self.records: dict[str, dict[str, Any]] = {}
         self.written_at = 0.0
+        self.interval = REPORT_EVERY_S
         if resume and self.fs.exists(self.path):
             with self.fs.open(self.path, "rb") as handle:
                 for line in handle.read().decode("utf-8", "replace").splitlines():
@@ -188,10 +206,11 @@ class _Report:
 
     def add(self, record: dict[str, Any]) -> None:
         self.records[record["source"]] = record
-        if time.monotonic() - self.written_at >= REPORT_EVERY_S:
+        if time.monotonic() - self.written_at >= self.interval:
             self.write()
 
     def write(self) -> None:
+        began = time.monotonic()
         data = "".join(json.dumps(r, sort_keys=True) + "\n" for r in self.records.values())
         if self.local:
             from lfd.files import atomic_write_bytes, make_folder
@@ -203,6 +222,7 @@ class _Report:
             self.fs.pipe_file(temporary, data.encode())
             self.fs.mv(temporary, self.path)
         self.written_at = time.monotonic()
+        self.interval = max(REPORT_EVERY_S, REPORT_EVERY_WRITES * (self.written_at - began))
 
 
 def _remove_stale_temporaries(out: str) -> int:

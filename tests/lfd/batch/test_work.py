@@ -1,0 +1,117 @@
+"""One batch item without Ray (:func:`lfd.batch.work.convert_item`) and the actor's threads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.lfd.batch.helpers import write_picture
+
+
+def _items(paths: list[Path]) -> list:
+    from lfd.batch.items import collect_items
+
+    return collect_items([str(p) for p in paths])
+
+
+def _resolved(profiles: list[Path]) -> list:
+    from lfd.profiles import resolve_profile
+
+    return [resolve_profile(str(p)) for p in profiles]
+
+
+def test_encoding_on_several_threads_writes_what_one_thread_writes(
+    tmp_path: Path, profiles: list[Path]
+) -> None:
+    from lfd.batch.work import convert_item
+
+    rng = np.random.default_rng(14)
+    pictures = [
+        write_picture(tmp_path / f"r{i}.png", int(rng.integers(1 << 30)),
+                      (int(rng.integers(4, 9)) * 10, int(rng.integers(4, 9)) * 10))
+        for i in range(3)
+    ]  # fmt: skip
+    resolved = _resolved(profiles)  # two rigs: two quilts, three panels per item
+    for item in _items(pictures):
+        one = convert_item(item, resolved, str(tmp_path / "one"), threads=1)
+        many = convert_item(item, resolved, str(tmp_path / "many"), threads=3)
+        assert one["status"] == many["status"] == "converted", (one, many)
+        assert sorted(one["outputs"]) == sorted(many["outputs"])
+        assert len(one["outputs"]) == 5
+        for kind, path in one["outputs"].items():
+            assert Path(path).read_bytes() == Path(many["outputs"][kind]).read_bytes(), kind
+        # Where the time went: the stages of the main thread, within the item's seconds.
+        stages = many["stage_seconds"]
+        assert {"read", "convert", "interlace", "write"} <= set(stages)
+        assert all(value >= 0 for value in stages.values())
+        assert sum(stages.values()) <= many["seconds"] + 1e-3
+    assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_write_that_fails_is_stage_write_and_leaves_no_temporary(
+    tmp_path: Path, profiles: list[Path], threads: int
+) -> None:
+    from lfd.batch.work import convert_item
+
+    (item,) = _items([write_picture(tmp_path / "a.png", 7)])
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "TINY-0002").write_bytes(b"a file where the profile's folder goes")
+    record = convert_item(item, _resolved(profiles[:2]), str(out), threads=threads)
+    assert record["status"] == "failed" and record["stage"] == "write", record
+    assert "\n" not in record["reason"]
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    # The rerun, once the obstacle is gone, converts the item (its panel was never written).
+    (out / "TINY-0002").unlink()
+    again = convert_item(item, _resolved(profiles[:2]), str(out), threads=threads)
+    assert again["status"] == "converted", again
+
+
+def test_each_actor_runs_its_share_of_the_cores(ray_session) -> None:
+    from lfd.batch.runner import THREAD_ENV, _actor_class
+
+    # Both actors start at once (a worker process with its own environment each).
+    actors = {threads: _actor_class(ray_session, threads)[0].remote(threads) for threads in (1, 2)}
+    try:
+        replies = ray_session.get([actor.thread_counts.remote() for actor in actors.values()])
+        counts = dict(zip(actors, replies, strict=True))
+    finally:
+        for actor in actors.values():
+            ray_session.kill(actor)
+    for threads, seen in counts.items():
+        assert seen["numba"] == seen["numba_pool"] == threads
+        assert seen["opencv"] == threads
+        assert seen["env"] == dict.fromkeys(THREAD_ENV, str(threads))
+
+
+def test_a_slow_report_rewrite_is_spaced_out(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A report that takes 0.5 s to rewrite is rewritten at most every 10 s, not every second."""
+    import json
+
+    from lfd.batch import runner
+
+    now = [100.0]
+    offsets: list[float] = []  # added to the clock's next readings, one each
+
+    def monotonic() -> float:
+        return now[0] + (offsets.pop(0) if offsets else 0.0)
+
+    monkeypatch.setattr(runner.time, "monotonic", monotonic)
+    report = runner._Report(str(tmp_path), resume=False)
+    path = tmp_path / runner.REPORT_NAME
+    offsets[:] = [0.0, 0.0, 0.5]  # add()'s check, write()'s start, its end 0.5 s later
+    report.add({"source": "a"})
+    assert report.interval == pytest.approx(runner.REPORT_EVERY_WRITES * 0.5)
+    assert [json.loads(line)["source"] for line in path.read_text().splitlines()] == ["a"]
+    now[0] += 5.0  # past REPORT_EVERY_S, within 20 x 0.5 s of the last rewrite: not yet
+    report.add({"source": "b"})
+    assert len(path.read_text().splitlines()) == 1
+    now[0] += 6.0
+    report.add({"source": "c"})
+    assert len(path.read_text().splitlines()) == 3
+    assert report.interval == runner.REPORT_EVERY_S  # a quick rewrite: once a second again
