@@ -51,8 +51,11 @@ Each point is **ok** (every error within its target: pitch 1e-5 relative, lens a
 curve), **failed** (the method raised :class:`~lfd.errors.CalibrationError`: it said it
 cannot answer), **uncertain** (outside a target, but within 3× the uncertainty the
 method reported, so it said it could not meet the target), or **WRONG** (outside a
-target, beyond its reported uncertainty, without an error: that must not happen, and
-the summary counts it). A camera the simulator refuses (a lens distortion that folds the
+target, beyond 3× its reported uncertainty or while every reported 1σ is within its
+target, without an error: that must not happen, and the summary counts it). The
+`solve` column says what ``lfd calibrate solve`` does with the result: **exit 0** only
+when every 1σ is within its target (:meth:`CalibrationResult.over_targets`), else
+**uncertain (exit 1)** with the reason; a failure is **refused (exit 2)**. A camera the simulator refuses (a lens distortion that folds the
 frame) is **not simulated**.
 
 Scale: a 640×480 panel with a real Portrait's lens at twice the pitch (about 3 px per
@@ -333,6 +336,7 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
         result = solve_lens(manifest, frames, **solve_options)
     except CalibrationError as error:
         point.lens_status, point.lens_note = "failed", str(error).split(" (")[0][:90]
+        point.extra["cli"] = "refused (exit 2)"
     else:
         est = result.estimate
         point.pitch = abs(est.pitch / true.lens.pitch - 1)
@@ -352,14 +356,19 @@ def run_point(sweep: str, value: Any, true: Any, start: Any) -> Point:
         if distortion is not None:
             point.extra["distortion_k1"] = distortion.k1
             point.extra["distortion_k2"] = distortion.k2
+        # What `lfd calibrate solve` does with it: exit 0 only when every 1σ is within
+        # its target (the result claims them), else "uncertain", exit 1.
+        claims = not result.over_targets()
+        point.extra["cli"] = "exit 0" if claims else "uncertain (exit 1)"
         over = [
             (key, getattr(point, key), getattr(point, f"sigma_{key}"))
             for key in ("pitch", "angle", "center")
             if getattr(point, key) > TARGETS[key]
         ]
         if over:
-            # Outside a target: honest when the reported 1σ covers it (3σ), else wrong.
-            honest = all(err <= 3 * sigma for _, err, sigma in over)
+            # Outside a target: honest when the reported 1σ covers it (3σ) and the result
+            # does not claim the targets (so the command exits 1), else wrong.
+            honest = not claims and all(err <= 3 * sigma for _, err, sigma in over)
             point.lens_status = "uncertain" if honest else "WRONG"
             point.lens_note = ", ".join(
                 f"{key} {err:.1e} (reported σ {sigma:.1e})" for key, err, sigma in over
@@ -457,9 +466,9 @@ def print_table(points: list[Point]) -> None:
         if not rows:
             continue
         print(f"\n#### {sweep}: {label}\n")
-        print("| value | lens | pitch rel. err | angle err ° | centre err | solve s (× floor) "
-              "| frames | tone | gamma err | tone ΔE00 vs truth | note |")  # fmt: skip
-        print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|---|")
+        print("| value | lens | `solve` | pitch rel. err (σ) | angle err ° (σ) | centre err (σ) "
+              "| solve s (× floor) | frames | tone | gamma err | tone ΔE00 vs truth | note |")  # fmt: skip
+        print("|---|---|---|---:|---:|---:|---:|---:|---|---:|---:|---|")
         for p in rows:
             modelled = ""
             if "distortion_k1" in p.extra:
@@ -469,8 +478,10 @@ def print_table(points: list[Point]) -> None:
             seen = seen or p.extra.get("paraxial_minus_effective", "")
             note = "; ".join(n for n in (p.lens_note, modelled, seen, p.tone_note) if n)
             print(
-                f"| {p.value} | {p.lens_status} | {_fmt(p.pitch)} | {_fmt(p.angle)} | "
-                f"{_fmt(p.center)} | {p.solve_s:.2f} ({p.solve_s / p.floor_s:.0f}×) | "
+                f"| {p.value} | {p.lens_status} | {p.extra.get('cli', '')} | "
+                f"{_fmt(p.pitch)} ({_fmt(p.sigma_pitch)}) | {_fmt(p.angle)} "
+                f"({_fmt(p.sigma_angle)}) | {_fmt(p.center)} ({_fmt(p.sigma_center)}) | "
+                f"{p.solve_s:.2f} ({p.solve_s / p.floor_s:.0f}×) | "
                 f"{p.frames} | {p.tone_status} | "
                 f"{_fmt(p.gamma, '.4f')} ({p.gamma_model or '—'}) | {_fmt(p.tone_delta_e, '.2f')} | "
                 f"{note} |"
@@ -572,7 +583,8 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"{sweep:10s} {value!s:>7s}: lens {point.lens_status:6s} pitch "
                 f"{_fmt(point.pitch)} angle {_fmt(point.angle)} centre {_fmt(point.center)} "
-                f"({point.solve_s:.2f} s)  tone {point.tone_status:6s} gamma "
+                f"({point.solve_s:.2f} s) [{point.extra.get('cli', '')}]  tone "
+                f"{point.tone_status:6s} gamma "
                 f"{_fmt(point.gamma, '.4f')}  {point.lens_note} {point.tone_note}",
                 flush=True,
             )

@@ -13,8 +13,25 @@ diagonal). Photos with no such tag give None, and the solver falls back to fitti
 length from the board's perspective or to assuming the nominal distance
 (:mod:`calibration.pose`).
 
+Two things make (1) inexact for the pose, and each matters: the pitch needs the camera's
+distance to ~0.6 % (docs/calibration.md), hence its focal length too.
+
+- The tag is a whole number of millimetres (EXIF type SHORT): ±0.5 mm, uniform, a 1σ of
+  ``0.5/√3`` mm (1.1 % at 26 mm).
+- ``FocalLengthIn35mmFilm`` is the lens's focal length ``f`` focused at infinity; focused
+  on a panel at distance ``u`` its image lies at ``v = f·u/(u − f)`` (the thin-lens
+  equation; a phone's lens moves away from the sensor to focus), and the pinhole model
+  the pose uses needs ``v``: 1.2 % longer for a 4.6 mm phone lens at 400 mm. With ``f`` in
+  mm (EXIF ``FocalLength``, 0x920A) and the distance ``d₀`` that ``f_px`` gives, a face-on
+  photo's ``u`` grows with the focal length, so ``v = f_px·(1 + f/d₀)`` exactly
+  (:func:`calibration.pose.estimate_pose`'s ``lens_focal_mm``).
+
+:func:`exif_focal` returns both; without ``FocalLength`` the focus cannot be allowed for
+(the CLI then treats the focal length as unknown).
+
 Public API
 ----------
+- :class:`ExifFocal`; :func:`exif_focal` ``(path) -> ExifFocal | None``
 - :func:`focal_px_from_exif` ``(path) -> float | None``
 """
 
@@ -22,8 +39,9 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 
-__all__ = ["FRAME_35MM_DIAGONAL_MM", "focal_px_from_exif"]
+__all__ = ["FRAME_35MM_DIAGONAL_MM", "ExifFocal", "exif_focal", "focal_px_from_exif"]
 
 #: Diagonal of the 36 × 24 mm frame, mm.
 FRAME_35MM_DIAGONAL_MM = math.hypot(36.0, 24.0)
@@ -31,8 +49,30 @@ FRAME_35MM_DIAGONAL_MM = math.hypot(36.0, 24.0)
 PLAUSIBLE_35MM_RANGE = (8.0, 2000.0)
 
 
-def focal_px_from_exif(path: str | os.PathLike[str]) -> float | None:
-    """The focal length in pixels of a photo, from its EXIF 35 mm-equivalent focal length.
+@dataclass(frozen=True, slots=True)
+class ExifFocal:
+    """A photo's focal length from its EXIF (module docstring).
+
+    Attributes
+    ----------
+    focal_px
+        Equation (1), camera px, focused at infinity.
+    sigma_px
+        1σ of ``focal_px`` from the tag's rounding to whole millimetres, camera px.
+    focal_35mm
+        The tag, mm.
+    lens_mm
+        The lens's real focal length (``FocalLength``), mm; None when not recorded.
+    """
+
+    focal_px: float
+    sigma_px: float
+    focal_35mm: float
+    lens_mm: float | None
+
+
+def exif_focal(path: str | os.PathLike[str]) -> ExifFocal | None:
+    """A photo's focal length and its uncertainty from EXIF (module docstring).
 
     Parameters
     ----------
@@ -41,10 +81,10 @@ def focal_px_from_exif(path: str | os.PathLike[str]) -> float | None:
 
     Returns
     -------
-    float | None
-        Equation (1) in the module docstring, camera pixels; None when the photo has no
-        EXIF, no ``FocalLengthIn35mmFilm`` or an implausible one, or cannot be read by
-        Pillow (the caller reads the pixels itself and reports any real problem).
+    ExifFocal | None
+        None when the photo has no EXIF, no ``FocalLengthIn35mmFilm`` or an implausible
+        one, or cannot be read by Pillow (the caller reads the pixels itself and reports
+        any real problem).
     """
     try:
         from PIL import ExifTags, Image, UnidentifiedImageError
@@ -62,6 +102,7 @@ def focal_px_from_exif(path: str | os.PathLike[str]) -> float | None:
             width, height = image.size
             exif = image.getexif().get_ifd(ExifTags.IFD.Exif)
             value = exif.get(ExifTags.Base.FocalLengthIn35mmFilm)
+            lens = exif.get(ExifTags.Base.FocalLength)
     except (OSError, UnidentifiedImageError, ValueError, SyntaxError):
         return None
     try:
@@ -71,4 +112,29 @@ def focal_px_from_exif(path: str | os.PathLike[str]) -> float | None:
     low, high = PLAUSIBLE_35MM_RANGE
     if not (low <= focal_35 <= high) or width < 1 or height < 1:
         return None
-    return focal_35 * math.hypot(width, height) / FRAME_35MM_DIAGONAL_MM
+    try:
+        lens_mm: float | None = float(lens)
+    except (TypeError, ValueError, ZeroDivisionError):
+        lens_mm = None
+    if lens_mm is not None and not 0 < lens_mm <= focal_35:  # a sensor is no larger than 35 mm
+        lens_mm = None
+    per_mm = math.hypot(width, height) / FRAME_35MM_DIAGONAL_MM
+    return ExifFocal(focal_35 * per_mm, 0.5 / math.sqrt(3.0) * per_mm, focal_35, lens_mm)
+
+
+def focal_px_from_exif(path: str | os.PathLike[str]) -> float | None:
+    """The focal length in pixels of a photo, from its EXIF 35 mm-equivalent focal length.
+
+    Parameters
+    ----------
+    path
+        A JPEG, TIFF, PNG, WebP or HEIF photo (HEIF needs pillow-heif).
+
+    Returns
+    -------
+    float | None
+        Equation (1) in the module docstring, camera pixels, focused at infinity; None as
+        for :func:`exif_focal`.
+    """
+    found = exif_focal(path)
+    return None if found is None else found.focal_px

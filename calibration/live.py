@@ -61,6 +61,7 @@ from calibration.camera import (
 )
 from calibration.result import CalibrationResult
 from calibration.tone import ToneResult, ToneVerification
+from calibration.viewpoint import Viewpoint
 from lfd.errors import CalibrationError, DeviceNotFoundError, InputError
 from lfd.profiles.model import DisplayProfile
 
@@ -251,6 +252,11 @@ class SimulatedCamera:
         self._shown: NDArray[np.uint8] | None = None
         self._open = True
         self.frames_read = 0
+
+    @property
+    def focal_px(self) -> float:
+        """The simulated camera's focal length, camera px (what a camera calibration gives)."""
+        return self._focal_px
 
     # -- ScreenObserver
 
@@ -479,6 +485,12 @@ class LiveSettings:
         The tone target the verification compensates for.
     flush
         Frames discarded before each photo (a real camera's queue).
+    viewpoint
+        Where the camera stands, when measured (``Viewpoint()``: the nominal position);
+        None estimates it from the markers (:func:`calibration.solve.solve_lens`).
+    camera_focal_px
+        The camera's focal length, camera px, when known (a camera calibration); without
+        it a face-on camera's distance is unknown and the lens comes out uncertain.
     """
 
     passes: int = 2
@@ -489,6 +501,8 @@ class LiveSettings:
     camera_curve: str = "srgb"
     target: str = "srgb"
     flush: int = 4
+    viewpoint: Viewpoint | None = None
+    camera_focal_px: float | None = None
 
     def __post_init__(self) -> None:
         if not 1 <= self.passes <= 5:
@@ -607,7 +621,13 @@ def calibrate_live(
         say(f"lens pass {index + 1}: showing {len(manifest.names())} patterns")
         captures = capture_frames(camera, presenter, iter_patterns(manifest), flush=flush)
         shown += len(captures)
-        result = solve_lens(manifest, captures, camera_curve=lens_curve)
+        result = solve_lens(
+            manifest,
+            captures,
+            camera_curve=lens_curve,
+            viewpoint=settings.viewpoint,
+            camera_focal_px=settings.camera_focal_px,
+        )
         new = result.to_profile(current, origin=origin, serial=serial)
         est, sd = result.estimate, result.uncertainty
         say(

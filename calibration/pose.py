@@ -52,13 +52,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
 
+from calibration.exif_focal import FRAME_35MM_DIAGONAL_MM
 from calibration.markers import BoardSpec, PanelLocation
 from calibration.viewpoint import MM_PER_INCH, Viewpoint
 
 __all__ = [
-    "ASSUMED_DISTANCE_SIGMA",
+    "FOCAL_35MM_PRIOR_MM",
     "PoseEstimate",
     "camera_centre_mm",
     "estimate_pose",
@@ -66,11 +66,15 @@ __all__ = [
     "panel_mm_homography",
 ]
 
-#: Relative 1σ of ``1/D`` for a camera distance ``D`` that the photo cannot show and that
-#: is taken as the nominal ``D₀``: the seen phase's ramp goes with ``1/D − 1/D₀``, and the
-#: range the pose is trusted for (``D₀/D`` from 0.8 to 1.33, calibration.solve) lies
-#: within 3σ = 36 %, so a camera anywhere in it is covered by the reported uncertainty.
-ASSUMED_DISTANCE_SIGMA = 0.12
+#: The 35 mm-equivalent focal lengths a photo without one may have been taken with, mm:
+#: a phone's ultra-wide (13 mm: Apple, iPhone 15 technical specifications) through its
+#: main camera (23–26 mm: Apple's 24 and 26 mm, Samsung Galaxy S23's 23 mm, Google Pixel
+#: 8's 25 mm, per the makers' specifications) and webcams (Logitech C920: 78° diagonal
+#: field of view, 26.7 mm; C270: 55°, 41.6 mm; ``43.27 / (2·tan(fov/2))``) to a 5×
+#: telephoto (120 mm: iPhone 15 Pro Max). A face-on photo fixes ``f/D`` only, so the
+#: camera's distance is uncertain by the same factor of 9; its inverse is sampled
+#: log-uniformly over this range (:func:`estimate_pose`).
+FOCAL_35MM_PRIOR_MM = (13.0, 120.0)
 
 
 def panel_mm_homography(
@@ -203,9 +207,10 @@ def estimate_pose(
     *,
     focal_px: float | None = None,
     focal_sigma_px: float = 0.0,
+    lens_focal_mm: float | None = None,
     samples: int = 64,
     max_focal_sigma: float = 0.003,
-    assumed_distance_sigma: float = ASSUMED_DISTANCE_SIGMA,
+    focal_35mm_prior_mm: tuple[float, float] | None = FOCAL_35MM_PRIOR_MM,
     seed: int = 0,
 ) -> PoseEstimate:
     """The camera's centre from the board's homography (module docstring).
@@ -228,13 +233,21 @@ def estimate_pose(
         None fits it from the perspective, equation (2).
     focal_sigma_px
         1σ of a given ``focal_px`` (added to the bootstrap).
+    lens_focal_mm
+        The lens's real focal length, mm, when ``focal_px`` is its value focused at
+        infinity (EXIF): the pinhole focal length at the panel is then
+        ``focal_px·(1 + lens_focal_mm/d₀)``, ``d₀`` the distance ``focal_px`` gives
+        (:mod:`calibration.exif_focal`); None takes ``focal_px`` as the pinhole's.
     samples
         Bootstrap samples.
     max_focal_sigma
         Largest relative spread of a fitted focal length worth using: beyond it the
         distance is taken as nominal (``focal_source = "nominal distance"``).
-    assumed_distance_sigma
-        Relative 1σ of the inverse of a distance taken as nominal (enters the samples).
+    focal_35mm_prior_mm
+        The 35 mm-equivalent focal lengths (mm) a camera of unknown focal length may
+        have: a distance taken as nominal is sampled over the distances they imply
+        (:data:`FOCAL_35MM_PRIOR_MM`); None takes it as exactly nominal (to check a told
+        distance).
     seed
         Bootstrap seed (the estimate is deterministic).
 
@@ -264,6 +277,9 @@ def estimate_pose(
         fitted_sigma = float(np.std(good, ddof=1))
     if focal_px is not None:
         source, focal = "given", float(focal_px)
+        if lens_focal_mm is not None:  # focused at the panel: the image lies further back
+            focus = 1.0 + lens_focal_mm / -float(camera_centre_mm(h_mm, focal, principal)[2])
+            focal, focal_sigma_px = focal * focus, focal_sigma_px * focus
         focals = focal + rng.normal(0.0, focal_sigma_px, samples)
         positions = [
             _viewpoint(camera_centre_mm(h, f, principal))
@@ -279,13 +295,18 @@ def estimate_pose(
         source = "nominal distance"
         start = fitted if fitted is not None else location.scale * nominal_mm * dpi / MM_PER_INCH
         focal = _focal_at_distance(h_mm, principal, nominal_mm, start)
-        # The photo cannot tell the distance: it is taken as nominal, its inverse give or
-        # take `assumed_distance_sigma` (stratified normal quantiles, so the spread is
-        # exactly that); the directions to the camera (offset / distance) are what the
-        # pose measures, so the offsets scale with each sampled distance.
-        quantiles = stats.norm.ppf((np.arange(samples) + 0.5) / samples)
-        inverse = 1.0 + assumed_distance_sigma * rng.permutation(quantiles)
-        factors = 1.0 / np.maximum(inverse, 0.2)
+        # The photo cannot tell the distance: it is taken as nominal, and the samples
+        # spread it over every distance a camera in the focal-length prior would have
+        # stood at to take this photo (the distance goes with f: D = D₀·f₃₅/f₃₅(D₀)),
+        # log-uniformly and stratified. The directions to the camera (offset / distance)
+        # are what the pose measures, so the offsets scale with each sampled distance.
+        if focal_35mm_prior_mm is None:
+            factors = np.ones(samples)
+        else:
+            nominal_35 = focal * FRAME_35MM_DIAGONAL_MM / math.hypot(*image_size)
+            low, high = (math.log(v) for v in focal_35mm_prior_mm)
+            prior = np.exp(low + (high - low) * (np.arange(samples) + 0.5) / samples)
+            factors = rng.permutation(prior) / nominal_35
         positions = []
         for h, factor in zip(resampled, factors, strict=True):
             x, y, d = _viewpoint(

@@ -10,6 +10,8 @@ uniforms (:mod:`lfd.profiles.render`).
 Public API
 ----------
 - :class:`LensEstimate`, :class:`SetReport`, :class:`ModelFit`, :class:`CalibrationResult`
+- :data:`LENS_TARGETS`; :meth:`CalibrationResult.over_targets`,
+  :meth:`CalibrationResult.uncertain_reason` (why a result does not claim the targets)
 """
 
 from __future__ import annotations
@@ -24,10 +26,19 @@ from numpy.typing import NDArray
 
 from calibration.distortion import RadialDistortion
 from calibration.phase import LensPlane
+from calibration.pose import FOCAL_35MM_PRIOR_MM
 from calibration.viewpoint import Viewpoint
 from lfd.profiles.model import DisplayProfile, Lens, Provenance
 
-__all__ = ["CalibrationResult", "LensEstimate", "ModelFit", "SetReport"]
+__all__ = ["LENS_TARGETS", "CalibrationResult", "LensEstimate", "ModelFit", "SetReport"]
+
+#: The lens targets (issue 5) a result's 1σ must meet for it to claim them: pitch
+#: relative, the lens angle in degrees, the centre in lens periods.
+LENS_TARGETS = {"pitch": 1e-5, "angle_degrees": 1e-3, "center": 5e-3}
+
+#: How each target's value is shown.
+_TARGET_NAMES = {"pitch": "pitch", "angle_degrees": "angle", "center": "centre"}
+_TARGET_UNITS = {"pitch": " relative", "angle_degrees": "°", "center": " periods"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -244,6 +255,55 @@ class CalibrationResult:
         fit = next(m for m in self.models if m.name == "quadratic")
         return (fit.parameters["d20"], fit.parameters["d11"], fit.parameters["d02"])
 
+    def over_targets(self) -> dict[str, tuple[float, float]]:
+        """``{key: (1σ, target)}`` for each lens value whose 1σ exceeds :data:`LENS_TARGETS`.
+
+        The pitch's σ is relative here. Empty: the result claims every target (its error
+        is then within them at 1σ); otherwise it is *uncertain* and says so.
+        """
+        sigma = dict(self.uncertainty)
+        sigma["pitch"] = sigma["pitch"] / abs(self.estimate.pitch)
+        return {
+            key: (sigma[key], target)
+            for key, target in LENS_TARGETS.items()
+            if not sigma[key] <= target  # NaN is over too
+        }
+
+    def uncertain_reason(self) -> str | None:
+        """One line: which values miss their target at 1σ and why; None when none does.
+
+        The cause named is the largest share of the over-target σ: a camera distance the
+        photo cannot show (no focal length, a face-on photo: :mod:`calibration.pose`), the
+        camera's position from the markers, or the photos themselves.
+        """
+        over = self.over_targets()
+        if not over:
+            return None
+        values = ", ".join(
+            f"{_TARGET_NAMES[k]} ± {s:.2g}{_TARGET_UNITS[k]} (target {t:g})"
+            for k, (s, t) in over.items()
+        )
+        position = self.viewpoint_uncertainty
+        share = max(
+            position.get(k, 0.0) / max(self.uncertainty[k], 1e-300) for k in over
+        )  # the position's share of the σ, worst value
+        if share < 0.5:
+            cause = "the photos' noise and registration"
+        elif self.viewpoint_source.startswith("pose (distance assumed nominal)"):
+            low, high = FOCAL_35MM_PRIOR_MM
+            cause = (
+                "the camera's distance is unknown: no focal length was given and a face-on "
+                "photo cannot show it (the same photo from nearer with a wider lens), so the "
+                f"σ spans every distance a {low:g}–{high:g} mm-equivalent camera allows"
+            )
+        else:
+            sx, sy, sd = self.viewpoint_sigma_mm or (0.0, 0.0, 0.0)
+            cause = (
+                f"the camera's position from the markers is uncertain by {sx:.2g}, {sy:.2g} mm "
+                f"sideways and {sd:.2g} mm in distance (1σ)"
+            )
+        return f"{values}: {cause}"
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready report (no per-point residuals)."""
         return {
@@ -330,6 +390,11 @@ class CalibrationResult:
                 f"measured from {self.viewpoint.distance_mm or 'the nominal'} mm, offset "
                 f"{self.viewpoint.offset_mm} mm ({self.viewpoint_source}); uncertainties "
                 "are 1σ statistical, including the camera position's"
+                + (
+                    ""
+                    if self.uncertain_reason() is None
+                    else f"; uncertain: {self.uncertain_reason()}"
+                )
             ),
             residuals=residuals,
             uncertainty=dict(self.uncertainty),

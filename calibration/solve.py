@@ -322,6 +322,8 @@ def _viewpoint_from_markers(
     image_size: tuple[int, int],
     nominal_mm: float | None,
     focal_px: float | None,
+    focal_sigma_px: float = 0.0,
+    lens_mm: float | None = None,
 ) -> tuple[Viewpoint, str, PoseEstimate]:
     """Where the camera stood, from the markers' pose (:mod:`calibration.pose`).
 
@@ -340,9 +342,15 @@ def _viewpoint_from_markers(
     nominal = nominal_mm or nominal_distance_mm(panel.width, panel.height, panel.dpi)
     pose = estimate_pose(
         location, image_size, manifest.board, panel.width, panel.height, panel.dpi, nominal,
-        focal_px=focal_px,
+        focal_px=focal_px, focal_sigma_px=focal_sigma_px, lens_focal_mm=lens_mm,
     )  # fmt: skip
     sx, sy, sd = pose.sigma_mm
+    if pose.focal_source == "nominal distance":
+        # The samples spread over the distances a plausible camera allows, and the offsets
+        # with them; the markers measure the direction to the camera, whose spread at the
+        # nominal distance decides whether it is off the normal.
+        directions = pose.samples[:, :2] / pose.samples[:, 2:3]
+        sx, sy = (float(v) * nominal for v in np.std(directions, axis=0, ddof=1))
     ox, oy = pose.viewpoint.offset_mm
     distance = float(pose.viewpoint.distance_mm or nominal)
     fitted, fitted_sigma = pose.fitted_focal_px, pose.fitted_focal_sigma_px
@@ -358,9 +366,9 @@ def _viewpoint_from_markers(
                 f"the markers' perspective puts the camera about {implied:.0f} ± "
                 f"{implied_sigma:.0f} mm from the panel, not at the nominal {nominal:.0f} mm, "
                 "and a distance from the perspective alone is too uncertain for the pitch",
-                hint="give the camera's focal length in pixels (from the photo's EXIF: "
-                "35 mm-equivalent focal length / 36 × image width) or stand at the nominal "
-                "distance",
+                hint="give the camera's focal length in pixels (--camera-focal-px: a camera "
+                "calibration's, or the 35 mm-equivalent focal length × the photo's diagonal "
+                "in px / 43.27) or stand at the nominal distance",
             )
     width_mm = panel.width / panel.dpi * 25.4
     low, high = POSE_DISTANCE_RANGE
@@ -399,6 +407,8 @@ def _check_told_viewpoint(
     viewpoint: Viewpoint,
     nominal_mm: float | None,
     focal_px: float | None,
+    focal_sigma_px: float = 0.0,
+    lens_mm: float | None = None,
 ) -> None:
     """Refuse a told camera position that the markers' pose clearly contradicts (4σ).
 
@@ -410,7 +420,8 @@ def _check_told_viewpoint(
     told_distance = viewpoint.distance_mm or nominal
     pose = estimate_pose(
         location, image_size, manifest.board, panel.width, panel.height, panel.dpi,
-        told_distance, focal_px=focal_px, assumed_distance_sigma=0.0,
+        told_distance, focal_px=focal_px, focal_sigma_px=focal_sigma_px,
+        lens_focal_mm=lens_mm, focal_35mm_prior_mm=None,
     )  # fmt: skip
     sx, sy, sd = pose.sigma_mm
     # The offsets the pose measures are directions: scale them to the told distance.
@@ -444,13 +455,19 @@ def _position_covariance(
     plane: LensPlane,
     manifest: PatternManifest,
     nominal_mm: float | None,
+    used: Viewpoint,
 ) -> NDArray[np.float64]:
     """Covariance of ``(P, Q, c)`` from the spread of the camera's position, ``(3, 3)``.
 
-    Each bootstrap position moves the seen phase ``(s0, sx, sy)`` by the difference to
-    the sample mean; equation (1) of the module docstring maps that onto the lens::
+    Each bootstrap position moves the seen phase ``(s0, sx, sy)``; equation (1) of the
+    module docstring maps that onto the lens::
 
         ΔP = W·Δs_x,   ΔQ = −H·Δs_y,   Δc = −Δs₀ + ΔP·(½ + o_x)/W + ΔQ·(1 − (½ + o_y)/H)
+
+    A measured position's samples spread about their mean. A distance the photo cannot
+    show (``pose.focal_source == "nominal distance"``) was solved for at ``used``, and
+    its samples (the distances a plausible camera implies) are not centred on it: their
+    mean square about ``used`` is the honest spread.
     """
     profile = manifest.profile
     panel = profile.panel
@@ -458,18 +475,23 @@ def _position_covariance(
     o_x, o_y = mean_subpixel_offset(manifest.params)
     cone = profile.viewing.view_cone
 
-    def seen(x: float, y: float, d: float) -> tuple[float, float, float]:
-        moved = Viewpoint((float(x), float(y)), float(d))
+    def seen(moved: Viewpoint) -> tuple[float, float, float]:
         return seen_phase_coefficients(
             plane, width, height, panel.dpi, cone, moved, nominal_mm=nominal_mm
         )
 
-    coefficients = np.array([seen(*sample) for sample in pose.samples])
-    delta = coefficients - coefficients.mean(axis=0)
+    coefficients = np.array(
+        [seen(Viewpoint((float(x), float(y)), float(d))) for x, y, d in pose.samples]
+    )
+    if pose.focal_source == "nominal distance":
+        delta = coefficients - np.array(seen(used))
+    else:
+        delta = coefficients - coefficients.mean(axis=0)
     dp = width * delta[:, 1]
     dq = -height * delta[:, 2]
     dc = -delta[:, 0] + dp * (0.5 + o_x) / width + dq * (1 - (0.5 + o_y) / height)
-    return np.cov(np.stack([dp, dq, dc]), ddof=1)
+    stacked = np.stack([dp, dq, dc])
+    return stacked @ stacked.T / max(len(dp) - 1, 1)
 
 
 def _plane_from_fringe(
@@ -781,6 +803,8 @@ def solve_lens(
     viewpoint: Viewpoint | None = None,
     nominal_mm: float | None = None,
     camera_focal_px: float | None = None,
+    camera_focal_sigma_px: float = 0.0,
+    camera_lens_mm: float | None = None,
     settings: SolveSettings | None = None,
     strict: bool = True,
 ) -> CalibrationResult:
@@ -807,7 +831,13 @@ def solve_lens(
     camera_focal_px
         The camera's focal length, camera px (EXIF, a camera calibration), for the pose;
         None fits it from the board's perspective, or, when the photo cannot tell it
-        (a face-on panel), takes the distance as nominal.
+        (a face-on panel), takes the distance as nominal and spreads the uncertainty
+        over every distance a camera of 13–120 mm-equivalent focal length allows.
+    camera_focal_sigma_px
+        1σ of ``camera_focal_px`` (EXIF's whole-mm rounding, :mod:`calibration.exif_focal`).
+    camera_lens_mm
+        The lens's real focal length, mm, when ``camera_focal_px`` is focused at infinity
+        (EXIF): the focus on the panel is allowed for (:func:`calibration.pose.estimate_pose`).
     settings
         Thresholds (:class:`SolveSettings`).
     strict
@@ -844,13 +874,14 @@ def solve_lens(
     )  # fmt: skip
     pose: PoseEstimate | None = None
     source = "told"
+    focal = (camera_focal_px, camera_focal_sigma_px, camera_lens_mm)
     if viewpoint is not None:
         h, w = captures["markers"].shape[:2]
-        _check_told_viewpoint(manifest, location, (w, h), viewpoint, nominal_mm, camera_focal_px)
+        _check_told_viewpoint(manifest, location, (w, h), viewpoint, nominal_mm, *focal)
     else:
         h, w = captures["markers"].shape[:2]
         viewpoint, source, pose = _viewpoint_from_markers(
-            manifest, location, (w, h), nominal_mm, camera_focal_px
+            manifest, location, (w, h), nominal_mm, *focal
         )
         _check_viewpoint(assumed, manifest, viewpoint, nominal_mm)
     xs, ys = panel_grid(params.width, params.height, 4.0, 0.02 * min(params.width, params.height))
@@ -903,7 +934,7 @@ def solve_lens(
     position_sd: dict[str, float] = {}
     if pose is not None:  # the camera's position, from the markers, is uncertain too
         position = _position_covariance(
-            pose, LensPlane(theta[0], theta[1], theta[2]), manifest, nominal_mm
+            pose, LensPlane(theta[0], theta[1], theta[2]), manifest, nominal_mm, viewpoint
         )
         covariance[:3, :3] += position
         position_sd = _uncertainty(theta, position, manifest)

@@ -42,6 +42,7 @@ Public API
 - :func:`edge_distance` ``(coefficients, width, height) -> lens periods``
 - :func:`edge_margin` ``(plane, width) -> lens periods``
 - :func:`offset_limit_mm` ``(plane, panel, view_cone, viewpoint, ...) -> mm``
+- :func:`distance_tolerance_mm` ``(plane, profile, pitch_target) -> mm``
 
 References
 ----------
@@ -52,11 +53,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from calibration.phase import LensPlane
 
 __all__ = [
     "Viewpoint",
+    "distance_tolerance_mm",
     "edge_distance",
     "edge_margin",
     "gap_px",
@@ -209,3 +212,26 @@ def offset_limit_mm(
     while mm < 10_000.0 and distance_at(mm + step) >= margin:
         mm += step
     return mm
+
+
+def distance_tolerance_mm(plane: LensPlane, profile: Any, pitch_target: float = 1e-5) -> float:
+    """How well (mm) the camera's distance must be known for the pitch's target.
+
+    A distance ``D`` taken for the nominal ``D₀`` moves the solved pitch by
+    ``ΔP/P = g·(1/D − 1/D₀) ≈ (g/D₀)·ΔD/D₀`` (equation (1)'s ramp), so
+    ``ΔD = pitch_target·D₀²/g`` (``g`` and ``D₀`` in the same unit). About 2 mm for a
+    Portrait at 401 mm.
+
+    Parameters
+    ----------
+    plane
+        The lens (its frequency sets the gap, equation (2)).
+    profile
+        The panel's :class:`~lfd.profiles.DisplayProfile` (size, DPI, view cone).
+    pitch_target
+        Relative pitch error allowed.
+    """
+    panel = profile.panel
+    nominal = nominal_distance_mm(panel.width, panel.height, panel.dpi)
+    gap_mm = gap_px(plane, panel.width, profile.viewing.view_cone) * MM_PER_INCH / panel.dpi
+    return pitch_target * nominal**2 / gap_mm

@@ -42,10 +42,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from lfd.cli.options import FiniteFloat
+
+if TYPE_CHECKING:
+    from calibration.exif_focal import ExifFocal
+    from calibration.viewpoint import Viewpoint
 
 __all__ = ["calibrate"]
 
@@ -105,6 +110,31 @@ __all__ = ["calibrate"]
     show_default=True,
     help="Live: seconds per frame on screen (0-60).",
 )
+@click.option(
+    "--camera-offset",
+    "live_offset",
+    nargs=2,
+    type=FiniteFloat(-1e4, 1e4),
+    default=None,
+    metavar="X Y",
+    help="Live: the camera's measured offset from the panel's normal, mm (within ±1e4).",
+)
+@click.option(
+    "--camera-distance",
+    "live_distance",
+    type=FiniteFloat(0, 1e5, min_open=True),
+    default=None,
+    metavar="MM",
+    help="Live: the camera's measured distance, mm (default: from the markers' pose).",
+)
+@click.option(
+    "--camera-focal-px",
+    "live_focal_px",
+    type=FiniteFloat(1, 1e6),
+    default=None,
+    metavar="PX",
+    help="Live: the camera's focal length, camera px (a simulated camera knows its own).",
+)
 @click.option("--sim-set", "sim_camera", multiple=True, metavar="KEY=VALUE")
 @click.option("--sim-optic", "sim_optics", multiple=True, metavar="KEY=VALUE")
 @click.pass_context
@@ -124,6 +154,9 @@ def calibrate(
     cube_file: Path | None,
     live_report: Path | None,
     settle: float,
+    live_offset: tuple[float, float] | None,
+    live_distance: float | None,
+    live_focal_px: float | None,
     sim_camera: tuple[str, ...],
     sim_optics: tuple[str, ...],
 ) -> None:
@@ -132,7 +165,15 @@ def calibrate(
     With --camera: the live calibration (show, photograph, solve, store). Otherwise run
     one of the commands below on pattern and capture folders.
     """
-    live_given = camera_source is not None or profile_name is not None or out_file or store
+    live_given = (
+        camera_source is not None
+        or profile_name is not None
+        or out_file
+        or store
+        or live_offset is not None
+        or live_distance is not None
+        or live_focal_px is not None
+    )
     if ctx.invoked_subcommand is not None:
         if live_given:
             raise click.UsageError(
@@ -150,6 +191,7 @@ def calibrate(
     _live(
         camera_source, profile_name, out_file, store, serial, display, no_window, passes, tone,
         tone_levels, live_curve, cube_file, live_report, settle, sim_camera, sim_optics,
+        _told_viewpoint(live_offset, live_distance), live_focal_px,
     )  # fmt: skip
 
 
@@ -177,6 +219,8 @@ def _live(
     settle: float,
     sim_camera: tuple[str, ...],
     sim_optics: tuple[str, ...],
+    viewpoint: Viewpoint | None,
+    focal_px: float | None,
 ) -> None:
     """The live path (:func:`calibration.live.calibrate_live`)."""
     from calibration.live import (
@@ -202,9 +246,18 @@ def _live(
         from calibration.transfer import check_curve
 
         check_curve(curve)
-    settings = LiveSettings(passes=passes, tone=tone, tone_levels=tone_levels, camera_curve=curve)
     camera = open_camera(camera_source, sim_camera=sim_camera, sim_optics=sim_optics)
     simulated = isinstance(camera, SimulatedCamera)
+    if focal_px is None and simulated:  # a simulated camera knows its own lens
+        focal_px = camera.focal_px
+    settings = LiveSettings(
+        passes=passes,
+        tone=tone,
+        tone_levels=tone_levels,
+        camera_curve=curve,
+        viewpoint=viewpoint,
+        camera_focal_px=focal_px,
+    )
     if no_window and not simulated:
         camera.release()
         raise InputError("--no-window works with a simulated camera only: a real camera "
@@ -253,10 +306,14 @@ def _live(
     finally:
         camera.release()
     new = result.profile
+    lens_result = result.passes[-1].result
+    uncertain = lens_result.uncertain_reason() is not None
     if out_file is not None:
         save_profile_file(new, out_file)
         click.echo(f"wrote {out_file}")
-    if store:
+    if store and uncertain:
+        click.echo(f"not stored: the lens is uncertain (below); {serial} keeps its profile")
+    elif store:
         path = ProfileStore().save(new)
         click.echo(f"stored {new.identity.serial} in {path}")
     if cube_file is not None and new.colour is not None:
@@ -278,6 +335,11 @@ def _live(
             + ("passes" if v.passed else "FAILS")
             + " DisplayCAL's criteria (mean ≤ 1.0, max ≤ 3)"
         )
+    _exit_if_uncertain(
+        lens_result,
+        profile,
+        "nothing stored" if out_file is None else f"{out_file} is written for a next pass",
+    )
 
 
 @calibrate.command("patterns")
@@ -445,30 +507,34 @@ def solve_command(
     """
     _check_outputs([out_file, report_file], [profile_name, patterns_dir, captures_dir])
     from calibration.solve import solve_lens_from_folders
-    from calibration.viewpoint import Viewpoint
     from lfd.errors import InputError
     from lfd.profiles import resolve_profile, save_profile_file
     from lfd.profiles.io import atomic_write_text
 
     profile = resolve_profile(profile_name)
-    viewpoint = (
-        None
-        if camera_offset is None and camera_distance is None
-        else Viewpoint(
-            offset_mm=tuple(camera_offset) if camera_offset else (0.0, 0.0),  # type: ignore[arg-type]
-            distance_mm=camera_distance,
-        )
-    )
-    focal_source = "given"
+    viewpoint = _told_viewpoint(camera_offset, camera_distance)
+    focal_source, focal_sigma_px, lens_mm = "given", 0.0, None
     if camera_focal_px is None:
-        camera_focal_px = _exif_focal_px(captures_dir)
-        focal_source = "EXIF"
+        exif = _exif_focal(captures_dir)
+        if exif is not None and exif.lens_mm is None:
+            focal_source = (
+                f"EXIF's {exif.focal_35mm:g} mm equivalent not used: without the lens's "
+                "FocalLength its focus on the panel cannot be allowed for"
+            )
+        elif exif is not None:
+            camera_focal_px, focal_sigma_px, lens_mm = exif.focal_px, exif.sigma_px, exif.lens_mm
+            focal_source = (
+                f"EXIF: {exif.focal_35mm:g} mm equivalent ± 0.5, lens {lens_mm:g} mm, focused "
+                "on the panel"
+            )
     manifest, result = solve_lens_from_folders(
         patterns_dir,
         captures_dir,
         camera_curve=camera_curve,
         viewpoint=viewpoint,
         camera_focal_px=camera_focal_px,
+        camera_focal_sigma_px=focal_sigma_px,
+        camera_lens_mm=lens_mm,
     )
     if manifest.profile.panel != profile.panel:
         raise InputError(
@@ -492,8 +558,10 @@ def solve_command(
     if result.viewpoint_sigma_mm is not None:
         where += " (1σ " + ", ".join(f"{v:.2g}" for v in result.viewpoint_sigma_mm) + " mm)"
     focal_note = (
-        f"; focal length {camera_focal_px:.0f} px ({focal_source})"
+        f"; focal length {camera_focal_px:.0f} px at infinity ({focal_source})"
         if camera_focal_px is not None
+        else f"; no focal length ({focal_source})"
+        if focal_source != "given"
         else "; no focal length (give --camera-focal-px for the distance)"
     )
     click.echo(f"camera {where}, {result.viewpoint_source}{focal_note}")
@@ -511,6 +579,7 @@ def solve_command(
         if not s.used:
             click.echo(f"  set {s.name} not used: {s.note}")
     click.echo(f"wrote {out_file}")
+    _exit_if_uncertain(result, manifest.profile, f"{out_file} is written for a next pass")
 
 
 # --------------------------------------------------------------------------- tone
@@ -725,11 +794,54 @@ def tone_verify_command(
         raise click.exceptions.Exit(1)
 
 
-def _exif_focal_px(captures_dir: Path) -> float | None:
-    """The focal length (camera px) recorded in the markers photo's EXIF, or None."""
-    from calibration.exif_focal import focal_px_from_exif
+def _told_viewpoint(offset: tuple[float, float] | None, distance: float | None) -> Viewpoint | None:
+    """The camera position given on the command line, or None (measured from the markers)."""
+    if offset is None and distance is None:
+        return None
+    from calibration.viewpoint import Viewpoint
+
+    return Viewpoint(
+        offset_mm=(float(offset[0]), float(offset[1])) if offset else (0.0, 0.0),
+        distance_mm=distance,
+    )
+
+
+def _exit_if_uncertain(result, profile, written: str) -> None:  # type: ignore[no-untyped-def]
+    """One line on stderr and exit 1 when the lens misses a target at 1σ (it says why).
+
+    A result the solver cannot vouch for is never reported with exit 0 (issue 12 §4).
+    """
+    reason = result.uncertain_reason()
+    if reason is None:
+        return
+    if "distance is unknown" in reason:
+        from calibration.viewpoint import distance_tolerance_mm
+
+        tolerance = distance_tolerance_mm(result.estimate.plane, profile)
+        remedy = (
+            "give the camera's focal length (--camera-focal-px PX from a camera "
+            "calibration, or photos whose EXIF records the 35 mm-equivalent focal length) "
+            f"or the distance measured to ±{tolerance:.1g} mm (--camera-distance MM)"
+        )
+    elif "position from the markers" in reason:
+        remedy = (
+            "tell where the camera stood (--camera-offset X Y, --camera-distance MM) or "
+            "photograph with the panel larger in the frame"
+        )
+    else:
+        remedy = (
+            "photograph again with more light and a still camera, or make patterns from "
+            "this result and solve again"
+        )
+    click.echo(f"lfd: uncertain: {reason}; {remedy} ({written})", err=True)
+    raise click.exceptions.Exit(1)
+
+
+def _exif_focal(captures_dir: Path) -> ExifFocal | None:
+    """The focal length recorded in the markers photo's EXIF, or None."""
+    from calibration.exif_focal import exif_focal
 
     for path in sorted(captures_dir.glob("markers.*")):
         if path.is_file():
-            return focal_px_from_exif(path)
+            return exif_focal(path)
     return None

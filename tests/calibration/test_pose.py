@@ -20,10 +20,12 @@ from calibration.camera import (
     camera_homography,
     principal_point,
 )
+from calibration.exif_focal import FRAME_35MM_DIAGONAL_MM
 from calibration.markers import locate_panel
 from calibration.patterns import design_patterns, render_pattern
 from calibration.phase import LensPlane
 from calibration.pose import (
+    FOCAL_35MM_PRIOR_MM,
     camera_centre_mm,
     estimate_pose,
     fit_focal_px,
@@ -99,12 +101,31 @@ def test_pose_from_a_simulated_photo_is_within_its_spread(
     assert pose.viewpoint.distance_mm == pytest.approx(360.0, abs=4 * sd)
     assert pose.viewpoint.offset_mm[0] == pytest.approx(10.0, abs=4 * sx)
     assert pose.viewpoint.offset_mm[1] == pytest.approx(-5.0, abs=4 * sy)
-    # Without the focal length a face-on photo cannot show the distance: nominal, with the
-    # assumed 12 % spread of 1/D (the trusted range, 0.75–1.25 × nominal, within 3σ).
+    # Focused on the panel, a lens of 20 mm (EXIF's FocalLength) has its image further
+    # back than at infinity, where EXIF's 35 mm equivalent is given (the thin lens:
+    # v = f·u/(u − f)): allowed for, the distance comes out as with the pinhole's focal
+    # length; ignored, 5.6 % short, far beyond its spread.
+    at_infinity = focal * (1 - 20.0 / pose.viewpoint.distance_mm)
+    focused = estimate_pose(
+        location, (800, 600), manifest.board, 640, 480, panel.dpi, 400.0,
+        focal_px=at_infinity, lens_focal_mm=20.0,
+    )  # fmt: skip
+    assert focused.viewpoint.distance_mm == pytest.approx(pose.viewpoint.distance_mm, rel=1e-4)
+    unfocused = estimate_pose(
+        location, (800, 600), manifest.board, 640, 480, panel.dpi, 400.0, focal_px=at_infinity
+    )
+    assert abs(unfocused.viewpoint.distance_mm - 360.0) > 4 * unfocused.sigma_mm[2] + 10
+    # Without the focal length a face-on photo cannot show the distance: nominal, and the
+    # samples span every distance a 13–120 mm-equivalent camera would have stood at to
+    # take this photo (D = 400 mm · f₃₅ / the f₃₅ that puts it at 400 mm).
     untold = estimate_pose(location, (800, 600), manifest.board, 640, 480, panel.dpi, 400.0)
     assert untold.focal_source == "nominal distance"
     assert untold.viewpoint.distance_mm == pytest.approx(400.0)
-    assert untold.sigma_mm[2] == pytest.approx(0.12 * 400.0, rel=0.15)
+    nominal_35 = untold.focal_px * FRAME_35MM_DIAGONAL_MM / math.hypot(800, 600)
+    low, high = FOCAL_35MM_PRIOR_MM
+    distances = untold.samples[:, 2]
+    assert distances.min() == pytest.approx(400.0 * low / nominal_35, rel=0.05)
+    assert distances.max() == pytest.approx(400.0 * high / nominal_35, rel=0.05)
 
 
 def test_confirming_a_good_calibration(small_true: DisplayProfile) -> None:
@@ -122,6 +143,39 @@ def test_confirming_a_good_calibration(small_true: DisplayProfile) -> None:
     assert abs(pitch) <= 1e-5 and abs(angle) <= 1e-3 and abs(center) <= 5e-3
     assert result.viewpoint_source == "pose (distance assumed nominal), nominal"
     assert result.viewpoint.is_nominal
+
+
+@pytest.mark.parametrize("distance", [250.0, 400.0])
+def test_face_on_without_a_focal_length_is_uncertain_never_wrong(
+    distance: float, small_template: DisplayProfile, small_true: DisplayProfile
+) -> None:
+    # Issue 12 §4: face-on, 250 mm for a nominal 400, no focal length: the photos are
+    # those of 400 mm with a longer lens, and the solve assumed 400 mm with a σ (12 % in
+    # 1/D) that did not cover it: pitch 5e-4 off at σ 1e-4, centre 0.047 at σ 0.055,
+    # claimed with exit 0. Now the σ spans every distance a plausible camera allows.
+    camera = CameraConfig(width=800, height=600, distance_mm=distance)
+    manifest = design_patterns(small_template)
+    frames = simulate_frames(manifest, small_true, camera, PanelOptics())
+    result = solve_lens(manifest, frames)
+    assert result.viewpoint_source.startswith("pose (distance assumed nominal)")
+    pitch, angle, center = _errors(result, small_true)
+    sd = result.uncertainty
+    assert abs(pitch) * small_true.lens.pitch <= 3 * sd["pitch"]
+    assert abs(center) <= 3 * sd["center"] and abs(angle) <= 3 * sd["angle_degrees"]
+    # It does not claim the targets, and says why (the CLI exits 1 on this).
+    over = result.over_targets()
+    assert {"pitch", "center"} <= set(over)
+    assert over["pitch"][0] > 1e-4  # relative σ, 10× the target or more
+    assert "distance is unknown" in (result.uncertain_reason() or "")
+    assert "uncertain: " in (result.to_profile(small_template).provenance.notes or "")
+    if distance == 250.0:
+        assert abs(pitch) > 1e-4 and abs(center) > 0.02  # the effect is real
+        # With the focal length the distance is measured, and outside the trusted range.
+        focal = camera_focal_px(camera, 640, 480, small_true.panel.dpi)
+        with pytest.raises(CalibrationError, match="stood 250 mm away"):
+            solve_lens(manifest, frames, camera_focal_px=focal)
+    else:  # the nominal camera is right, and still cannot tell it is
+        assert abs(pitch) <= 1e-5 and abs(center) <= 5e-3
 
 
 @pytest.fixture(scope="module")
