@@ -68,8 +68,16 @@ class StereoDepth:
     notes: tuple[str, ...]
 
 
-def stereo_depth(pair: StereoPair) -> StereoDepth:
+def stereo_depth(pair: StereoPair, *, match_side: int | None = None) -> StereoDepth:
     """Both eyes' disparities (pixels per baseline, larger = nearer) and notes.
+
+    Parameters
+    ----------
+    pair
+        The two eyes.
+    match_side
+        Longest side the matcher works at, pixels (default
+        :data:`conversion.stereo.disparity.MATCH_SIDE`): a conversion passes its view size.
 
     Raises
     ------
@@ -79,11 +87,12 @@ def stereo_depth(pair: StereoPair) -> StereoDepth:
     import numpy as np
 
     from conversion.inputs import depth_from_array
-    from conversion.stereo.disparity import stereo_disparity
+    from conversion.stereo.disparity import MATCH_SIDE, stereo_disparity
     from conversion.stereo.rectify import check_rectification
 
     report = check_rectification(pair.left, pair.right)
-    disparity = stereo_disparity(pair.left, report.right, report.disparity_range)
+    side = MATCH_SIDE if match_side is None else match_side
+    disparity = stereo_disparity(pair.left, report.right, report.disparity_range, match_side=side)
     unknown = float(np.mean(~np.isfinite(disparity.left))) * 100
     notes = (
         f"depth: stereo disparity of {pair.source}",

@@ -83,6 +83,7 @@ def stereo_disparity(
     wls_lambda: float = 500.0,
     wls_sigma: float = 1.5,
     dense: bool = False,
+    match_side: int = MATCH_SIDE,
 ) -> StereoDisparity:
     """Disparity maps of a rectified pair.
 
@@ -101,6 +102,10 @@ def stereo_disparity(
         Keep the WLS filter's edge-aware fill where the left-right check fails. Default
         False (those pixels NaN, filled later from the background side): measured on
         Middlebury Baby1/Dolls, pixels off by > 1 px 14 %/32 % against 24 %/35 % dense.
+    match_side
+        Longest side the matcher works at, pixels (default :data:`MATCH_SIDE`); the
+        converter passes its view size, as finer disparity is resampled away there
+        (the matcher's cost grows with the cube of the side: pixels times search range).
 
     Returns
     -------
@@ -114,7 +119,7 @@ def stereo_disparity(
     import cv2
 
     height, width = left.shape[:2]
-    scale = min(1.0, MATCH_SIDE / max(height, width))
+    scale = min(1.0, match_side / max(height, width))
     size = (max(1, round(width * scale)), max(1, round(height * scale)))
     small_l = cv2.resize(left, size, interpolation=cv2.INTER_AREA) if scale < 1 else left
     small_r = cv2.resize(right, size, interpolation=cv2.INTER_AREA) if scale < 1 else right

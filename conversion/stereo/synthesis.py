@@ -104,26 +104,20 @@ def combine_eyes(
         bool, the nearer eye's disocclusions filled from the other eye; ``(N, H, W)``
         bool, pixels neither eye saw.
     """
-    views = left_views.copy()
-    other = np.zeros_like(left_holes)
-    for index, position in enumerate(np.asarray(positions, dtype=np.float64)):
-        left_gap, right_gap = left_holes[index], right_holes[index]
-        right_view = right_views[index]
-        if position <= 0.5:
-            fill = left_gap & ~right_gap
-            np.copyto(views[index], right_view, where=fill[:, :, None])
-        else:
-            fill = right_gap & ~left_gap
-            np.copyto(views[index], right_view, where=~right_gap[:, :, None])
-        if blend and 0.0 < position < 1.0:
-            both = ~left_gap & ~right_gap
-            weight_left = 1.0 - position
-            mixed = weight_left * left_views[index].astype(np.float32)
-            mixed += (1.0 - weight_left) * right_view.astype(np.float32)
-            mixed += 0.5
-            np.clip(mixed, 0, 255, out=mixed)
-            np.copyto(views[index], mixed.astype(np.uint8), where=both[:, :, None])
-        other[index] = fill
+    from conversion.stereo._kernels import combine_views
+
+    views = np.empty_like(left_views)
+    other = np.empty_like(left_holes)
+    combine_views(
+        np.ascontiguousarray(left_views),
+        np.ascontiguousarray(left_holes),
+        np.ascontiguousarray(right_views),
+        np.ascontiguousarray(right_holes),
+        np.ascontiguousarray(positions, dtype=np.float64),
+        bool(blend),
+        views,
+        other,
+    )
     return views, other, left_holes & right_holes
 
 

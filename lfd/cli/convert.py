@@ -86,6 +86,20 @@ def _title_card(
     return card.image, card.depth, [f"title card: {len(card.lines)} line(s) ({lines})"]
 
 
+def _stereo_match_side(profile_name: str) -> int:
+    """The matcher's working size for a conversion: the views' longest side, at least 640.
+
+    Finer disparity is resampled away at the view size, and the matcher's cost grows
+    with the cube of the side (pixels times search range): for a 1536x2048 pair to a
+    Portrait, 640 instead of 800 halves the matcher's time (measured), at 0.5 dB of the
+    middle view on Middlebury (``docs/benchmarks.md``).
+    """
+    from lfd.profiles import resolve_profile
+
+    preset = resolve_profile(profile_name).viewing.quilt
+    return max(640, preset.width // preset.columns, preset.height // preset.rows)
+
+
 def _check_outputs(
     input_path: Path | None,
     depth_path: Path | None,
@@ -331,7 +345,7 @@ def convert(
             check_not_input([out_path, preview_path, rgbd_path], [Path(stereo)])
 
         pair = load_stereo_pair(input_path, None if stereo == "pair" else stereo)
-        found = stereo_depth(pair)
+        found = stereo_depth(pair, match_side=_stereo_match_side(profile_name))
         depth, source_notes, other_eye = found.depth, list(found.notes), found.other_eye
         image = pair.left
     elif depth_path is None and not rgbd_input:

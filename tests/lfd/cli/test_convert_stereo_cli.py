@@ -14,6 +14,7 @@ from conversion.pipeline import convert
 from conversion.stereo import OtherEye, stereo_depth
 from conversion.stereo.pairs import StereoPair
 from lfd.cli import main
+from lfd.cli.convert import _stereo_match_side
 from tests.conversion.stereo.test_stereo import synthetic_pair
 
 
@@ -41,19 +42,23 @@ def test_convert_stereo_middlebury_fills_from_the_other_eye(
     middle = read_image(tmp_path / "views" / "view_04.png")
     # The same conversion with the pair's geometry but the left eye's pixels alone.
     left, right = read_image(scene / "view1.png"), read_image(scene / "view5.png")
-    found = stereo_depth(StereoPair(left, right, "Baby1"))
+    found = stereo_depth(
+        StereoPair(left, right, "Baby1"), match_side=_stereo_match_side("lkg-portrait")
+    )
     alone = convert(left, depth=found.depth, views=9,
                     other_eye=OtherEye(found.other_eye.image, found.other_eye.disparity, False))  # fmt: skip
     assert alone.stereo is not None and alone.stereo.positions[4] == pytest.approx(0.5)
     assert alone.stereo.positions[0] < 0.5 < alone.stereo.positions[-1]
     size = (middle.shape[1], middle.shape[0])
-    truth = portrait_tile(read_image(scene / "view3.png"), size, 0.5 * alone.stereo.focal_disparity)
-    inner = np.s_[:, 16:-16]  # the shifted reference's replicated border strip left out
+    shift = 0.5 * alone.stereo.focal_disparity
+    truth = portrait_tile(read_image(scene / "view3.png"), size, shift)
+    # The columns the shift moved in from beyond the reference's frame are left out.
+    inner = np.s_[:, int(np.ceil(abs(shift))) + 4 : -4]
     with_fill, without = (
         psnr(middle[inner], truth[inner]),
         psnr(alone.views[4][inner], truth[inner]),
     )
-    # Measured 35.6 dB against 32.8 dB: the right eye's real pixels, not an inpainted guess.
+    # Measured 35.5 dB against 32.4 dB: the right eye's real pixels, not an inpainted guess.
     assert with_fill > without + 1.5
     assert with_fill > 33.0
 
