@@ -641,7 +641,10 @@ class Player:
         )
         origin: float | None = None  # monotonic time of pts 0
         shown_from: float | None = None
-        last_shown = time.monotonic()
+        # The stall clock starts with the first wait for a frame, not here: opening the
+        # reader (probing every hardware decoder, FFmpeg's stream probe) took 20 s under
+        # heavy load (py-spy: ThreadedVideoReader._choose_hwaccel) and is not a stall.
+        last_shown: float | None = None
         pts_offset, previous_pts = 0.0, -1.0
         last_pts: float | None = None
         count = 0
@@ -650,6 +653,7 @@ class Player:
         try:
             for frame in frames_iter:
                 if frame is None:  # the decoder is late: keep the window alive meanwhile
+                    last_shown = time.monotonic() if last_shown is None else last_shown
                     if time.monotonic() - last_shown > STALL_S:
                         self._item_error = (
                             f"no frame decoded for {STALL_S:g} s (the decoder stalled)"

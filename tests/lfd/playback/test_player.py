@@ -135,6 +135,28 @@ def test_video_is_paced_by_timestamps(server: XvfbServer, tmp_path: Path) -> Non
     assert 15 < stats["fps"] < 40
 
 
+def test_a_loop_slower_than_the_video_shows_the_newest_frame_never_waiting_on_a_drop(
+    server: XvfbServer, tmp_path: Path
+) -> None:
+    frames = [noise(64, 48, seed, block=4) for seed in range(30)]
+    clip = write_video(tmp_path / "clip_qs4x3a0.75.mp4", frames, fps=25)
+
+    def slow_tick() -> None:  # a frame loop that manages ~8 frames a second
+        time.sleep(0.12)
+
+    with open_window() as window:
+        player = Player(window, small_profile(), interlacer="cpu")
+        result = player.play(open_media(clip, panel_size=PANEL_SIZE), on_tick=slow_tick)
+        player.release()
+    assert result.stop == "end" and result.error is None
+    assert result.frames_presented + result.frames_dropped == 30
+    assert result.frames_dropped >= 10  # late frames gave way to newer ones ...
+    assert result.last_pts_s == pytest.approx(29 / 25)  # ... and the last one was shown
+    # A drop never waits for the decoder: the loop goes from frame to frame at its own pace
+    # (dropping every late frame for 0.25 s after each shown one made it 0.37 s here).
+    assert player.stats.frame_ms_p50 < 250
+
+
 @pytest.mark.parametrize("interlacer", ["gpu", "cpu"])
 def test_crossfade_blends_into_the_next_item(
     server: XvfbServer, tmp_path: Path, interlacer: str

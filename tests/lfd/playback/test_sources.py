@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -142,3 +143,26 @@ def test_videos_are_probed(tmp_path: Path) -> None:
     sound_only = write_sound_only(tmp_path / "sound.mp4")
     with pytest.raises(InputError, match="no video stream"):
         open_media(sound_only, panel_size=PANEL_SIZE)
+
+
+def test_take_ready_returns_a_queued_frame_without_waiting(tmp_path: Path) -> None:
+    frames = [noise(64, 48, seed, block=4) for seed in range(6)]
+    clip = write_video(tmp_path / "clip_qs4x3a0.75.mp4", frames, fps=25)
+    with open_media(clip, panel_size=PANEL_SIZE) as source:
+        assert source.take_ready() is None  # no reader yet
+        stream = source.frames(output="planes")
+        first = next(stream)
+        while first is None:
+            first = next(stream)
+        taken = []
+        deadline = time.monotonic() + 20
+        while len(taken) < 5 and time.monotonic() < deadline:
+            frame = source.take_ready()
+            if frame is not None:
+                taken.append(frame)
+        assert [f.pts_s for f in taken] == pytest.approx([0.04, 0.08, 0.12, 0.16, 0.2])
+        assert taken[0].rgb is None and taken[0].video.planes is not None
+        started = time.monotonic()
+        assert source.take_ready() is None  # the stream has ended: no frame, no wait
+        assert time.monotonic() - started < 0.5
+        assert next(stream, "ended") == "ended"
