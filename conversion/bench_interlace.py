@@ -22,7 +22,8 @@ against the reference (max and mean absolute difference in code values, and the 
 of subpixels that differ); and, in the same process, the **floor**: the median time to
 copy the output's bytes between two pre-faulted buffers (:func:`numpy.copyto`), the
 least any interlacer that writes the image must spend (issue 12 §6: an earlier floor
-also copied the quilt, which no interlacer does). ``ratio = ms_per_frame / floor_ms``. Each result also records the
+also copied the quilt, which no interlacer does); the faster of a one-thread and a
+two-thread copy (``floor_threads`` says which), since the numba kernel uses every core. ``ratio = ms_per_frame / floor_ms``. Each result also records the
 1-minute load average when it was taken: other processes on the machine slow the
 parallel kernel first (it waits for its slowest thread).
 
@@ -42,6 +43,7 @@ from __future__ import annotations
 import functools
 import os
 import statistics
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
@@ -155,6 +157,7 @@ class BenchResult:
     filter: str
     ms_per_frame: float
     floor_ms: float
+    floor_threads: int
     ratio: float
     precompute_ms: float
     first_call_ms: float
@@ -186,23 +189,40 @@ def _significant(value: float, digits: int = 5) -> float:
     return float(f"{value:.{digits}g}")
 
 
-def _floor_ms(out: NDArray[Any], repeat: int) -> float:
-    """Median time to copy the output's bytes between two pre-faulted buffers.
+def _floor_ms(out: NDArray[Any], repeat: int) -> tuple[float, int]:
+    """Median time to copy the output's bytes between two pre-faulted buffers, and threads.
 
     The least any interlacer must spend: it writes every byte of the image once, and a
     copy also reads as many (the quilt's reads are served mostly from cache, since one
     output row touches one texel row per tile). Both buffers are written before timing
-    so that no page fault is counted.
+    so that no page fault is counted. The copy runs on one thread and on two (each
+    copying half; :func:`numpy.copyto` releases the GIL), and the faster is the floor,
+    since the numba kernel may use both cores too (issue 12 §6).
+
+    Returns
+    -------
+    tuple[float, int]
+        The floor in ms and the thread count (1 or 2) that gave it.
     """
     source, target = np.empty_like(out), np.empty_like(out)
     source.fill(1)
     target.fill(0)
+    halves = np.array_split(source.reshape(-1), 2), np.array_split(target.reshape(-1), 2)
 
     def copy() -> None:
         np.copyto(target, source)
 
+    def copy_two_threads() -> None:
+        helper = threading.Thread(target=np.copyto, args=(halves[1][1], halves[0][1]))
+        helper.start()
+        np.copyto(halves[1][0], halves[0][0])
+        helper.join()
+
     copy()
-    return _median_ms(copy, max(repeat, 5))
+    copy_two_threads()
+    samples = max(repeat, 5)
+    one, two = _median_ms(copy, samples), _median_ms(copy_two_threads, samples)
+    return (one, 1) if one <= two else (two, 2)
 
 
 def _threads() -> int:
@@ -281,7 +301,7 @@ def _measure_case(
 ) -> list[BenchResult]:
     params, layout = case.params, case.layout
     out = np.empty((params.height, params.width, 3), dtype=np.uint8)
-    floor = _floor_ms(out, repeat)
+    floor, floor_threads = _floor_ms(out, repeat)
     results = []
     for filter in filters:
         progress(f"{case.name} reference {filter}")
@@ -324,6 +344,7 @@ def _measure_case(
                     filter=filter,
                     ms_per_frame=_significant(ms),
                     floor_ms=_significant(floor),
+                    floor_threads=floor_threads,
                     ratio=_significant(ms / floor),
                     precompute_ms=round(precompute_ms, 1),
                     first_call_ms=round(first_call_ms, 1),

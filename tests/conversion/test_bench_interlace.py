@@ -58,6 +58,7 @@ def test_results_and_errors_on_a_tiny_case() -> None:
     for r in results:
         assert r.ratio == pytest.approx(r.ms_per_frame / r.floor_ms, rel=1e-2, abs=1e-3)
         assert (r.width, r.height, r.case) == (20, 14, "tiny")
+        assert r.floor_threads in (1, 2) and r.floor_ms > 0
         if r.method == "reference" or r.filter == "nearest":
             assert (r.max_abs_error, r.mismatch_fraction) == (0, 0.0)
         else:
@@ -87,6 +88,14 @@ def test_cli_json_lines_and_chart(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert lines, "no JSON lines"
     for line in lines:
-        assert {"case", "width", "height", "ms_per_frame", "floor_ms", "ratio"} <= set(line)
+        assert {
+            "case",
+            "width",
+            "height",
+            "ms_per_frame",
+            "floor_ms",
+            "floor_threads",
+            "ratio",
+        } <= set(line)
         assert line["case"] == "tiny" and line["filter"] == "nearest"
     assert chart.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
