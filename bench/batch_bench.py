@@ -208,6 +208,16 @@ def ray_run(
     return seconds, result.records
 
 
+def bytes_per_item(items: list[Path], records: list[dict[str, Any]]) -> dict[str, float]:
+    """Mean MB per item read and written (quilts, panels): the scaling model's ``b``."""
+    written: dict[str, float] = {"input": sum(p.stat().st_size for p in items) / 1e6}
+    for record in records:
+        for kind, path in record["outputs"].items():
+            name = kind.split(":")[0]
+            written[name] = written.get(name, 0.0) + Path(path).stat().st_size / 1e6
+    return {kind: value / len(items) for kind, value in written.items()}
+
+
 def where_time_goes(records: list[dict[str, Any]], wall_s: float) -> dict[str, float]:
     """Mean seconds per item: each stage of the worker, and Ray + driver (wall minus worker)."""
     stages: dict[str, float] = {}
@@ -398,6 +408,7 @@ def main(argv: list[str] | None = None) -> int:
                         )
                         if not same_outputs(work / "api", out, profiles):
                             raise SystemExit(f"{label}: outputs differ from the loop's")
+                sizes = bytes_per_item(items, records["Ray 1 worker, warm"])
             finally:
                 shutil.rmtree(work, ignore_errors=True)
             rates = {k: len(items) / v for k, v in seconds.items()}
@@ -407,7 +418,7 @@ def main(argv: list[str] | None = None) -> int:
             bound["single_thread_cpu_s_per_item"] = single_cpu
             results.append({"set": set_name, "profiles": count, "items": len(items),
                             "seconds": seconds, "rates": rates, "amdahl": bound,
-                            "ray1_stages_s": stages,
+                            "ray1_stages_s": stages, "mb_per_item": sizes,
                             "load": os.getloadavg()[0]})  # fmt: skip
             floor = rates["API loop (floor)"]
             print(
@@ -425,6 +436,7 @@ def main(argv: list[str] | None = None) -> int:
                 " of the bound)"
             )
             print(f"  one thread: {single_cpu:.3f} CPU-s per item (the scaling model's c)")
+            print("  MB per item: " + ", ".join(f"{k} {v:.2f}" for k, v in sizes.items()))
             overhead = seconds["Ray 1 worker, warm"] / floor_s - 1
             print(f"  Ray 1 worker, warm: {overhead:+.1%} against the loop; per item, ms:")
             print("    " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in stages.items()))
