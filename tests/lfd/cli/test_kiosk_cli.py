@@ -132,6 +132,20 @@ def test_install_service_writes_the_unit_and_says_how_to_start_it(tmp_path: Path
     )
 
 
+def test_gpu_goes_into_the_service_unit_and_cpu_with_gpu_is_refused(tmp_path: Path) -> None:
+    playlist = tmp_path / "show"
+    playlist.mkdir()
+    env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "config"), "DISPLAY": ":7"}
+    result = run_lfd("kiosk", str(playlist), "--gpu", "--install-service", env=env)
+    assert result.returncode == 0, result.stderr
+    unit = tmp_path / "config" / "systemd" / "user" / "lfd-kiosk.service"
+    exec_start = next(line for line in unit.read_text().splitlines() if "ExecStart=" in line)
+    assert shlex.split(exec_start[len("ExecStart=") :])[4:] == [str(playlist), "--gpu"]
+    assert_one_line_error(
+        run_lfd("kiosk", str(playlist), "--gpu", "--cpu", env=env), "either --cpu or --gpu"
+    )
+
+
 def test_a_folder_runs_through_the_cli_and_exits_0_after_seconds(
     server: XvfbServer, tmp_path: Path
 ) -> None:
