@@ -16,15 +16,22 @@ Methods (:data:`INPAINT_METHODS`, one module each, imported only when used):
 - ``"diffusion"``: :mod:`conversion.inpaint.diffusion`, a mask-guided diffusers
   inpainting pipeline with local weights (diffusers and torch load only there).
 
-Every method module exposes ``inpaint(request: InpaintRequest, **options) -> views``.
-:func:`inpaint` is the one dispatcher: it validates the name, turns a missing module or
-library into :class:`~lfd.errors.BackendUnavailableError`, and **enforces the mask**:
-pixels outside a view's hole mask are always the rendered pixels, whatever the method
-returns.
+- ``"continuation"``: :mod:`conversion.inpaint.continuation`, ``layered`` with wide
+  background holes filled by the background's own horizontal repeat (real pixels from
+  both sides of the object, seam-corrected), and the picture and the layer continued
+  beyond the frame edge (a foreground the frame cuts keeps covering the background).
+
+Every method module exposes ``inpaint(request: InpaintRequest, **options) -> views``
+(or an :class:`ExtendedFill`). :func:`inpaint` is the one dispatcher: it validates the
+name, turns a missing module or library into
+:class:`~lfd.errors.BackendUnavailableError`, and **enforces the mask**: pixels outside
+a view's hole mask are always the rendered pixels, whatever the method returns, except
+the pixels an :class:`ExtendedFill` reports as covered by the picture continued beyond
+the frame edge.
 
 Public API
 ----------
-- :class:`InpaintRequest`
+- :class:`InpaintRequest`, :class:`ExtendedFill`
 - :data:`INPAINT_METHODS`, :data:`DEFAULT_INPAINT`
 - :func:`inpaint` ``(request, method="layered", **options) -> NDArray``
 - :func:`method_available` ``(name) -> bool``
@@ -46,7 +53,14 @@ if TYPE_CHECKING:
 
     from conversion.render import RenderedViews
 
-__all__ = ["DEFAULT_INPAINT", "INPAINT_METHODS", "InpaintRequest", "inpaint", "method_available"]
+__all__ = [
+    "DEFAULT_INPAINT",
+    "INPAINT_METHODS",
+    "ExtendedFill",
+    "InpaintRequest",
+    "inpaint",
+    "method_available",
+]
 
 #: Method name -> (module, function, libraries it needs, install hint).
 INPAINT_METHODS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
@@ -61,6 +75,7 @@ INPAINT_METHODS: dict[str, tuple[str, str, tuple[str, ...], str]] = {
         "pip install 'lfd[ml]' diffusers",
     ),
     "exemplar": ("conversion.inpaint.exemplar", "inpaint", (), ""),
+    "continuation": ("conversion.inpaint.continuation", "inpaint", (), ""),
 }
 
 #: The default method: consistent across views, CPU-only, no weights.
@@ -94,6 +109,24 @@ class InpaintRequest:
     rendered: RenderedViews
     gap: float
     render_method: str = "splat"
+
+
+@dataclass(frozen=True, slots=True)
+class ExtendedFill:
+    """A fill that also continued the picture beyond the frame's left and right edges.
+
+    Attributes
+    ----------
+    views
+        ``(N, H, W, C)`` filled views.
+    covered
+        ``(N, H, W)`` bool: pixels outside the holes where a foreground cut by the frame
+        edge, continued, lies in front of what the plain render showed (the background
+        seen past the cut): the dispatcher takes these from ``views`` too.
+    """
+
+    views: NDArray[Any]
+    covered: NDArray[np.bool_]
 
 
 def _load(name: str) -> Callable[..., Any]:
@@ -141,7 +174,8 @@ def inpaint(request: InpaintRequest, method: str = DEFAULT_INPAINT, **options: A
     Returns
     -------
     NDArray[np.uint8]
-        ``(N, H, W, 3)``: the rendered views, with only their hole pixels changed.
+        ``(N, H, W, 3)``: the rendered views, with only their hole pixels changed (and,
+        for an :class:`ExtendedFill`, the pixels it reports as covered).
 
     Raises
     ------
@@ -154,12 +188,21 @@ def inpaint(request: InpaintRequest, method: str = DEFAULT_INPAINT, **options: A
 
     function = _load(method)
     views = request.rendered.views
-    filled = np.asarray(function(request, **options))
+    result = function(request, **options)
+    holes = request.rendered.holes
+    if isinstance(result, ExtendedFill):
+        if np.shape(result.covered) != holes.shape:
+            raise InputError(
+                f"inpaint method {method!r} returned a covered mask of shape "
+                f"{np.shape(result.covered)}, expected {holes.shape}"
+            )
+        holes = holes | np.asarray(result.covered, dtype=np.bool_)
+        result = result.views
+    filled = np.asarray(result)
     if filled.shape != views.shape:
         raise InputError(
             f"inpaint method {method!r} returned shape {filled.shape}, expected {views.shape}"
         )
-    holes = request.rendered.holes
     out = views.copy()
     out[holes] = filled.astype(views.dtype, copy=False)[holes]
     return out
