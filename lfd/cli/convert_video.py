@@ -123,7 +123,7 @@ def _progress_printer() -> Any:
 )
 @click.option(
     "--depth-model",
-    type=click.Choice(["auto", "heuristic", "depth-anything-v2"]),
+    type=click.Choice(["auto", "heuristic", "depth-anything-v2", "video-depth-anything-small"]),
     default="heuristic",
     show_default=True,
 )
