@@ -48,7 +48,8 @@ by the ratio, as the official inference does; the prediction is resized back bil
 
 Public API
 ----------
-- :data:`BACKEND`, :data:`ENV_VAR`, :data:`WINDOW`, :data:`OVERLAP`, :data:`KEY_MAPPING`
+- :data:`BACKEND`, :data:`ENV_VAR`, :data:`WINDOW`, :data:`OVERLAP`, :data:`INPUT_SIZE`,
+  :data:`KEY_MAPPING`
 - :class:`VideoDepthAnythingConfig`, :func:`build_model` ``(config) -> torch.nn.Module``
 - :func:`official_to_lfd_key`, :func:`lfd_to_official_key`
 - :func:`convert_checkpoint` ``(pth, out_dir=None) -> Path``
@@ -103,6 +104,7 @@ if TYPE_CHECKING:
 __all__ = [
     "BACKEND",
     "ENV_VAR",
+    "INPUT_SIZE",
     "KEY_MAPPING",
     "OVERLAP",
     "WINDOW",
@@ -139,6 +141,9 @@ embedding has 32 entries)."""
 
 OVERLAP = 10
 """Frames shared by consecutive windows (the official ``OVERLAP``)."""
+
+INPUT_SIZE = 518
+"""Default short side of the network input, pixels (the official default)."""
 
 _PATCH = 14
 _MAX_CHECKPOINT_BYTES = 4 << 30  # the Large checkpoint is ~1.5 GB; Small ~110 MB
@@ -1030,7 +1035,8 @@ class VideoDepthStream:
     device
         torch device string.
     input_size
-        Short side of the network input, pixels (518; a multiple of 14 after rounding).
+        Short side of the network input, pixels (None: :data:`INPUT_SIZE`, 518; a multiple
+        of 14 after rounding).
     window, overlap
         Frames per window (at most 32) and shared by consecutive windows.
     pad
@@ -1053,13 +1059,14 @@ class VideoDepthStream:
         *,
         model: str | os.PathLike[str] | None = None,
         device: str = "cpu",
-        input_size: int = 518,
+        input_size: int | None = None,
         window: int = WINDOW,
         overlap: int = OVERLAP,
         pad: bool = True,
         run_window: Any = None,
     ) -> None:
         _checked_window_options(window, overlap)
+        input_size = INPUT_SIZE if input_size is None else input_size
         if isinstance(input_size, bool) or not isinstance(input_size, int) or input_size < _PATCH:
             raise InputError(
                 f"input_size must be an integer >= {_PATCH} pixels, not {input_size!r}"
@@ -1187,7 +1194,7 @@ def estimate_window(
     *,
     model: str | os.PathLike[str] | None = None,
     device: str = "cpu",
-    input_size: int = 518,
+    input_size: int | None = None,
     window: int = WINDOW,
     overlap: int = OVERLAP,
 ) -> list[DepthEstimate]:
@@ -1242,7 +1249,7 @@ def estimate(
     *,
     model: str | os.PathLike[str] | None = None,
     device: str = "cpu",
-    input_size: int = 518,
+    input_size: int | None = None,
 ) -> DepthEstimate:
     """Registry hook for a still picture: a one-frame window (not padded).
 
