@@ -283,8 +283,10 @@ def _properties(root: ElementTree.Element, namespace: str) -> dict[str, str]:
     return found
 
 
-def _decode_depth_image(data: bytes, path: str, what: str) -> NDArray[np.float32]:
-    """A PNG/JPEG depth image as codes normalised to ``[0, 1]``, ``(H, W)``."""
+def _decode_depth_image(
+    data: bytes, path: str, what: str
+) -> NDArray[np.uint8] | NDArray[np.uint16]:
+    """A PNG/JPEG depth image's codes (its first channel), ``(H, W)`` uint8 or uint16."""
     import cv2
 
     from conversion.imageio import MAX_DECODE_PIXELS, declared_image_size
@@ -297,11 +299,21 @@ def _decode_depth_image(data: bytes, path: str, what: str) -> NDArray[np.float32
         raise InputError(f"the embedded {what} is corrupt or truncated", path=path)
     if decoded.ndim == 3:
         decoded = decoded[:, :, 0]
-    return decoded.astype(np.float32) / np.float32(np.iinfo(decoded.dtype).max)
+    return decoded
+
+
+def _unit_table(codes: NDArray[np.uint8] | NDArray[np.uint16]) -> NDArray[np.float32]:
+    """``code / max`` for every possible code of the map's type, ``(256,)`` or ``(65536,)``.
+
+    A map of codes becomes values by one table look-up, ``table[codes]``, instead of
+    arithmetic on every pixel (a 1536x2048 GDepth map: 3 passes over 3 M floats saved).
+    """
+    maximum = np.iinfo(codes.dtype).max
+    return np.arange(maximum + 1, dtype=np.float32) / np.float32(maximum)
 
 
 def _range_depth(
-    unit: NDArray[np.float32], fields: dict[str, str], path: str, label: str
+    codes: NDArray[np.uint8] | NDArray[np.uint16], fields: dict[str, str], path: str, label: str
 ) -> DepthMap:
     """GDepth / Dynamic Depth range codes -> a DepthMap (``inverse`` 1/d or ``metric`` d)."""
     form = fields.get("Format", "RangeInverse")
@@ -311,17 +323,20 @@ def _range_depth(
         raise InputError(f"{label}: Near/Far are not numbers", path=path) from None
     if not (np.isfinite(near) and np.isfinite(far) and 0 < near < far):
         raise InputError(f"{label}: needs 0 < Near < Far, got {near!r}, {far!r}", path=path)
-    height, width = unit.shape
+    height, width = codes.shape
+    unit = _unit_table(codes)
     if form == "RangeInverse":
-        values = 1.0 / near - unit * (1.0 / near - 1.0 / far)
+        table = 1.0 / near - unit * (1.0 / near - 1.0 / far)
         kind = "inverse"
     elif form == "RangeLinear":
-        values = near + unit * (far - near)
+        table = near + unit * (far - near)
         kind = "metric"
     else:
         raise InputError(f"{label}: unknown depth format {form!r}", path=path)
     source = f"embedded {label} {form} (near {near:.4g}, far {far:.4g}), {width}x{height}"
-    return depth_from_array(values.astype(np.float32), kind, source=source)
+    values = table.astype(np.float32)[codes]
+    # Finite and positive for every code (0 < near < far): no value is unknown.
+    return DepthMap(values, kind, np.ones(codes.shape, np.bool_), source)
 
 
 def _gdepth(fields: dict[str, str], path: str) -> DepthMap:
@@ -329,8 +344,8 @@ def _gdepth(fields: dict[str, str], path: str) -> DepthMap:
         payload = base64.b64decode(fields["Data"], validate=False)
     except (binascii.Error, ValueError):
         raise InputError("GDepth:Data is not valid base64", path=path) from None
-    unit = _decode_depth_image(payload, path, "GDepth depth map")
-    return _range_depth(unit, fields, path, "GDepth")
+    codes = _decode_depth_image(payload, path, "GDepth depth map")
+    return _range_depth(codes, fields, path, "GDepth")
 
 
 def _dynamic_depth(root: ElementTree.Element, data: bytes, path: str) -> DepthMap | None:
@@ -360,8 +375,8 @@ def _dynamic_depth(root: ElementTree.Element, data: bytes, path: str) -> DepthMa
     for item, length in zip(items[1:], lengths, strict=True):
         chosen = item.get("DataURI") == uri if uri else item.get("Semantic") == "Depth"
         if chosen and item.get("Mime", "").startswith("image/"):
-            unit = _decode_depth_image(data[position : position + length], path, "depth item")
-            return _range_depth(unit, depth_fields, path, "Dynamic Depth")
+            codes = _decode_depth_image(data[position : position + length], path, "depth item")
+            return _range_depth(codes, depth_fields, path, "Dynamic Depth")
         position += length
     return None
 
@@ -388,7 +403,8 @@ def _mpf_depth(data: bytes, path: str) -> DepthMap | None:
         if b"matte" in head.lower() or b"gainmap" in head.lower():
             continue
         if b"depthData" in head or b"apdi" in head or b"disparity" in head.lower():
-            unit = _decode_depth_image(frame, path, "MPF disparity image")
+            codes = _decode_depth_image(frame, path, "MPF disparity image")
+            unit = _unit_table(codes)[codes]
             return depth_from_array(
                 unit,
                 "inverse",
@@ -449,6 +465,57 @@ def read_embedded_depth(path: str | os.PathLike[str]) -> DepthMap | None:
     return _mpf_depth(data, file)
 
 
+def _may_carry_depth(path: Path) -> bool:
+    """Whether a JPEG names depth data (Google XMP, Apple depth) anywhere: a quick scan.
+
+    Only then is the photo decoded at once, beside the depth reader; a photo without
+    such names is left to the caller's ordinary reader (no decode is wasted).
+    """
+    from lfd.files import read_regular_file
+
+    try:
+        data = read_regular_file(path)
+    except (InputError, OSError):
+        return False
+    return b"ns.google.com/photos" in data or b"depthData" in data or b"apdi" in data
+
+
+def _decode_for_refinement(path: Path) -> NDArray[np.uint8]:
+    """A JPEG decoded at a reduced scale (libjpeg's DCT scaling: 1/2, 1/4, 1/8) no smaller
+    than the refinement's working size and resized to it, ``(h, w, 3)`` uint8 RGB (in
+    full, unresized, where no reduction fits).
+
+    Decoding a 12 MP photo at 1/2 costs about a third of the full decode, and the pixels
+    dropped are the ones the working size (:func:`conversion.depth.guided.working_shape`)
+    would average away. Orientation is ignored as :func:`conversion.inputs.load_picture`
+    ignores it, so photo and depth stay aligned.
+    """
+    import cv2
+
+    from conversion.depth.guided import MAX_REFINE_SIDE, working_shape
+    from conversion.imageio import MAX_DECODE_PIXELS, declared_image_size
+    from conversion.inputs import load_picture
+    from lfd.files import read_regular_file
+
+    data = read_regular_file(path)
+    size = declared_image_size(data)
+    if size is None or not 0 < size[0] * size[1] <= MAX_DECODE_PIXELS:
+        return load_picture(path)  # which says what is wrong, in one line
+    longest = max(size)
+    flags = {8: cv2.IMREAD_REDUCED_COLOR_8, 4: cv2.IMREAD_REDUCED_COLOR_4,
+             2: cv2.IMREAD_REDUCED_COLOR_2}  # fmt: skip
+    factor = next((f for f in flags if longest / f >= MAX_REFINE_SIDE), None)
+    if factor is None:
+        return load_picture(path)
+    decoded = cv2.imdecode(np.frombuffer(data, np.uint8),
+                           flags[factor] | cv2.IMREAD_IGNORE_ORIENTATION)  # fmt: skip
+    if decoded is None or decoded.ndim != 3:
+        return load_picture(path)
+    height, width = working_shape(size[1], size[0])
+    small = cv2.resize(decoded, (width, height), interpolation=cv2.INTER_AREA)
+    return cv2.cvtColor(small, cv2.COLOR_BGR2RGB)
+
+
 def picture_with_embedded_depth(
     path: str | os.PathLike[str], *, use_depth: bool = True
 ) -> tuple[NDArray[np.uint8] | None, DepthMap | None, list[str]]:
@@ -490,18 +557,30 @@ def picture_with_embedded_depth(
     heif = is_heif(head)
     if not heif and head[:2] != b"\xff\xd8":
         return None, None, []
-    picture = read_heif_picture(file) if heif else None
     if not use_depth:
-        return picture, None, []
-    try:
-        depth = read_embedded_depth(file)
-    except InputError as error:
-        # The photo itself may be fine: say how to go on without its depth.
-        problem = getattr(error, "problem", None) or str(error)
-        raise InputError(f"{problem} (--no-embedded-depth ignores it)", path=str(file)) from None
+        return (read_heif_picture(file) if heif else None), None, []
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        # The depth is read (XMP parsed, its image decoded) while the photo decodes: the
+        # decoders release the GIL, so on 2 cores the depth costs little beyond the photo.
+        pending = pool.submit(read_embedded_depth, file)
+        picture: NDArray[np.uint8] | None = None
+        if heif:
+            picture = read_heif_picture(file)
+        elif _may_carry_depth(file):
+            picture = _decode_for_refinement(file)
+        try:
+            depth = pending.result()
+        except InputError as error:
+            # The photo itself may be fine: say how to go on without its depth.
+            problem = getattr(error, "problem", None) or str(error)
+            raise InputError(
+                f"{problem} (--no-embedded-depth ignores it)", path=str(file)
+            ) from None
     if depth is None:
         note = f"{file.name} carries no depth image: depth from the depth model" if heif else ""
-        return picture, None, [note] if note else []
+        return (picture if heif else None), None, [note] if note else []
     if picture is None:
         picture = load_picture(file)
     values = depth.values if depth.kind != "metric" else 1.0 / depth.values

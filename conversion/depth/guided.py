@@ -17,12 +17,14 @@ estimate), keeping edges sharp.
 Public API
 ----------
 - :func:`refine_depth` ``(values, guide, *, shape=None, radius=None, eps=1e-4) -> NDArray``
+- :func:`guided_filter_colour` ``(guide, source, radius, eps, *, subsample=1)``: the
+  colour-guide filter, at full size or subsampled
 - :data:`MAX_REFINE_SIDE`
 
 References
 ----------
-K. He, J. Sun, X. Tang, "Guided Image Filtering", IEEE TPAMI 35(6), 2013 (eq. 5-8).
-OpenCV contrib ``cv2.ximgproc.guidedFilter``.
+K. He, J. Sun, X. Tang, "Guided Image Filtering", IEEE TPAMI 35(6), 2013 (eq. 5-8,
+19-21). OpenCV contrib ``cv2.ximgproc.guidedFilter``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from numpy.typing import NDArray
 
 from lfd.errors import InputError
 
-__all__ = ["MAX_REFINE_SIDE", "refine_depth"]
+__all__ = ["MAX_REFINE_SIDE", "guided_filter_colour", "guided_filter_reference", "refine_depth"]
 
 #: Longest side of the working resolution, pixels: the Portrait renders 420x560 tiles,
 #: so refining a 12 MP photo at full size would cost time for nothing (1024: 0.17 s for
@@ -69,6 +71,61 @@ def guided_filter_reference(
     return (_box(a, radius) * guide + _box(b, radius)).astype(np.float32)
 
 
+def guided_filter_colour(
+    guide: NDArray[np.uint8],
+    source: NDArray[np.float32],
+    radius: int,
+    eps: float,
+    *,
+    subsample: int = 1,
+) -> NDArray[np.float32]:
+    """The colour-guide guided filter (He et al. 2013 eq. 19-21), optionally subsampled.
+
+    With ``subsample = s > 1`` the filter runs on the guide and source shrunk by ``s``
+    (area averaging) with radius ``max(1, round(r/s))`` and its output is upsampled
+    bilinearly: about ``1/s²`` of the cost (a 768x1024 guide: 0.06 s to 0.01 s,
+    measured under load). The refinement snaps depth edges at the full size afterwards
+    (:func:`refine_depth`), so what the coarser filter loses is sub-pixel at the views'
+    size (the Portrait's 560 px tiles are about half of the 1024 px working size).
+
+    Parameters
+    ----------
+    guide
+        ``(H, W, 3)`` uint8 colour.
+    source
+        ``(H, W)`` float32.
+    radius
+        Window radius, pixels of the full size.
+    eps
+        Regularisation for a guide in ``[0, 1]``.
+    subsample
+        Shrink factor (1 = the filter at full size).
+
+    Returns
+    -------
+    NDArray[np.float32]
+        ``(H, W)``.
+    """
+    import cv2
+
+    height, width = source.shape
+    small_guide, small_source, window = guide, source, radius
+    if subsample > 1:
+        size = (max(1, round(width / subsample)), max(1, round(height / subsample)))
+        small_guide = cv2.resize(guide, size, interpolation=cv2.INTER_AREA)
+        small_source = cv2.resize(source, size, interpolation=cv2.INTER_AREA)
+        window = max(1, round(radius / subsample))
+    try:
+        # OpenCV takes eps in the guide's units squared (0..255).
+        out = cv2.ximgproc.guidedFilter(small_guide, small_source, window, eps * 255.0**2)
+    except AttributeError:  # OpenCV without contrib: the grey-guide reference
+        grey = cv2.cvtColor(small_guide, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
+        out = guided_filter_reference(grey, small_source.astype(np.float32), window, eps)
+    if subsample > 1:
+        out = cv2.resize(out, (width, height), interpolation=cv2.INTER_LINEAR)
+    return np.asarray(out, dtype=np.float32)
+
+
 def refine_depth(
     values: NDArray[np.floating],
     guide: NDArray[np.uint8],
@@ -77,6 +134,7 @@ def refine_depth(
     radius: int | None = None,
     eps: float = 1e-4,
     snap: bool = True,
+    subsample: int | None = None,
 ) -> NDArray[np.float32]:
     """Upsample a depth map to a colour guide and move its edges onto the guide's edges.
 
@@ -99,6 +157,10 @@ def refine_depth(
     snap
         Replace each value in a band around depth edges by the nearer of its window's
         minimum and maximum of the *coarse* upsampled depth: edges stay sharp.
+    subsample
+        Run the guided filter at ``1/subsample`` of the size
+        (:func:`guided_filter_colour`); default 2 for outputs whose short side is at
+        least 256 px, else 1.
 
     Returns
     -------
@@ -130,22 +192,24 @@ def refine_depth(
         raise InputError("the depth map has no known value")
     low, high = float(depth[known].min()), float(depth[known].max())
     span = high - low if high > low else 1.0
-    unit = np.where(known, (depth - low) / span, 0.0).astype(np.float32)
-    if not known.all():
+    all_known = bool(known.all())
+    if all_known:
+        # Resampling and the affine normalisation commute: resample first, so the
+        # arithmetic runs at the output size (a 1536x2048 GDepth map: a quarter).
+        coarse = cv2.resize(depth, (width, height), interpolation=cv2.INTER_LINEAR)
+        coarse = ((coarse - np.float32(low)) * np.float32(1.0 / span)).astype(np.float32)
+    else:
+        unit = np.where(known, (depth - low) / span, 0.0).astype(np.float32)
         # Unknown cells take the mean of known neighbours (normalised convolution).
         weight = cv2.blur(known.astype(np.float32), (5, 5))
         unit = np.where(known, unit, cv2.blur(unit, (5, 5)) / np.maximum(weight, 1e-6))
-    coarse = cv2.resize(unit, (width, height), interpolation=cv2.INTER_LINEAR)
+        coarse = cv2.resize(unit, (width, height), interpolation=cv2.INTER_LINEAR)
     interpolation = cv2.INTER_AREA if picture.shape[1] > width else cv2.INTER_LINEAR
     colour = cv2.resize(picture, (width, height), interpolation=interpolation)
     factor = max(height / depth.shape[0], width / depth.shape[1])
     window = radius if radius is not None else max(2, int(np.ceil(2.0 * factor)))
-    grey = cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
-    try:
-        # OpenCV takes eps in the guide's units squared (0..255).
-        refined = cv2.ximgproc.guidedFilter(colour, coarse, window, eps * 255.0**2)
-    except AttributeError:  # OpenCV without contrib: the grey-guide reference
-        refined = guided_filter_reference(grey, coarse, window, eps)
+    shrink = subsample if subsample is not None else (2 if min(height, width) >= 256 else 1)
+    refined = guided_filter_colour(colour, coarse, window, eps, subsample=shrink)
     if snap:
         size = 2 * window + 1
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
@@ -160,7 +224,7 @@ def refine_depth(
         # removes such islands and keeps edges (medians preserve step edges).
         refined = np.where(edge, cv2.medianBlur(refined.astype(np.float32), 5), refined)
     out = (low + np.clip(refined, 0.0, 1.0) * span).astype(np.float32)
-    if not known.all():
+    if not all_known:
         unknown = cv2.resize((~known).astype(np.uint8), (width, height),
                              interpolation=cv2.INTER_NEAREST).astype(bool)  # fmt: skip
         out[unknown] = np.nan
