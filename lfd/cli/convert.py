@@ -17,6 +17,8 @@ See :func:`conversion.pipeline.convert`.
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -31,11 +33,42 @@ from lfd.cli.options import FiniteFloat
 __all__ = ["convert", "progress_display"]
 
 DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
-DEPTH_MODEL_NAMES: tuple[str, ...] = ("auto", "heuristic", "depth-anything-v2")
-INPAINT_NAMES: tuple[str, ...] = ("none", "telea", "ns", "layered", "diffusion", "exemplar")
+DEPTH_MODEL_NAMES: tuple[str, ...] = (
+    "auto",
+    "heuristic",
+    "depth-anything-v2",
+    "video-depth-anything-small",
+)
+INPAINT_NAMES: tuple[str, ...] = (
+    "none",
+    "telea",
+    "ns",
+    "layered",
+    "diffusion",
+    "exemplar",
+    "continuation",
+)
 
 #: The progress display appears only for work that has already taken this long (s).
 PROGRESS_DELAY_S = 1.0
+
+#: Variables with which rich may treat a non-tty as a terminal (rich 13 ``Console.is_terminal``).
+RICH_TERMINAL_VARIABLES: tuple[str, ...] = ("FORCE_COLOR", "TTY_COMPATIBLE")
+
+
+def _stderr_may_be_a_terminal() -> bool:
+    """Whether rich could show a bar on stderr, decided without importing rich.
+
+    Importing rich costs 0.04 s of CPU in a cold ``lfd convert`` (issue 12 §6); when
+    stderr is no tty and none of :data:`RICH_TERMINAL_VARIABLES` is set, rich would
+    find no terminal either.
+    """
+    if any(name in os.environ for name in RICH_TERMINAL_VARIABLES):
+        return True
+    try:
+        return sys.stderr is not None and sys.stderr.isatty()
+    except ValueError:  # a closed stderr
+        return False
 
 
 @contextlib.contextmanager
@@ -44,6 +77,9 @@ def progress_display(delay_s: float = PROGRESS_DELAY_S) -> Iterator[Any]:
 
     Yields a ``progress(stage, fraction)`` callback; on a non-terminal it does nothing.
     """
+    if not _stderr_may_be_a_terminal():
+        yield lambda stage, fraction: None
+        return
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 

@@ -82,3 +82,18 @@ def test_convert_stereo_sbs_is_the_two_files(
     assert all(m.mean() / 255 < 0.05 for m in masks)
     assert all((v.sum(axis=2) > 0).mean() > 0.9 for v in views)
     assert "filled from the right eye's pixels" in capsys.readouterr().err
+
+
+def test_progress_display_skips_rich_without_a_terminal(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lfd.cli import convert as convert_cli
+
+    for name in convert_cli.RICH_TERMINAL_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    assert not convert_cli._stderr_may_be_a_terminal()  # pytest captures stderr: no tty
+    with convert_cli.progress_display() as progress:
+        progress("render", 0.5)  # a no-op, and no bar
+    assert capsys.readouterr().err == ""
+    monkeypatch.setenv("FORCE_COLOR", "1")
+    assert convert_cli._stderr_may_be_a_terminal()
