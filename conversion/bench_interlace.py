@@ -17,7 +17,10 @@ What is measured
 For each case, method (``reference``, ``numpy`` gather fallback, ``numba`` kernel) and
 filter (``nearest``, ``linear``): the median time per frame over ``repeat`` frames
 after one warm-up frame, with the one-time plan build (``precompute_ms``) and the first
-call (``first_call_ms``: numba compile or cache load) reported separately; the error
+call (``first_call_ms``: numba compile or cache load) reported separately (for numba
+nearest the plan's index table, which its second frame builds, is in ``precompute_ms``,
+and ``single_frame_ms`` is the kernel a plan's first frame runs, the one a single
+picture gets); the error
 against the reference (max and mean absolute difference in code values, and the share
 of subpixels that differ); and, in the same process, the **floor**: the median time to
 copy the output's bytes between two pre-faulted buffers (:func:`numpy.copyto`), the
@@ -53,7 +56,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from conversion.interlace.fast import interlace_fast, numba_available, plan_for
+from conversion.interlace.fast import (
+    InterlacePlan,
+    index_table,
+    interlace_fast,
+    numba_available,
+    plan_for,
+)
 from conversion.interlace.reference import interlace_reference
 from conversion.quilt import QuiltLayout
 from lfd.errors import BackendUnavailableError
@@ -156,6 +165,7 @@ class BenchResult:
     method: str
     filter: str
     ms_per_frame: float
+    single_frame_ms: float
     floor_ms: float
     floor_threads: int
     ratio: float
@@ -223,6 +233,24 @@ def _floor_ms(out: NDArray[Any], repeat: int) -> tuple[float, int]:
     samples = max(repeat, 5)
     one, two = _median_ms(copy, samples), _median_ms(copy_two_threads, samples)
     return (one, 1) if one <= two else (two, 2)
+
+
+def _single_frame_ms(
+    plan: InterlacePlan, quilt: NDArray[np.uint8], out: NDArray[np.uint8], repeat: int
+) -> float | None:
+    """Median ms of the kernel a plan's *first* frame runs (numba nearest: the offset tables).
+
+    From the second frame on, :func:`~conversion.interlace.fast.interlace_fast` gathers
+    through the plan's index table (``ms_per_frame``); a single picture only ever runs
+    this path. None for other methods and filters (both paths are the same).
+    """
+    if plan.backend != "numba" or plan.filter != "nearest":
+        return None
+    from conversion.interlace import _kernels
+
+    flat = quilt.reshape(-1)
+    tables = (plan.views, plan.row_offsets, plan.column_offsets, plan.view_offsets)
+    return _median_ms(lambda: _kernels.gather_nearest(flat, *tables, out), repeat)
 
 
 def _threads() -> int:
@@ -319,12 +347,15 @@ def _measure_case(
                 count = max(1, min(repeat, reference_repeat))
                 precompute_ms, first_call_ms = 0.0, reference_first_ms
                 ms = first_call_ms if count == 1 else _median_ms(reference_frame, count)
+                single_ms = ms
                 np.copyto(out, reference)
             else:
                 progress(f"{case.name} {method} {filter}")
                 plan_for.cache_clear()
+                index_table.cache_clear()
                 start = time.perf_counter()
-                plan_for(params, layout, filter, method)
+                plan = plan_for(params, layout, filter, method)
+                index_table(plan)  # built by a plan's second frame (numba nearest only)
                 precompute_ms = (time.perf_counter() - start) * 1e3
                 frame = functools.partial(
                     interlace_fast, quilt, params, layout, filter=filter, out=out, backend=method
@@ -332,8 +363,11 @@ def _measure_case(
                 start = time.perf_counter()
                 frame()  # warm-up: numba compiles or loads its cache here
                 first_call_ms = (time.perf_counter() - start) * 1e3
+                single = _single_frame_ms(plan, quilt, out, repeat)
+                frame()  # a second warm-up: the index-table kernel loads here
                 count = repeat
                 ms = _median_ms(frame, repeat)
+                single_ms = ms if single is None else single
             difference = np.abs(out.astype(np.int32) - reference.astype(np.int32))
             results.append(
                 BenchResult(
@@ -343,6 +377,7 @@ def _measure_case(
                     method=method,
                     filter=filter,
                     ms_per_frame=_significant(ms),
+                    single_frame_ms=_significant(single_ms),
                     floor_ms=_significant(floor),
                     floor_threads=floor_threads,
                     ratio=_significant(ms / floor),

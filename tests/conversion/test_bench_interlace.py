@@ -59,6 +59,10 @@ def test_results_and_errors_on_a_tiny_case() -> None:
         assert r.ratio == pytest.approx(r.ms_per_frame / r.floor_ms, rel=1e-2, abs=1e-3)
         assert (r.width, r.height, r.case) == (20, 14, "tiny")
         assert r.floor_threads in (1, 2) and r.floor_ms > 0
+        if r.method != "numba" or r.filter != "nearest":
+            assert r.single_frame_ms == r.ms_per_frame  # one path only
+        else:
+            assert r.single_frame_ms > 0
         if r.method == "reference" or r.filter == "nearest":
             assert (r.max_abs_error, r.mismatch_fraction) == (0, 0.0)
         else:

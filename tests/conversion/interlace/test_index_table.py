@@ -1,0 +1,131 @@
+"""The index-table path of the fast interlacer (a plan's second frame on) against the reference."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conversion.bench_interlace import lens_parameters
+from conversion.interlace import fast
+from conversion.interlace.reference import interlace_reference
+from conversion.quilt import QuiltLayout
+from lfd.profiles.render import RenderParameters
+
+pytestmark = pytest.mark.skipif(not fast.numba_available(), reason="numba is not installed")
+
+
+@st.composite
+def cases(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout, np.ndarray]:
+    """Random lenses (Gen3 cells included), panels 7–48 px, any quilt layout, uint8/uint16."""
+    params = lens_parameters(
+        pitch=draw(st.floats(0.0, 120.0)),
+        slope=draw(st.floats(0.3, 12.0)) * draw(st.sampled_from([-1, 1])),
+        center=draw(st.floats(-3.0, 3.0)),
+        dpi=draw(st.floats(5.0, 400.0)),
+        width=draw(st.integers(7, 48)),
+        height=draw(st.integers(7, 48)),
+        inv_view=draw(st.booleans()),
+        flip_image_x=draw(st.booleans()),
+        flip_subp=draw(st.booleans()),
+    )
+    mode = draw(st.integers(0, 4))
+    if mode:
+        offset = st.floats(-0.6, 0.6, allow_subnormal=False)
+        cells = tuple(tuple(draw(offset) for _ in range(6)) for _ in range(draw(st.integers(1, 4))))
+        params = dataclasses.replace(params, cell_pattern_mode=mode, cells=cells)
+    columns, rows = draw(st.integers(1, 8)), draw(st.integers(1, 8))
+    layout = QuiltLayout(
+        columns,
+        rows,
+        draw(st.integers(columns, columns * 12 + 7)),
+        draw(st.integers(rows, rows * 12 + 7)),
+    )
+    dtype = draw(st.sampled_from([np.uint8, np.uint16]))
+    quilt = np.random.default_rng(draw(st.integers(0, 2**32 - 1))).integers(
+        0, np.iinfo(dtype).max + 1, (layout.height, layout.width, 3), dtype=dtype
+    )
+    return params, layout, quilt
+
+
+class _Counting:
+    """Counts the calls of a kernel and forwards them."""
+
+    def __init__(self, kernel: Any) -> None:
+        self.kernel, self.calls = kernel, 0
+
+    def __call__(self, *args: Any) -> None:
+        self.calls += 1
+        self.kernel(*args)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=cases())
+def test_every_frame_of_a_plan_equals_the_reference(case) -> None:
+    params, layout, quilt = case
+    fast.plan_for.cache_clear()
+    reference = interlace_reference(quilt, params, layout)
+    kernels = fast._numba_kernels()
+    indexed = _Counting(kernels.gather_indexed)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(kernels, "gather_indexed", indexed)
+        frames = [interlace_fast_numba(quilt, params, layout) for _ in range(3)]
+    # Frame 1 through the offset tables, frames 2 and 3 through the plan's index table.
+    assert indexed.calls == 2
+    for frame in frames:
+        np.testing.assert_array_equal(frame, reference)
+
+
+def interlace_fast_numba(quilt: np.ndarray, params: RenderParameters, layout: QuiltLayout):
+    return fast.interlace_fast(quilt, params, layout, filter="nearest", backend="numba")
+
+
+@settings(max_examples=25, deadline=None)
+@given(case=cases())
+def test_the_index_table_is_the_plans_address_of_every_subpixel(case) -> None:
+    params, layout, _ = case
+    plan = fast.plan_for(params, layout, "nearest", "numba")
+    index = fast.index_table(plan)
+    assert index is not None and index.dtype == np.uint32 and not index.flags.writeable
+    # Written out plainly: the texel of subpixel (y, x, o) in the C-contiguous quilt.
+    y, x, o = np.indices(plan.views.shape)
+    expected = (
+        plan.row_offsets[y] + plan.column_offsets[x] + plan.view_offsets[plan.views] + o
+    ).reshape(index.shape)
+    np.testing.assert_array_equal(index, expected)
+    assert int(index.max()) < layout.height * layout.width * 3
+
+
+def test_an_index_past_uint32_keeps_the_offset_tables(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A quilt with more samples than uint32 indexes (here: a limit made small) never gets
+    # an index table; every frame is still the reference's.
+    params = lens_parameters(
+        pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
+    )
+    layout = QuiltLayout(4, 3, 40, 33)
+    quilt = np.random.default_rng(3).integers(0, 256, (33, 40, 3), dtype=np.uint8)
+    fast.plan_for.cache_clear()
+    fast.index_table.cache_clear()
+    monkeypatch.setattr(fast, "INDEX_LIMIT", 33 * 40 * 3 - 1)
+    kernels = fast._numba_kernels()
+    indexed = _Counting(kernels.gather_indexed)
+    monkeypatch.setattr(kernels, "gather_indexed", indexed)
+    reference = interlace_reference(quilt, params, layout)
+    for _ in range(3):
+        np.testing.assert_array_equal(interlace_fast_numba(quilt, params, layout), reference)
+    assert indexed.calls == 0
+    assert fast.index_table(fast.plan_for(params, layout, "nearest", "numba")) is None
+
+
+@pytest.mark.parametrize(("filter", "backend"), [("linear", "numba"), ("nearest", "numpy")])
+def test_only_numba_nearest_plans_have_an_index_table(filter: str, backend: str) -> None:
+    params = lens_parameters(
+        pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
+    )
+    assert (
+        fast.index_table(fast.plan_for(params, QuiltLayout(4, 3, 40, 33), filter, backend)) is None
+    )
