@@ -27,7 +27,9 @@ needs the runtime (NRT) symbols linked, which ``rtsys.initialize`` does. Measure
 2-core EPYC with ``time.process_time``: the first two kernel loads of a process took
 0.24 s of CPU, 0.07 s without the refresh. A cache miss compiles as before (numba's
 compiler refreshes the registries itself, ``CompilerBase.__init__``), and functions of
-other packages in the process load exactly as numba loads them.
+other packages in the process load exactly as numba loads them. The first call of one of
+lfd's kernels also skips numba's scan of the installed packages for numba extensions
+(``entrypoints.init_all``, 0.01 s): the kernels use none, and a compilation still runs it.
 
 Public API
 ----------
@@ -112,6 +114,19 @@ def lean_cache_loads() -> bool:
     load_overload._lfd_lean = True  # type: ignore[attr-defined]
     load_overload.__doc__ = numbas_load.__doc__
     Cache.load_overload = load_overload  # type: ignore[method-assign]
+
+    from numba.core.dispatcher import Dispatcher
+
+    numbas_hook = Dispatcher._compilation_chain_init_hook
+
+    def chain_init_hook(self: Any) -> None:
+        # The first call of every dispatcher scans the installed packages' entry points
+        # for numba extensions (0.01 s); lfd's kernels use none, and a compilation loads
+        # them anyway (CPUContext.load_additional_registries calls init_all).
+        if not _is_ours(getattr(self, "py_func", None)):
+            numbas_hook(self)
+
+    Dispatcher._compilation_chain_init_hook = chain_init_hook  # type: ignore[method-assign]
     return True
 
 

@@ -444,6 +444,16 @@ def write_chart(results: Sequence[BenchResult], path: str | os.PathLike[str]) ->
                 s=80,
                 label=f"{r.method} {r.filter}: {r.ms_per_frame:.1f} ms, max err {r.max_abs_error}",
             )
+            if r.single_frame_ms != r.ms_per_frame:
+                axis.scatter(
+                    r.single_frame_ms,
+                    r.mismatch_fraction * 100.0,
+                    marker=markers.get(r.method, "x"),
+                    facecolors="none",
+                    edgecolors=colours.get(r.filter, "grey"),
+                    s=80,
+                    label=f"{r.method} {r.filter}, a plan's first frame: {r.single_frame_ms:.1f} ms",
+                )
         axis.axvline(floor, color="black", linestyle=":", label=f"copy floor {floor:.1f} ms")
         axis.axvline(2.5 * floor, color="grey", linestyle="--", label="2.5 × floor (target)")
         axis.set_xscale("log")

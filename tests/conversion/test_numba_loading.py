@@ -73,10 +73,13 @@ offsets = np.zeros(1, np.int64)
 _kernels.gather_nearest(flat, np.zeros((1, 2, 3), np.uint8), offsets,
                         np.array([0, 3], np.int64), offsets, out)
 assert out.reshape(-1).tolist() == [0, 1, 2, 3, 4, 5], out
+from numba.core import entrypoints
 print('REFRESHED_AFTER_OURS:', {module!r} in sys.modules)
+print('EXTENSIONS_AFTER_OURS:', entrypoints._already_initialized)
 import foreign_kernel
 assert foreign_kernel.twice(np.arange(3.0)).tolist() == [0.0, 2.0, 4.0]
 print('REFRESHED_AFTER_FOREIGN:', {module!r} in sys.modules)
+print('EXTENSIONS_AFTER_FOREIGN:', entrypoints._already_initialized)
 import numba
 assert numba.njit(lambda a: a + 1)(1) == 2  # a compilation still works in the process
 """
@@ -92,7 +95,8 @@ def twice(a):
 
 def test_our_cached_kernels_load_without_the_registry_refresh(tmp_path: Path) -> None:
     # Second process: both kernels come from the cache. Ours loads without numba's
-    # registry refresh; a cached function of another package still gets numba's own load.
+    # registry refresh and extension scan; a cached function of another package still
+    # gets numba's own load.
     (tmp_path / "foreign_kernel.py").write_text(FOREIGN_KERNEL, encoding="utf-8")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
     code = LEAN_LOAD.format(module=REGISTRY_MODULE)
@@ -108,6 +112,9 @@ def test_our_cached_kernels_load_without_the_registry_refresh(tmp_path: Path) ->
         )
     assert "REFRESHED_AFTER_OURS: False" in result.stdout
     assert "REFRESHED_AFTER_FOREIGN: True" in result.stdout
+    # numba's scan for extensions: skipped for lfd's kernels, run for the foreign one.
+    assert "EXTENSIONS_AFTER_OURS: False" in result.stdout
+    assert "EXTENSIONS_AFTER_FOREIGN: True" in result.stdout
 
 
 def test_a_compilation_defers_the_blas_probe_and_keeps_numbas_check() -> None:
