@@ -377,6 +377,9 @@ class CalibrationResult:
                 f"{self.distortion.k2:.4f} over the photo's half-diagonal"
             )
         used = ", ".join(s.name for s in self.sets if s.used)
+        seen = self.viewpoint.distance_mm
+        distance = "the nominal distance" if seen is None else f"{seen:g} mm"
+        uncertain = self.uncertain_reason()
         provenance = Provenance(
             source="camera-calibration",
             nominal=False,
@@ -387,7 +390,7 @@ class CalibrationResult:
             ),
             origin=origin,
             notes=(
-                f"measured from {self.viewpoint.distance_mm or 'the nominal'} mm, offset "
+                f"measured from {distance}, offset "
                 f"{self.viewpoint.offset_mm} mm ({self.viewpoint_source}); uncertainties "
                 "are 1σ statistical, including the camera position's"
                 + (

@@ -154,6 +154,33 @@ def test_cli_failures_are_one_line(files, tmp_path: Path, capsys) -> None:  # ty
     assert status == 2 and "for the live path" in capsys.readouterr().err
 
 
+def test_live_uncertain_lens_exits_1_and_is_not_stored(  # type: ignore[no-untyped-def]
+    files, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    # Untold, the markers place the simulated camera (which knows its focal length) only
+    # to ±13 mm sideways on this 50-mm panel: the centre's σ misses its target (one pass
+    # from the template: the pitch's too). The
+    # profile is written to --out for a next pass, not stored as the unit's profile.
+    true, assumed = files
+    store, out = tmp_path / "store", tmp_path / "new.json"
+    monkeypatch.setenv("LFD_PROFILE_DIR", str(store))
+    status = main([
+        "calibrate", "--camera", f"sim:{true}", "--profile", str(assumed), "--no-window",
+        "--passes", "1", "--no-tone", "--out", str(out), "--store", "--serial", "LKG-SIM-7",
+        *SIM,
+    ])  # fmt: skip
+    printed = capsys.readouterr()
+    assert status == 1
+    last = printed.err.strip().splitlines()[-1]
+    assert last.startswith("lfd: uncertain: ") and "centre ± " in last, last
+    assert "(target 0.005)" in last
+    assert "position from the markers is uncertain" in last and "--camera-offset X Y" in last
+    assert "not stored: the lens is uncertain" in printed.out
+    notes = load_profile_file(out).provenance.notes or ""
+    assert "; uncertain: " in notes and "centre ± " in notes
+    assert ProfileStore(store).serials() == []
+
+
 # --------------------------------------------------------------------------- under Xvfb
 
 PANEL = VirtualMonitor("PANEL", 0, 0, 640, 480)
@@ -181,7 +208,8 @@ def test_live_end_to_end_through_the_window(
     run = subprocess.run(
         [sys.executable, "-m", "lfd", "calibrate", "--camera", f"sim:{true}", "--profile",
          str(assumed), "--out", str(out), "--store", "--serial", "LKG-SIM-7", "--settle", "0.05",
-         "--report", str(report), "--cube", str(tmp_path / "panel.cube"), *SIM],
+         "--report", str(report), "--cube", str(tmp_path / "panel.cube"),
+         "--camera-offset", "0", "0", *SIM],
         cwd=REPO_ROOT, env=_env(panel_screen, store), capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
