@@ -393,11 +393,7 @@ class CalibrationResult:
                 f"measured from {distance}, offset "
                 f"{self.viewpoint.offset_mm} mm ({self.viewpoint_source}); uncertainties "
                 "are 1σ statistical, including the camera position's"
-                + (
-                    ""
-                    if self.uncertain_reason() is None
-                    else f"; uncertain: {self.uncertain_reason()}"
-                )
+                + ("" if uncertain is None else f"; uncertain: {uncertain}")
             ),
             residuals=residuals,
             uncertainty=dict(self.uncertainty),
