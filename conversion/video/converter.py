@@ -216,7 +216,7 @@ class VideoConverter:
         self._open_stream = _windowed_backend(depth_model)
         self._depth_stream: Any = None
         self._awaiting: deque[_Arrival] = deque()
-        self._ready: list[ConvertedFrame] = []  # converted, not yet returned
+        self._depths: deque[Any] = deque()  # depths back from the backend, not yet settled
         if self._open_stream is not None:
             if estimate_every not in (None, 1):
                 self.warnings.append(
@@ -344,11 +344,15 @@ class VideoConverter:
             self._awaiting.append(arrival)
             if self._depth_stream is None:
                 self._depth_stream = self._open_stream(**self.depth_options)
-            self._settle_windowed(self._depth_stream.push(picture))
+            self._depths.extend(self._depth_stream.push(picture))
+            # One frame settles per push, as on the per-frame path, so at most one is
+            # emitted per push: its views are the only ones alive, and the range
+            # smoother's look-ahead buffer holds every frame still to be emitted.
+            if self._depths:
+                self._settle_next()
         else:
             self._settle(arrival, self._frame_depth(arrival))
-        ready, self._ready = self._ready, []
-        return ready
+        return self._drain()
 
     def _note(self, notes: tuple[str, ...]) -> None:
         for note in notes:
@@ -378,20 +382,21 @@ class VideoConverter:
         self._note(estimate.warnings)
         return to_inverse(estimate.values, estimate.kind)
 
-    def _settle_windowed(self, estimates: list[Any]) -> None:
-        """Give the oldest frames waiting for their window the depths that came back."""
+    def _settle_next(self) -> None:
+        """Give the oldest frame waiting for its window the depth that came back for it."""
         from conversion.video.temporal_depth import to_inverse
 
-        for estimate in estimates:
-            self._note(estimate.warnings)
-            self._settle(self._awaiting.popleft(), to_inverse(estimate.values, estimate.kind))
+        estimate = self._depths.popleft()
+        self._note(estimate.warnings)
+        self._settle(self._awaiting.popleft(), to_inverse(estimate.values, estimate.kind))
 
     def _finish_window(self) -> None:
         """Run the windowed backend on the frames still waiting (end of a shot or stream)."""
-        if self._depth_stream is not None and self._awaiting:
-            self._settle_windowed(self._depth_stream.flush())
-        if self._awaiting:
-            raise InputError(f"the depth backend left {len(self._awaiting)} frames without depth")
+        if self._depth_stream is not None and len(self._awaiting) > len(self._depths):
+            self._depths.extend(self._depth_stream.flush())
+        if len(self._awaiting) != len(self._depths):
+            missing = len(self._awaiting) - len(self._depths)
+            raise InputError(f"the depth backend left {missing} frames without depth")
 
     def _settle(self, arrival: _Arrival, inverse: NDArray[np.float32]) -> None:
         """Align a frame's depth and queue it for emission."""
@@ -421,9 +426,6 @@ class VideoConverter:
                 raw,
             )
         )
-        # A window settles many frames at once: emit each as soon as its look-ahead is
-        # there, before the range smoother's buffer moves past it.
-        self._ready.extend(self._drain())
 
     def _drain(self) -> list[ConvertedFrame]:
         out = []
@@ -442,8 +444,9 @@ class VideoConverter:
         the whole look-ahead window's (31 frames: 1 GB), which :meth:`flush` returns at once.
         """
         self._finish_window()
-        ready, self._ready = self._ready, []
-        yield from ready
+        while self._depths:
+            self._settle_next()
+            yield from self._drain()
         while self._pending:
             yield self._emit(self._pending.popleft())
 

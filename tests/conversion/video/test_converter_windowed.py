@@ -26,8 +26,14 @@ def _shots(scene_frames) -> list[np.ndarray]:
 def _convert(converter: VideoConverter, frames) -> list:
     out = []
     for k, frame in enumerate(frames):
-        out.extend(converter.push(frame, pts_s=k / 25))
-    return out + converter.flush()
+        converted = converter.push(frame, pts_s=k / 25)
+        # A window's depths arrive together, but frames still come out one per push:
+        # only one frame's views are alive at a time.
+        assert len(converted) <= 1
+        out.extend(converted)
+    for converted in converter.flush_iter():
+        out.append(converted)
+    return out
 
 
 def test_windows_go_to_the_backend_and_a_cut_closes_one(
