@@ -29,6 +29,10 @@ What it measures (every figure on the same items in the same run)
 - **Where a worker's time goes**: the mean ``stage_seconds`` of the 1-worker records
   (read + hash + skip check, convert, interlace, waiting for the PNG writes) and what is
   left between the driver's wall time per item and the worker's (Ray's call, the report).
+- **CPU seconds per item** of the loop (this process, every thread), the single-thread
+  loop, each Ray worker (the records' ``cpu_seconds``) and the driver: unlike wall times,
+  these hardly move with other jobs' load, so a run on a shared machine still shows what
+  each configuration costs.
 - **Ray's per-call overhead**: the round trip of an empty actor call (median of 200).
 - **Quality**: the Ray panel and quilt files are byte-compared with the loop's; the
   benchmark stops if one differs.
@@ -175,8 +179,11 @@ def cli_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
 
 def ray_run(
     items: list[Path], profiles: list[Path], out: Path, workers: int, warm: bool
-) -> tuple[float, list[dict[str, Any]]]:
-    """Seconds and records of one batch on a fresh local Ray (``warm``: actors started first)."""
+) -> tuple[float, list[dict[str, Any]], float]:
+    """Seconds, records and the driver's CPU seconds of one batch on a fresh local Ray.
+
+    ``warm``: Ray and the actors are started (and have converted one item each) first.
+    """
     import ray
 
     from lfd.batch import batch_convert
@@ -196,16 +203,18 @@ def ray_run(
                       str(warm_out), workers=workers, settings=SETTINGS)  # fmt: skip
         shutil.rmtree(warm_out, ignore_errors=True)
         started = time.perf_counter()
+    driver_cpu = cpu_seconds()
     result = batch_convert([str(p) for p in items], [str(p) for p in profiles], str(out),
                            workers=workers, settings=SETTINGS)  # fmt: skip
     seconds = time.perf_counter() - started
+    driver_cpu = cpu_seconds() - driver_cpu
     if result.count("converted") != len(items):
         failed = [r for r in result.records if r["status"] != "converted"]
         raise SystemExit(f"batch did not convert every item: {failed[:2]}")
     if ray.is_initialized():
         runner._pool.clear()
         ray.shutdown()
-    return seconds, result.records
+    return seconds, result.records, driver_cpu
 
 
 def bytes_per_item(items: list[Path], records: list[dict[str, Any]]) -> dict[str, float]:
@@ -399,11 +408,12 @@ def main(argv: list[str] | None = None) -> int:
                 if not args.no_cli:
                     seconds["CLI loop"] = cli_loop(items, profiles, work / "cli")
                 records: dict[str, list[dict[str, Any]]] = {}
+                driver_cpu: dict[str, float] = {}
                 for workers in (1, 2):
                     for warm in (False, True):
                         label = f"Ray {workers} worker{'s' if workers > 1 else ''}, {'warm' if warm else 'cold'}"
                         out = work / label.replace(" ", "_").replace(",", "")
-                        seconds[label], records[label] = ray_run(
+                        seconds[label], records[label], driver_cpu[label] = ray_run(
                             items, profiles, out, workers, warm
                         )
                         if not same_outputs(work / "api", out, profiles):
@@ -416,9 +426,16 @@ def main(argv: list[str] | None = None) -> int:
             bound = amdahl(floor_s, loop_cpu, seconds[SINGLE], seconds["Ray 2 workers, warm"])
             stages = where_time_goes(records["Ray 1 worker, warm"], seconds["Ray 1 worker, warm"])
             bound["single_thread_cpu_s_per_item"] = single_cpu
+            # CPU seconds per item hardly depend on the load, unlike wall times.
+            cpu_per_item = {"API loop (floor)": loop_cpu / len(items), SINGLE: single_cpu}
+            for label in ("Ray 1 worker, warm", "Ray 2 workers, warm"):
+                worker = sum(r["cpu_seconds"] for r in records[label]) / len(items)
+                cpu_per_item[label] = worker
+                cpu_per_item[f"{label}: driver"] = driver_cpu[label] / len(items)
             results.append({"set": set_name, "profiles": count, "items": len(items),
                             "seconds": seconds, "rates": rates, "amdahl": bound,
                             "ray1_stages_s": stages, "mb_per_item": sizes,
+                            "cpu_s_per_item": cpu_per_item,
                             "load": os.getloadavg()[0]})  # fmt: skip
             floor = rates["API loop (floor)"]
             print(
@@ -436,6 +453,7 @@ def main(argv: list[str] | None = None) -> int:
                 " of the bound)"
             )
             print(f"  one thread: {single_cpu:.3f} CPU-s per item (the scaling model's c)")
+            print("  CPU-s per item: " + ", ".join(f"{k} {v:.3f}" for k, v in cpu_per_item.items()))
             print("  MB per item: " + ", ".join(f"{k} {v:.2f}" for k, v in sizes.items()))
             overhead = seconds["Ray 1 worker, warm"] / floor_s - 1
             print(f"  Ray 1 worker, warm: {overhead:+.1%} against the loop; per item, ms:")

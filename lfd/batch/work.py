@@ -451,12 +451,14 @@ def convert_item(
     dict
         A report record: ``source``, ``status`` (``"converted"``, ``"skipped"`` or
         ``"failed"``), ``seconds``; when done, ``outputs`` (kind -> path or URL) and
-        ``notes``; when converted, ``stage_seconds`` (stage -> wall seconds of the
+        ``notes``; when converted, ``cpu_seconds`` (the process's CPU time over the item,
+        every thread: in a worker, which converts one item at a time, the item's cost in
+        core-seconds) and ``stage_seconds`` (stage -> wall seconds of the
         worker's main thread: ``read`` covers the read, hash and skip check, ``write``
         the wait for encodes still running); when failed, ``stage`` (``read``,
         ``convert``, ``interlace``, ``write``) and ``reason`` (one line).
     """
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     stages = _Stages()
     threads = max(1, threads if threads is not None else usable_cores())
     record: dict[str, Any] = {"source": item.source}
@@ -486,7 +488,11 @@ def convert_item(
             job = _Job(local, depth_local, item.settings, plan, output, stages, threads)
             written, notes = run(job)
         record.update(
-            status="converted", outputs=written, notes=notes, stage_seconds=stages.rounded()
+            status="converted",
+            outputs=written,
+            notes=notes,
+            cpu_seconds=round(time.process_time() - cpu_started, 4),
+            stage_seconds=stages.rounded(),
         )
     except (Exception, MemoryError) as error:  # one item's failure never aborts the batch
         record.update(status="failed", stage=stages.now, reason=_one_line(error))

@@ -47,6 +47,7 @@ def test_encoding_on_several_threads_writes_what_one_thread_writes(
         assert {"read", "convert", "interlace", "write"} <= set(stages)
         assert all(value >= 0 for value in stages.values())
         assert sum(stages.values()) <= many["seconds"] + 1e-3
+        assert one["cpu_seconds"] > 0 and many["cpu_seconds"] > 0
     assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
 
 
