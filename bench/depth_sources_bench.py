@@ -11,7 +11,10 @@ Run: ``python -m bench.depth_sources_bench [--scenes N] [--json out.json]``
 2. **Embedded phone depth**: time to read the depth and refine it onto the photo,
    against the floor of decoding the photo alone (needed anyway), per real file.
 3. **Stereo pair to a Portrait quilt** at 1536x2048 (the Apple spatial photo cropped and
-   scaled): rectification + disparity + ``convert`` against ``convert`` given a depth map.
+   scaled): rectification + disparity + ``convert`` with the other eye's fill (what
+   ``lfd convert --stereo`` does) against ``convert`` given a depth map.
+4. **``lfd convert --stereo`` on Middlebury**: the quilt's middle view (0.5 baselines)
+   against real view 3, with and without the other eye's fill.
 
 Prints a table and writes ``docs/depth_sources.png`` (quality against time per source).
 """
@@ -83,7 +86,7 @@ def middlebury(scenes: int | None) -> list[dict[str, float | str]]:
     return rows
 
 
-def phone(repeat: int = 3) -> list[dict[str, float | str]]:
+def phone(repeat: int = 5) -> list[dict[str, float | str]]:
     """Seconds embedded depth adds (read + refine) against decoding the photo."""
     from conversion.depth.embedded import is_heif, picture_with_embedded_depth, read_heif_picture
     from conversion.inputs import load_picture
@@ -109,47 +112,124 @@ def phone(repeat: int = 3) -> list[dict[str, float | str]]:
     return rows
 
 
-def stereo_convert(repeat: int = 2) -> dict[str, float]:
-    """A 1536x2048 stereo pair to a Portrait quilt, against convert with given depth."""
+def stereo_convert(repeat: int = 3) -> dict[str, float]:
+    """A 1536x2048 stereo pair to a Portrait quilt, as ``lfd convert --stereo`` does it.
+
+    Against the floor of ``convert`` given the depth map (one eye, no matching), best of
+    ``repeat``; the stages (rectification check, disparity, convert with the other eye's
+    fill) from the same runs.
+    """
     import cv2
 
     from conversion.depth.embedded import read_heif_picture
     from conversion.pipeline import convert
     from conversion.stereo import stereo_depth
+    from conversion.stereo.disparity import stereo_disparity
     from conversion.stereo.pairs import StereoPair
+    from conversion.stereo.rectify import check_rectification
+    from lfd.cli.convert import _stereo_match_side
 
     path = DATA / "phone_depth" / "spatial_photo.heic"
     eyes = [read_heif_picture(path, i) for i in (0, 1)]
     # 2560x2560 -> crop 1920x2560 (3:4) -> 1536x2048.
     eyes = [cv2.resize(e[:, 320:2240], (1536, 2048), interpolation=cv2.INTER_AREA) for e in eyes]
     pair = StereoPair(eyes[0], eyes[1], "spatial 1536x2048")
-    depth = stereo_depth(pair).depth
-    floor, total = [], []
+    side = _stereo_match_side("lkg-portrait")
+    found = stereo_depth(pair, match_side=side)
+    convert(pair.left, depth=found.depth, other_eye=found.other_eye)  # numba kernels loaded
+    runs: dict[str, list[float]] = {k: [] for k in ("given_depth_s", "stereo_s", "rectify_s",
+                                                     "disparity_s", "convert_eyes_s")}  # fmt: skip
     for _ in range(repeat):
         started = time.perf_counter()
-        convert(pair.left, depth=depth, depth_kind="disparity")
-        floor.append(time.perf_counter() - started)
+        convert(pair.left, depth=found.depth)
+        runs["given_depth_s"].append(time.perf_counter() - started)
         started = time.perf_counter()
-        found = stereo_depth(pair)
-        convert(pair.left, depth=found.depth, other_eye=found.other_eye)
-        total.append(time.perf_counter() - started)
-    result = {"given_depth_s": min(floor), "stereo_s": min(total)}
+        report = check_rectification(pair.left, pair.right)
+        rectified = time.perf_counter()
+        stereo_disparity(pair.left, report.right, report.disparity_range, match_side=side)
+        matched = time.perf_counter()
+        runs["rectify_s"].append(rectified - started)
+        runs["disparity_s"].append(matched - rectified)
+        started = time.perf_counter()
+        again = stereo_depth(pair, match_side=side)
+        convert(pair.left, depth=again.depth, other_eye=again.other_eye)
+        runs["stereo_s"].append(time.perf_counter() - started)
+        started = time.perf_counter()
+        convert(pair.left, depth=again.depth, other_eye=again.other_eye)
+        runs["convert_eyes_s"].append(time.perf_counter() - started)
+    result = {key: min(values) for key, values in runs.items()}
+    result["match_side"] = float(side)
     print(
         f"1536x2048 pair -> Portrait quilt: {result['stereo_s']:.2f} s "
-        f"(convert given depth: {result['given_depth_s']:.2f} s)"
+        f"(rectify {result['rectify_s']:.2f} + disparity at {side} px {result['disparity_s']:.2f}"
+        f" + convert with the other eye {result['convert_eyes_s']:.2f}); "
+        f"convert given depth (floor): {result['given_depth_s']:.2f} s, "
+        f"{result['stereo_s'] / result['given_depth_s']:.2f}x"
     )
     return result
 
 
+def convert_stereo_middlebury(scenes: int | None) -> list[dict[str, float | str]]:
+    """``lfd convert --stereo`` on Middlebury: the quilt's middle view against real view 3.
+
+    Views 1 and 5 are the pair; with an odd view count the middle view sits at 0.5
+    baselines, where real view 3 was taken. Scored (PSNR over the columns the reference
+    covers) with and without the other eye's fill, the same geometry otherwise.
+    """
+    import cv2
+
+    from conversion.imageio import read_image
+    from conversion.metrics import psnr
+    from conversion.pipeline import convert
+    from conversion.stereo import OtherEye, stereo_depth
+    from conversion.stereo.pairs import StereoPair
+    from lfd.cli.convert import _stereo_match_side
+
+    folder = DATA / "middlebury_2005_2006_halfsize"
+    names = sorted(p.name for p in folder.iterdir() if (p / "disp1.png").exists())[:scenes]
+    side = _stereo_match_side("lkg-portrait")
+    rows: list[dict[str, float | str]] = []
+    for name in names:
+        scene = folder / name
+        left, right = read_image(scene / "view1.png"), read_image(scene / "view5.png")
+        started = time.perf_counter()
+        found = stereo_depth(StereoPair(left, right, name), match_side=side)
+        depth_s = time.perf_counter() - started
+        row: dict[str, float | str] = {"scene": name}
+        for key, fill in (("fill", True), ("left_only", False)):
+            eye = OtherEye(found.other_eye.image, found.other_eye.disparity, fill)
+            started = time.perf_counter()
+            result = convert(left, depth=found.depth, views=9, other_eye=eye)
+            row[f"{key}_s"] = depth_s + time.perf_counter() - started
+            assert result.stereo is not None and abs(result.stereo.positions[4] - 0.5) < 1e-9
+            shift = 0.5 * result.stereo.focal_disparity
+            height, width = left.shape[:2]
+            crop = round(height * 0.75)
+            start = (width - crop) // 2
+            size = (result.views.shape[2], result.views.shape[1])
+            truth = cv2.resize(read_image(scene / "view3.png")[:, start : start + crop], size,
+                               interpolation=cv2.INTER_LINEAR)  # fmt: skip
+            truth = cv2.warpAffine(truth, np.float32([[1, 0, shift], [0, 1, 0]]), size,
+                                   flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+            inner = np.s_[:, int(np.ceil(abs(shift))) + 4 : -4]
+            row[key] = psnr(result.views[4][inner], truth[inner])
+        rows.append(row)
+        print(f"{name:<11} convert --stereo middle view {row['fill']:6.2f} dB "
+              f"(left eye only {row['left_only']:6.2f} dB), {row['fill_s']:.2f} s")  # fmt: skip
+    return rows
+
+
 def chart(rows: list[dict[str, float | str]], phone_rows: list[dict[str, float | str]],
-          path: Path) -> None:  # fmt: skip
+          path: Path, convert_rows: list[dict[str, float | str]] | None = None) -> None:  # fmt: skip
     """PSNR against seconds per Middlebury scene and source; phone files' added time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    panels = 3 if convert_rows else 2
+    figure, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4.2))
+    left, right = axes[0], axes[-1]
     for key, label, marker in (("stereo", "stereo pair (estimated disparity)", "o"),
                                ("naive_gt", "naive warp + Telea, GT disparity", "s"),
                                ("layered_gt", "layered, GT disparity", "^")):  # fmt: skip
@@ -157,14 +237,26 @@ def chart(rows: list[dict[str, float | str]], phone_rows: list[dict[str, float |
                      marker=marker)  # fmt: skip
     left.set_xlabel("seconds per scene (5 views)")
     left.set_ylabel("mean PSNR vs real views, dB")
-    left.set_title("Middlebury 2005/06: views 0,2,3,4,6 from views 1+5")
+    left.set_title("lfd views --stereo, Middlebury 2005/06:\nviews 0,2,3,4,6 from views 1+5",
+                   fontsize=10)  # fmt: skip
     left.legend(fontsize=8)
+    if convert_rows:
+        middle = axes[1]
+        for key, label, marker in (("fill", "both eyes (the other eye's fill)", "o"),
+                                   ("left_only", "left eye only, same geometry", "x")):  # fmt: skip
+            middle.scatter([r[f"{key}_s"] for r in convert_rows], [r[key] for r in convert_rows],
+                           label=label, marker=marker)  # fmt: skip
+        middle.set_xlabel("seconds per scene (disparity + 9 Portrait views)")
+        middle.set_ylabel("middle view PSNR vs real view 3, dB")
+        middle.set_title("lfd convert --stereo, Middlebury: the quilt's\nmiddle view (0.5 baselines)",
+                         fontsize=10)  # fmt: skip
+        middle.legend(fontsize=8)
     names = [str(r["file"]) for r in phone_rows]
     right.barh(names, [float(r["decode_s"]) for r in phone_rows], label="decode photo (floor)")
     right.barh(names, [float(r["added_s"]) for r in phone_rows],
                left=[float(r["decode_s"]) for r in phone_rows], label="embedded depth + refine")  # fmt: skip
     right.set_xlabel("seconds")
-    right.set_title("Embedded phone depth: time added")
+    right.set_title("Embedded phone depth: time added", fontsize=10)
     right.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
@@ -249,15 +341,20 @@ def main(argv: list[str] | None = None) -> int:
         f"mean: stereo {mean['stereo']:.2f} dB, naive+GT {mean['naive_gt']:.2f} dB, "
         f"layered+GT {mean['layered_gt']:.2f} dB"
     )
+    convert_rows = convert_stereo_middlebury(args.scenes)
+    gain = [float(r["fill"]) - float(r["left_only"]) for r in convert_rows]
+    print(f"convert --stereo middle view: mean {np.mean([r['fill'] for r in convert_rows]):.2f} dB, "
+          f"left eye only {np.mean([r['left_only'] for r in convert_rows]):.2f} dB "
+          f"(gain {np.mean(gain):+.2f}, {min(gain):+.2f}..{max(gain):+.2f})")  # fmt: skip
     phone_rows = phone()
     speed = stereo_convert()
-    chart(rows, phone_rows, args.chart)
+    chart(rows, phone_rows, args.chart, convert_rows)
     print(f"chart: {args.chart}")
     edges = edge_crops(args.chart.parent / "lens_blur_edges.png")
     pug = edge_crops(args.chart.parent / "pug_edges.png", "pug.heic", np.s_[220:420, 0:420])
     edges.update({f"pug_{key}": value for key, value in pug.items()})
     if args.json:
-        args.json.write_text(json.dumps({"middlebury": rows, "phone": phone_rows,
+        args.json.write_text(json.dumps({"middlebury": rows, "convert_stereo": convert_rows, "phone": phone_rows,
                                          "stereo_convert": speed, "edges": edges}, indent=1))  # fmt: skip
     return 0
 
