@@ -20,6 +20,20 @@ KERNEL_MODULES = [
 ]
 
 
+def _run(code: str, env: dict[str, str] | None = None) -> str:
+    """Run ``code`` in a new Python process from the repository; its stdout."""
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        cwd=ROOT,
+        env=env,
+    )
+    return result.stdout
+
+
 @pytest.mark.parametrize("relative", KERNEL_MODULES)
 def test_kernel_module_imports_numba_only_through_the_loader(relative: str) -> None:
     tree = ast.parse((ROOT / relative).read_text(encoding="utf-8"))
@@ -49,15 +63,7 @@ out = apply_response_kernel(weight, sub_bin, sub_bin, pattern, lut, 1)
 assert out.reshape(-1).tolist() == [50.0, 70.0, 90.0] * 2, out
 print('SCIPY_LINALG:', 'scipy.linalg' in sys.modules)
 """
-    result = subprocess.run(
-        [sys.executable, "-c", code],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-        cwd=ROOT,
-    )
-    assert "SCIPY_LINALG: False" in result.stdout
+    assert "SCIPY_LINALG: False" in _run(code)
 
 
 #: Imported by numba's registry refresh (``load_additional_registries``), not by ``import numba``.
@@ -67,12 +73,10 @@ LEAN_LOAD = """
 import sys
 import numpy as np
 from conversion.interlace import _kernels
-flat = np.arange(12, dtype=np.uint8)
-out = np.empty((1, 2, 3), np.uint8)
-offsets = np.zeros(1, np.int64)
-_kernels.gather_nearest(flat, np.zeros((1, 2, 3), np.uint8), offsets,
-                        np.array([0, 3], np.int64), offsets, out)
-assert out.reshape(-1).tolist() == [0, 1, 2, 3, 4, 5], out
+out = np.empty((2, 3), np.uint8)
+_kernels.gather_indexed(np.arange(10, 20, dtype=np.uint8),
+                        np.array([[9, 0, 4], [1, 1, 8]], np.uint32), out)
+assert out.tolist() == [[19, 10, 14], [11, 11, 18]], out
 from numba.core import entrypoints
 print('REFRESHED_AFTER_OURS:', {module!r} in sys.modules)
 print('EXTENSIONS_AFTER_OURS:', entrypoints._already_initialized)
@@ -100,21 +104,13 @@ def test_our_cached_kernels_load_without_the_registry_refresh(tmp_path: Path) ->
     (tmp_path / "foreign_kernel.py").write_text(FOREIGN_KERNEL, encoding="utf-8")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
     code = LEAN_LOAD.format(module=REGISTRY_MODULE)
-    for _ in range(2):  # the first run may compile (and write the caches)
-        result = subprocess.run(
-            [sys.executable, "-c", code],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=300,
-            cwd=ROOT,
-            env=env,
-        )
-    assert "REFRESHED_AFTER_OURS: False" in result.stdout
-    assert "REFRESHED_AFTER_FOREIGN: True" in result.stdout
+    _run(code, env)  # the first run may compile (and write the caches)
+    stdout = _run(code, env)
+    assert "REFRESHED_AFTER_OURS: False" in stdout
+    assert "REFRESHED_AFTER_FOREIGN: True" in stdout
     # numba's scan for extensions: skipped for lfd's kernels, run for the foreign one.
-    assert "EXTENSIONS_AFTER_OURS: False" in result.stdout
-    assert "EXTENSIONS_AFTER_FOREIGN: True" in result.stdout
+    assert "EXTENSIONS_AFTER_OURS: False" in stdout
+    assert "EXTENSIONS_AFTER_FOREIGN: True" in stdout
 
 
 def test_a_compilation_defers_the_blas_probe_and_keeps_numbas_check() -> None:
@@ -132,13 +128,6 @@ assert arraymath.ensure_blas is linalg.ensure_blas and arraymath._HAVE_BLAS
 assert numba.njit(lambda a, b: np.dot(a, b))(np.ones(3), np.ones(3)) == 3.0
 print('SCIPY_LINALG_AFTER_DOT:', 'scipy.linalg' in sys.modules)
 """
-    result = subprocess.run(
-        [sys.executable, "-c", code],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-        cwd=ROOT,
-    )
-    assert "SCIPY_LINALG_AFTER_COMPILE: False" in result.stdout
-    assert "SCIPY_LINALG_AFTER_DOT: True" in result.stdout
+    stdout = _run(code)
+    assert "SCIPY_LINALG_AFTER_COMPILE: False" in stdout
+    assert "SCIPY_LINALG_AFTER_DOT: True" in stdout
