@@ -270,6 +270,25 @@ class VideoDepthAnythingConfig:
         except TypeError as error:
             raise InputError(f"config.json: {error}", path=path) from None
 
+    @classmethod
+    def tiny(cls) -> VideoDepthAnythingConfig:
+        """A few-hundred-thousand-parameter architecture for tests and smoke runs.
+
+        Every part of the Small model is there (4 encoder layers of width 32, a 32-wide
+        head with its four temporal modules), so random weights of it exercise the whole
+        code path in milliseconds. Not a trained model.
+        """
+        return cls(
+            hidden_size=32,
+            num_layers=4,
+            num_heads=1,
+            mlp_size=64,
+            position_grid=4,
+            taken_layers=(0, 1, 2, 3),
+            features=32,
+            head_channels=(8, 16, 32, 32),
+        )
+
     def to_json(self) -> dict[str, Any]:
         """The ``config.json`` content."""
         data = asdict(self)

@@ -26,17 +26,7 @@ needs_torch = pytest.mark.skipif(
 )
 
 #: A model small enough to run 40 frames in well under a second.
-TINY = vda.VideoDepthAnythingConfig(
-    hidden_size=32,
-    num_layers=4,
-    num_heads=1,
-    mlp_size=64,
-    position_grid=4,
-    taken_layers=(0, 1, 2, 3),
-    features=32,
-    head_channels=(8, 16, 32, 32),
-    licence="Apache-2.0",
-)
+TINY = vda.VideoDepthAnythingConfig.tiny()
 
 #: Official key names read in the repository's architecture (video_depth_anything/*.py);
 #: each must come out of the mapping, so a wrong table row fails here.

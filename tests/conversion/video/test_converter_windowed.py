@@ -99,16 +99,7 @@ def test_a_tiny_random_model_end_to_end(tiny_profile: Path, tmp_path: Path, make
 
     from conversion.video_io import read_frames
 
-    config = vda.VideoDepthAnythingConfig(
-        hidden_size=32,
-        num_layers=4,
-        num_heads=1,
-        mlp_size=64,
-        position_grid=4,
-        taken_layers=(0, 1, 2, 3),
-        features=32,
-        head_channels=(8, 16, 32, 32),
-    )
+    config = vda.VideoDepthAnythingConfig.tiny()
     folder = vda.save_model(vda.random_model(config, seed=2), tmp_path / "vda")
     rng = np.random.default_rng(5)
     background = rng.integers(0, 256, (96, 128, 3), dtype=np.uint8)

@@ -44,16 +44,7 @@ def test_the_windowed_model_converts_a_video(clip, tmp_path: Path, monkeypatch, 
     import torch
 
     video, profile = clip
-    config = vda.VideoDepthAnythingConfig(
-        hidden_size=32,
-        num_layers=4,
-        num_heads=1,
-        mlp_size=64,
-        position_grid=4,
-        taken_layers=(0, 1, 2, 3),
-        features=32,
-        head_channels=(8, 16, 32, 32),
-    )
+    config = vda.VideoDepthAnythingConfig.tiny()
     monkeypatch.setenv(vda.ENV_VAR, str(vda.save_model(vda.random_model(config), tmp_path / "m")))
     monkeypatch.setattr(vda, "INPUT_SIZE", 28)  # the CLI has no option for it; 518 is slow
     quilt = tmp_path / "out.mp4"
