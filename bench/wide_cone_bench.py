@@ -343,6 +343,60 @@ def cpu_model() -> str:
     return f"{name} (model {model})"
 
 
+PHOTO = "phone_depth/google_lens_blur_dahlias.jpg"
+
+
+def photo_crops(data: Path, out_dir: Path, size: int = 150, zoom: int = 2) -> list[Path]:
+    """Before/after crops of the outermost views of a real photo, converted with its depth.
+
+    The Google Lens Blur photo (``../shared/data/phone_depth``, its embedded GDepth read
+    by :mod:`conversion.depth.embedded`) to the Looking Glass Portrait's 48 views with
+    nearest + Telea, ``layered`` and ``continuation``. For each outermost view, two
+    ``size``-px windows, magnified ``zoom``× (nearest): the one with the most hole
+    pixels (the flowers' edges) and the one where ``continuation`` changes most
+    (the frame edge); columns baseline | layered | continuation. One PNG per view.
+    """
+    import cv2
+
+    from conversion.depth.embedded import picture_with_embedded_depth
+    from conversion.pipeline import convert
+
+    path = data / PHOTO
+    picture, depth, _ = picture_with_embedded_depth(path)
+    image = path if picture is None else picture
+    views = {}
+    for label, method, extra in (("nearest + telea", "telea", {}), ("layered", "layered", {}),
+                                 ("continuation", "continuation", {})):  # fmt: skip
+        result = convert(image, depth=depth, inpaint=method, **extra)
+        views[label] = result.views[[0, -1]]
+        holes = result.holes[[0, -1]]
+    written = []
+    for index, name in ((0, "first"), (1, "last")):
+        hole_count = cv2.boxFilter(holes[index].astype(np.float32), -1, (size, size),
+                                   normalize=False, borderType=cv2.BORDER_CONSTANT)  # fmt: skip
+        change = np.abs(views["continuation"][index].astype(int)
+                        - views["layered"][index]).sum(axis=-1) > 10  # fmt: skip
+        change_count = cv2.boxFilter(change.astype(np.float32), -1, (size, size),
+                                     normalize=False, borderType=cv2.BORDER_CONSTANT)  # fmt: skip
+        rows = []
+        for score in (hole_count, change_count):
+            y, x = np.unravel_index(int(np.argmax(score)), score.shape)
+            height, width = score.shape
+            y0 = int(np.clip(y - size // 2, 0, height - size))
+            x0 = int(np.clip(x - size // 2, 0, width - size))
+            tiles = [np.pad(v[index, y0 : y0 + size, x0 : x0 + size], ((2, 2), (2, 2), (0, 0)),
+                            constant_values=255) for v in views.values()]  # fmt: skip
+            rows.append(np.concatenate(tiles, axis=1))
+        sheet = np.concatenate(rows, axis=0).repeat(zoom, axis=0).repeat(zoom, axis=1)
+        target = out_dir / f"wide_cone_photo_{name}_view.png"
+        temporary = target.with_name(f".{target.stem}.tmp.png")
+        cv2.imwrite(str(temporary), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR),
+                    [cv2.IMWRITE_PNG_COMPRESSION, 9])  # fmt: skip
+        temporary.replace(target)
+        written.append(target)
+    return written
+
+
 def _print_scene(r: dict) -> None:
     floor = r["floor (splat, no fill)"]["ms_per_view"]
     for method in FILLS:
@@ -364,6 +418,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", default="320x240")
     parser.add_argument("--middlebury", type=int, default=0)
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--photo-crops", type=Path, default=None, metavar="DIR",
+                        help="also write before/after crops of a real photo's outer views")  # fmt: skip
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.split("x"))
     print(f"CPU: {cpu_model()}; load {Path('/proc/loadavg').read_text().split()[0]}")
@@ -389,6 +445,9 @@ def main(argv: list[str] | None = None) -> int:
         for row in middle:
             print(f"middlebury ({args.middlebury} scenes) {row['method']:27} "
                   f"{row['psnr']:6.2f} {row['psnr_holes']:6.2f} {row['ms_per_view']:8.2f}")  # fmt: skip
+    if args.photo_crops:
+        for path in photo_crops(args.data, args.photo_crops):
+            print(f"photo crops: {path} ({path.stat().st_size // 1024} KB)")
     if args.chart:
         chart(results, args.chart)
         print(f"chart: {args.chart}")

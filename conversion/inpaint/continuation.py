@@ -72,6 +72,7 @@ from conversion.inpaint.layered import (
     DEFAULT_EDGE_PX,
     BackgroundLayer,
     background_layer,
+    mirror_pad,
 )
 from lfd.errors import InputError
 
@@ -101,6 +102,10 @@ DEFAULT_MIN_OFFSET = 8
 #: highest one at a smaller lag (a dip in the self-difference).
 DEFAULT_REPEAT = 0.5
 
+#: Background pixels beside the band left out of its Telea fill (a coarse depth edge's
+#: foreground colour), pixels.
+DEFAULT_GUARD = 3
+
 #: Columns along the frame edge whose repeat extends the layer beyond it.
 EDGE_STRIP = 128
 
@@ -129,15 +134,14 @@ def _lag_costs(
     v = valid.astype(np.float64)
     g = np.where(valid, grey, 0.0).astype(np.float64)
     n = 2 * width
-
-    def correlate(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-        spectrum = np.conj(np.fft.rfft(a, n=n, axis=1)) * np.fft.rfft(b, n=n, axis=1)
-        return np.fft.irfft(spectrum, n=n, axis=1)[:, :width]
-
-    squares = g * g
-    pairs = correlate(v, v)
-    cost = correlate(squares, v) + correlate(v, squares) - 2.0 * correlate(g, g)
-    return np.maximum(cost, 0.0), np.rint(pairs)
+    spectra = [np.fft.rfft(a, n=n, axis=1) for a in (v, g, g * g)]
+    f_valid, f_grey, f_squares = spectra
+    # Σ s(x)v(x+δ) + Σ v(x)s(x+δ) − 2 Σ g(x)g(x+δ), summed in the frequency domain.
+    cross = np.conj(f_squares) * f_valid
+    cost = np.fft.irfft(cross + np.conj(cross) - 2.0 * (f_grey * np.conj(f_grey)), n=n, axis=1)
+    # (the first two are one correlation and its mirror: conj(Fs)·Fv and conj(Fv)·Fs)
+    pairs = np.fft.irfft(np.conj(f_valid) * f_valid, n=n, axis=1)
+    return np.maximum(cost[:, :width], 0.0), np.rint(pairs[:, :width])
 
 
 def row_block_offsets(
@@ -181,16 +185,21 @@ def row_block_offsets(
     out = np.zeros(height, dtype=np.int64)
     if limit <= min_offset or block < 1 or not rows.any():
         return out
-    cost_rows, pair_rows = _lag_costs(grey, valid)
+    # Only the rows of the windows that need an offset are correlated.
+    blocks = [(b, min(b + block, height)) for b in range(0, height, block)
+              if rows[b : min(b + block, height)].any()]  # fmt: skip
+    needed = np.zeros(height, dtype=np.bool_)
+    for start, stop in blocks:
+        needed[max(0, start - block) : min(height, stop + block)] = True
+    cost_rows = np.zeros((height, width))
+    pair_rows = np.zeros((height, width))
+    cost_rows[needed], pair_rows[needed] = _lag_costs(grey[needed], valid[needed])
     zero = np.zeros((1, width))
     cost_sum = np.concatenate([zero, np.cumsum(cost_rows, axis=0)])
     pair_sum = np.concatenate([zero, np.cumsum(pair_rows, axis=0)])
     valid_sum = np.concatenate([[0], np.cumsum(valid.sum(axis=1))])
     lags = slice(int(min_offset), limit + 1)
-    for start in range(0, height, block):
-        stop = min(start + block, height)
-        if not rows[start:stop].any():
-            continue
+    for start, stop in blocks:
         low, high = max(0, start - block), min(height, stop + block)
         count = int(valid_sum[high] - valid_sum[low])
         if count < 64:
@@ -245,6 +254,54 @@ def _copy_from_repeats(
     return colour, found
 
 
+def _guarded_fill(
+    image: NDArray[np.uint8],
+    disparity: NDArray[np.float32],
+    layer: BackgroundLayer,
+    wide: NDArray[np.bool_],
+    guard: int,
+    radius: float,
+    tolerance: float,
+) -> BackgroundLayer:
+    """The Telea fill of the ``wide`` band again, ``guard`` background pixels beside it masked.
+
+    A depth map coarser than the picture (a phone's, a model's) leaves foreground colour
+    on the background side of its edges; Telea would carry it into the band as a smear
+    of the edge colour. Masking those pixels (within ``guard`` px of the band, coloured
+    more like the foreground beside them than the background beyond) makes the fill
+    start beyond them; with an accurate depth map there are none. Only wide band
+    regions: narrow ones (accurate depth, small cones) keep ``layered``'s fill.
+    """
+    band = layer.band
+    distance, labels = cv2.distanceTransformWithLabels(
+        (~wide).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    nearest = np.flatnonzero(wide)[np.clip(labels.ravel() - 1, 0, None)].reshape(band.shape)
+    # Nearer than the background of the nearest band pixel: the foreground over the band.
+    near = disparity > layer.disparity.ravel()[nearest] + tolerance
+    reach = float(np.max(np.sum(wide, axis=1)))
+    ring = (distance <= guard) & ~near & ~band
+    outer = (distance > guard) & (distance <= 3 * guard) & ~near & ~band
+    # A ring pixel is fringe when its colour is nearer the foreground's beside it than
+    # the background's beyond it (local means over a (4·guard + 1)² window).
+    size = (4 * guard + 1, 4 * guard + 1)
+    colour = image.astype(np.float32)
+
+    def local_mean(where: NDArray[np.bool_]) -> NDArray[np.float32]:
+        weight = cv2.blur(where.astype(np.float32), size)
+        total = cv2.blur(colour * where[:, :, None], size).reshape(colour.shape)
+        return total / np.maximum(weight, 1e-6)[:, :, None]
+
+    to_front = np.sum((colour - local_mean(near & ~band)) ** 2, axis=-1)
+    to_back = np.sum((colour - local_mean(outer)) ** 2, axis=-1)
+    fringe = ring & (to_front < to_back)
+    mask = wide | fringe | (near & (distance <= reach + radius + 1))
+    filled = cv2.inpaint(np.ascontiguousarray(image), mask.astype(np.uint8) * 255, float(radius),
+                         cv2.INPAINT_TELEA)  # fmt: skip
+    colour = np.where(wide[:, :, None], filled.reshape(image.shape), layer.colour)
+    return BackgroundLayer(colour=colour.astype(np.uint8), disparity=layer.disparity, band=band)
+
+
 def continuation_layer(
     image: NDArray[np.uint8],
     disparity: NDArray[np.float32],
@@ -257,6 +314,7 @@ def continuation_layer(
     block: int = DEFAULT_BLOCK,
     min_offset: int = DEFAULT_MIN_OFFSET,
     repeat: float = DEFAULT_REPEAT,
+    guard: int = DEFAULT_GUARD,
 ) -> BackgroundLayer:
     """The ``layered`` background layer, wide band regions refilled by the background's repeat.
 
@@ -299,6 +357,8 @@ def continuation_layer(
     band = layer.band
     if not band.any():
         return layer
+    d = np.ascontiguousarray(disparity, dtype=np.float32)
+    tolerance = 0.5 * edge_px / max(max_position, 1e-9)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(band.astype(np.uint8), 8)
     runs = np.zeros(count, dtype=np.int64)
     for label in range(1, count):
@@ -308,10 +368,10 @@ def continuation_layer(
     wide &= band
     if not wide.any():
         return layer
-    d = np.ascontiguousarray(disparity, dtype=np.float32)
+    if guard > 0:
+        layer = _guarded_fill(image, d, layer, wide, guard, radius, tolerance)
     # "Background" for the copies: not nearer than the row's nearest band background
     # plus a tolerance (half an edge at the extreme view), and not the band itself.
-    tolerance = 0.5 * edge_px / max(max_position, 1e-9)
     level = np.where(wide, layer.disparity, -np.inf).max(axis=1)
     source = ~band & (d <= level[:, None] + tolerance)
     grey = _grey(image)
@@ -365,8 +425,7 @@ def repeat_pad(
     tuple
         ``(H, W + 2·pad, C)`` uint8 colour and ``(H, W + 2·pad)`` float32 disparity.
     """
-    colour = cv2.copyMakeBorder(layer.colour, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
-    back_depth = cv2.copyMakeBorder(layer.disparity, 0, 0, pad, pad, cv2.BORDER_REPLICATE)
+    colour, back_depth = mirror_pad(layer, pad)
     height, width = layer.disparity.shape
     if pad <= 0 or width < 2 * min_offset:
         return colour, back_depth

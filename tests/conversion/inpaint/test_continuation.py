@@ -14,7 +14,7 @@ from conversion.inpaint.continuation import (
     row_block_offsets,
 )
 from conversion.inpaint.continuation import inpaint as continuation_inpaint
-from conversion.inpaint.layered import BackgroundLayer, background_layer
+from conversion.inpaint.layered import BackgroundLayer, background_layer, mirror_pad
 from conversion.render import render_views
 from lfd.errors import InputError
 
@@ -94,7 +94,10 @@ def test_backgrounds_that_do_not_repeat_keep_the_layered_fill() -> None:
     image, disparity, _ = object_scene()
     image[disparity == 0] = rng.integers(0, 256, (int((disparity == 0).sum()), 3))
     layered = background_layer(image, disparity, 6.0)
-    np.testing.assert_array_equal(continuation_layer(image, disparity, 6.0).colour, layered.colour)
+    # guard=0: no masked fringe, so what is left is exactly the layered fill.
+    np.testing.assert_array_equal(
+        continuation_layer(image, disparity, 6.0, guard=0).colour, layered.colour
+    )
 
 
 def test_narrow_holes_keep_the_layered_fill() -> None:
@@ -102,10 +105,14 @@ def test_narrow_holes_keep_the_layered_fill() -> None:
     # p = 0.5: 3 px gaps, below large_px.
     layered = background_layer(image, disparity, 0.5)
     assert layered.band.any()
-    np.testing.assert_array_equal(continuation_layer(image, disparity, 0.5).colour, layered.colour)
+    np.testing.assert_array_equal(
+        continuation_layer(image, disparity, 0.5, guard=0).colour, layered.colour
+    )
+    guarded = continuation_layer(image, disparity, 0.5)
+    np.testing.assert_array_equal(guarded.colour[~layered.band], layered.colour[~layered.band])
 
 
-def test_repeat_pad_continues_a_tiled_edge_exactly_and_replicates_otherwise() -> None:
+def test_repeat_pad_continues_a_tiled_edge_exactly_and_mirrors_otherwise() -> None:
     period, width, pad = 14, 150, 40
     wide = tiled(period, width + 2 * pad, 16, seed=2)
     # Phase so that the picture starts at a multiple of the period (truth = the wider tile).
@@ -114,11 +121,11 @@ def test_repeat_pad_continues_a_tiled_edge_exactly_and_replicates_otherwise() ->
     colour, depth = repeat_pad(layer, pad)
     np.testing.assert_array_equal(colour, wide)
     assert colour.shape == (16, width + 2 * pad, 3) and depth.shape == (16, width + 2 * pad)
-    flat = np.full((16, width, 3), 77, np.uint8)
-    flat[:, -1] = 200  # no repeat: the edge column goes on
-    colour, _ = repeat_pad(BackgroundLayer(flat, layer.disparity, layer.band), pad)
-    assert (colour[:, pad + width :] == 200).all()
-    assert (colour[:, :pad] == 77).all()
+    rng = np.random.default_rng(8)
+    noise = rng.integers(0, 256, (16, width, 3)).astype(np.uint8)  # no repeat: mirrored
+    plain = BackgroundLayer(noise, layer.disparity, layer.band)
+    colour, _ = repeat_pad(plain, pad)
+    np.testing.assert_array_equal(colour, mirror_pad(plain, pad)[0])
 
 
 def test_a_foreground_cut_by_the_frame_edge_keeps_covering_the_background() -> None:
@@ -204,3 +211,44 @@ def test_a_covered_mask_of_the_wrong_shape_is_refused(monkeypatch: pytest.Monkey
                         lambda request: ExtendedFill(rendered.views, np.zeros((1, 2), bool)))  # fmt: skip
     with pytest.raises(InputError, match="covered mask"):
         inpaint(request, "continuation")
+
+
+def test_a_coarse_depth_edge_does_not_smear_the_foreground_colour_into_the_band() -> None:
+    # A red object whose depth map stops 2 px short of its edge (a coarse phone depth):
+    # those red pixels sit at background depth, right beside the band.
+    rng = np.random.default_rng(7)
+    height, width = 40, 160
+    image = np.zeros((height, width, 3), np.uint8)
+    image[..., 1] = rng.integers(100, 140, (height, width))  # green, no repeat
+    image[..., 2] = rng.integers(60, 90, (height, width))
+    image[8:32, 60:100] = (230, 20, 20)
+    disparity = np.zeros((height, width), np.float32)
+    disparity[8:32, 62:98] = 6.0
+    layered = background_layer(image, disparity, 5.0)
+    band = layered.band
+    guarded = continuation_layer(image, disparity, 5.0)
+    unguarded = continuation_layer(image, disparity, 5.0, guard=0)
+    np.testing.assert_array_equal(unguarded.colour, layered.colour)
+    red = {name: layer.colour[band][:, 0].astype(float).mean()
+           for name, layer in (("layered", layered), ("guarded", guarded))}  # fmt: skip
+    assert red["layered"] > 60, red  # the red fringe carried into the band
+    assert red["guarded"] < 25, red  # the band continues the green background
+
+
+@pytest.mark.parametrize(
+    ("height", "width", "positions"),
+    [(1, 1, [0.0]), (1, 7, [-3.0, 3.0]), (5, 2, [-1.0, 0.0, 1.0]), (3, 40, [0.0, 0.0]),
+     (20, 33, [-40.0, 40.0])],
+)  # fmt: skip
+def test_degenerate_sizes_and_positions_fill_every_hole(
+    height: int, width: int, positions: list[float]
+) -> None:
+    rng = np.random.default_rng(height * 100 + width)
+    image = rng.integers(0, 256, (height, width, 3)).astype(np.uint8)
+    disparity = rng.choice([0.0, 4.0], (height, width)).astype(np.float32)
+    where = np.array(positions)
+    rendered = render_views(image, disparity, where, return_depth=True)
+    out = inpaint(InpaintRequest(image, disparity, where, rendered, gap=1.0), "continuation")
+    assert out.shape == rendered.views.shape and out.dtype == np.uint8
+    if rendered.holes.any() and width > 1:
+        assert (out[rendered.holes].astype(int).sum(axis=-1) > 0).all()
