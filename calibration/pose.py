@@ -28,8 +28,10 @@ solved by least squares. They carry information only through the board's perspec
 (twice as far with twice the focal length is the same photo). So the fitted ``f`` and
 its spread (a parametric bootstrap: the board's corners re-projected with the observed
 corner scatter and refitted, :func:`estimate_pose`) decide whether the photo tells the
-distance at all; :mod:`calibration.solve` falls back to the nominal distance when it
-does not, and refuses when the perspective contradicts that fallback.
+distance at all. When it does not, the camera is placed at the nominal distance and the
+samples spread over every distance a camera in :data:`FOCAL_35MM_PRIOR_MM` would have
+stood at to take the same photo, so the lens's σ says what is unknown;
+:mod:`calibration.solve` refuses when the perspective contradicts the nominal distance.
 
 Public API
 ----------

@@ -476,8 +476,8 @@ def simulate_command(
     type=FiniteFloat(1, 1e6),
     default=None,
     metavar="PX",
-    help="Camera focal length, camera px (default: from the markers photo's EXIF "
-    "35 mm-equivalent focal length, else fitted or the distance assumed nominal).",
+    help="Camera focal length, camera px (default: from the markers photo's EXIF, else "
+    "fitted; a face-on photo without it cannot show the distance: uncertain, exit 1).",
 )
 @click.option("--serial", default=None, help="Serial of the unit (a template has none).")
 @click.option(
