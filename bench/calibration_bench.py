@@ -70,7 +70,9 @@ must do); the CPU is named with its family and model number.
 
 Charts: ``calibration_sweep.png`` (each error relative to its target against each
 setting, failures marked) and ``calibration_time.png`` (error against solve time / floor)
-in ``--chart-dir``.
+in ``--chart-dir`` after a run of every sweep; ``calibration_pose.png`` (the pose sweeps'
+errors against 3× their reported σ, exit statuses, and error against solve time / floor)
+whenever both pose sweeps ran.
 """
 
 from __future__ import annotations
@@ -555,6 +557,56 @@ def chart(points: list[Point], folder: Path) -> list[Path]:
     return [sweep_path, time_path]
 
 
+def chart_pose(points: list[Point], folder: Path) -> Path:
+    """``calibration_pose.png``: the pose sweeps' errors and reported σ, and their cost."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.6), constrained_layout=True)
+    styles = {"pose": ("C3", "no focal length"), "pose_focal": ("C0", "focal length given")}
+    for ax, key in zip(axes[:2], ("pitch", "center"), strict=True):
+        for sweep, (colour, label) in styles.items():
+            rows = [p for p in points if p.sweep == sweep]
+            xs = range(len(rows))
+            ax.plot(xs, [max(getattr(p, key) / TARGETS[key], 1e-3) for p in rows], "o",
+                    color=colour, label=f"{label}: error")  # fmt: skip
+            ax.plot(xs, [max(3 * getattr(p, f"sigma_{key}") / TARGETS[key], 1e-3) for p in rows],
+                    "_", color=colour, ms=16, mew=2, label=f"{label}: 3 × reported σ")  # fmt: skip
+            for x, p in zip(xs, rows, strict=True):
+                if p.lens_status == "failed":
+                    ax.plot(x, 2e3, "x", color=colour, ms=10, mew=2)
+                elif p.extra.get("cli") == "exit 0":
+                    ax.plot(x, 5e3, "v", color=colour, ms=6)
+            ax.set_xticks(list(xs), [str(p.value) for p in rows], rotation=40)
+        ax.axhline(1.0, color="grey", ls="--", lw=1)
+        ax.set_yscale("log")
+        ax.set_ylim(1e-3, 1e4)
+        ax.set_xlabel("camera distance / offset, mm (Portrait, nominal 401 mm)")
+        ax.set_ylabel(f"{'centre' if key == 'center' else key} / target")
+        ax.set_title(f"{'centre' if key == 'center' else key}: error and 3σ (× refused, "
+                     "▼ exit 0)", fontsize=10)  # fmt: skip
+    axes[0].legend(fontsize=8, loc="lower left")
+    ax = axes[2]
+    for sweep, (colour, label) in styles.items():
+        rows = [p for p in points if p.sweep == sweep and p.lens_status != "failed"]
+        ax.scatter([p.solve_s / p.floor_s for p in rows],
+                   [max(p.pitch / TARGETS["pitch"], 1e-3) for p in rows],
+                   color=colour, label=label, s=18)  # fmt: skip
+    ax.axhline(1.0, color="grey", ls="--", lw=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("lens solve time / floor (linearising the same photos once), same run")
+    ax.set_ylabel("pitch error / target")
+    ax.set_title("pitch error against solve time", fontsize=10)
+    ax.legend(fontsize=8)
+    path = folder / "calibration_pose.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the sweeps, print tables and a summary, write charts (and JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -600,6 +652,9 @@ def main(argv: list[str] | None = None) -> int:
         args.chart_dir.mkdir(parents=True, exist_ok=True)
         for path in chart(points, args.chart_dir):
             print(f"wrote {path}")
+    if {"pose", "pose_focal"} <= {p.sweep for p in points}:
+        args.chart_dir.mkdir(parents=True, exist_ok=True)
+        print(f"wrote {chart_pose(points, args.chart_dir)}")
     if args.json is not None:
         args.json.write_text(
             json.dumps({"machine": machine, "total_s": total, "principal_px": PRINCIPAL_PX,
