@@ -227,19 +227,31 @@ def test_guided_fast_path_equals_reference_on_random_inputs() -> None:
     assert reference.shape == source.shape
 
 
-def test_refined_depth_edge_follows_the_photo_edge() -> None:
+def disc_scene(
+    height: int, width: int, bleed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A red disc on blue with noise, and its depth 8x smaller, bleeding ``bleed`` px past it.
+
+    Returns ``(disc mask, photo, coarse depth, coarse depth upsampled plainly)``.
+    """
     rng = np.random.default_rng(1)
-    height, width = 240, 320
     yy, xx = np.mgrid[:height, :width]
-    disc = (yy - 120) ** 2 + (xx - 150) ** 2 < 70**2
+    disc = (yy - height // 2) ** 2 + (xx - round(width * 0.47)) ** 2 < (0.29 * height) ** 2
     photo = np.where(disc[..., None], [200, 60, 40], [40, 90, 200]) + rng.normal(
         0, 6, (height, width, 3)
     )
     photo = np.clip(photo, 0, 255).astype(np.uint8)
-    # The coarse depth bleeds 6 px past the object and is 8x smaller: like phone depth.
-    bled = cv2.dilate(disc.astype(np.uint8), np.ones((13, 13), np.uint8)).astype(np.float32)
-    coarse = cv2.resize(bled, (40, 30), interpolation=cv2.INTER_AREA)
+    kernel = np.ones((2 * bleed + 1, 2 * bleed + 1), np.uint8)
+    bled = cv2.dilate(disc.astype(np.uint8), kernel).astype(np.float32)
+    coarse = cv2.resize(bled, (width // 8, height // 8), interpolation=cv2.INTER_AREA)
     plain = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_LINEAR)
+    return disc, photo, coarse, plain
+
+
+def test_refined_depth_edge_follows_the_photo_edge() -> None:
+    height, width = 240, 320
+    # The coarse depth bleeds 6 px past the object and is 8x smaller: like phone depth.
+    disc, photo, coarse, plain = disc_scene(height, width, 6)
     refined = refine_depth(coarse, photo, shape=(height, width))
     wrong_plain = np.mean((plain > 0.5) != disc)
     wrong_refined = np.mean((refined > 0.5) != disc)

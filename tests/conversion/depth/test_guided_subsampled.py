@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from conversion.depth.guided import guided_filter_colour, refine_depth
+from tests.conversion.test_embedded_depth import disc_scene
 
 
 def smooth_colour(height: int, width: int, seed: int) -> np.ndarray:
@@ -37,17 +38,8 @@ def test_refinement_at_default_subsampling_still_puts_edges_on_the_photo() -> No
 
     The coarse depth is 8x smaller and bleeds 4 px past the disc, like phone depth.
     """
-    rng = np.random.default_rng(1)
     height, width = 512, 640
-    yy, xx = np.mgrid[:height, :width]
-    disc = (yy - 256) ** 2 + (xx - 300) ** 2 < 150**2
-    photo = np.where(disc[..., None], [200, 60, 40], [40, 90, 200]) + rng.normal(
-        0, 6, (height, width, 3)
-    )
-    photo = np.clip(photo, 0, 255).astype(np.uint8)
-    bled = cv2.dilate(disc.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(np.float32)
-    coarse = cv2.resize(bled, (80, 64), interpolation=cv2.INTER_AREA)
-    plain = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_LINEAR)
+    disc, photo, coarse, plain = disc_scene(height, width, 4)
     fast = refine_depth(coarse, photo, shape=(height, width))
     exact = refine_depth(coarse, photo, shape=(height, width), subsample=1)
     wrong_plain = np.mean((plain > 0.5) != disc)
