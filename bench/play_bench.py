@@ -13,7 +13,9 @@ What it measures, all in one window at 1536x2048 (the Portrait panel):
 
 - **Floor**: llvmpipe's plain blit of a panel-size frame, the least a presentation costs
   here: ``redraw`` (blit of the uploaded frame + swap, nothing uploaded) and ``present``
-  (upload + blit + swap). Median ms over 40 frames.
+  (upload + blit + swap of an RGBX frame, as the player's CPU path uploads it; and of RGB,
+  which Mesa converts texel by texel). Median ms over 40 frames, and core ms (this process
+  and its Xvfb).
 - **Still quilt**: a 3360x3360 8x6 quilt (the Portrait preset) presented 40 times by the
   player: the GPU interlacer's draw + swap (nothing uploaded), against the blit floor
   (issue 9's target: within 2x).
@@ -162,10 +164,15 @@ def blit_floor(window, frame: NDArray[np.uint8]) -> dict[str, float]:  # type: i
     window.set_pass(BlitPass())
     window.present(frame)
     redraw, redraw_cpu = timed_ms(window.redraw, STILL_FRAMES)
-    present, present_cpu = timed_ms(lambda: window.present(frame), STILL_FRAMES)
+    # The player's CPU path uploads RGBX (a plain copy for Mesa); RGB is converted per texel.
+    rgbx = np.full((*frame.shape[:2], 4), 255, np.uint8)
+    rgbx[:, :, :3] = frame
+    present, present_cpu = timed_ms(lambda: window.present(rgbx), STILL_FRAMES)
+    present_rgb, _ = timed_ms(lambda: window.present(frame), STILL_FRAMES)
     return {
         "redraw_ms": round(redraw, 2),
         "present_ms": round(present, 2),
+        "present_rgb_ms": round(present_rgb, 2),
         "redraw_cpu_ms": round(redraw_cpu, 2),
         "present_cpu_ms": round(present_cpu, 2),
     }
@@ -422,7 +429,8 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
     print(
         f"floor (1536x2048 frame): blit + swap {floor['redraw_ms']:.2f} ms "
         f"({floor['redraw_cpu_ms']:.2f} core ms), upload + blit + swap "
-        f"{floor['present_ms']:.2f} ms ({floor['present_cpu_ms']:.2f} core ms)"
+        f"{floor['present_ms']:.2f} ms ({floor['present_cpu_ms']:.2f} core ms; RGB instead of "
+        f"RGBX: {floor['present_rgb_ms']:.2f} ms)"
     )
     for name, times in report.get("decode_ms_per_frame", {}).items():
         print(

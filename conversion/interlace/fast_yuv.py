@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from conversion.interlace._common import check_output
 from conversion.interlace.fast import _numba_kernels, plan_for
 from conversion.interlace.gpu import yuv_planes, yuv_to_rgb_matrix, yuv_to_rgb_reference
 from conversion.quilt import QuiltLayout
@@ -94,7 +93,8 @@ def interlace_yuv_fast(
         ``"bt709"``/``"bt601"`` and ``"tv"``/``"pc"`` (ITU-R BT.709-6 / BT.601-7; see
         :func:`conversion.interlace.gpu.yuv_to_rgb_matrix`).
     out
-        Optional preallocated ``(params.height, params.width, 3)`` uint8 output.
+        Optional preallocated ``(params.height, params.width, 3)`` uint8 output, of any
+        strides (``rgbx[:, :, :3]`` of an ``(H, W, 4)`` buffer works).
 
     Returns
     -------
@@ -117,7 +117,7 @@ def interlace_yuv_fast(
             f"{layout.height}"
         )
     colour = _colour_tables(matrix, range)
-    result = check_output(out, params, np.dtype(np.uint8))
+    result = _checked_output(out, params)
     kernels = _yuv_kernels()
     tables = _texel_tables(params, layout)
     kernels.gather_nearest_yuv(
@@ -134,6 +134,20 @@ def interlace_yuv_fast(
         result,
     )
     return result  # type: ignore[return-value]
+
+
+def _checked_output(out: NDArray[np.uint8] | None, params: RenderParameters) -> NDArray[np.uint8]:
+    """``out`` if it is a writeable ``(H, W, 3)`` uint8 array (any strides: the RGB channels
+    of an RGBX buffer, which the output window uploads as a plain copy), else a new one."""
+    shape = (params.height, params.width, 3)
+    if out is None:
+        return np.empty(shape, np.uint8)
+    if not isinstance(out, np.ndarray) or out.shape != shape or out.dtype != np.uint8:
+        got = (getattr(out, "shape", None), getattr(out, "dtype", None))
+        raise InputError(f"out must be a {shape} uint8 array, not {got[0]} {got[1]}")
+    if not out.flags.writeable:
+        raise InputError("out must be writeable")
+    return out
 
 
 @functools.lru_cache(maxsize=4)

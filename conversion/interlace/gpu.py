@@ -661,15 +661,13 @@ def read_framebuffer(
 
 
 class OffscreenTarget:
-    """An RGBA8 (or RGB8) framebuffer object of a fixed size to draw into and read back.
+    """An RGBA8 framebuffer object of a fixed size to draw into and read back (also the output
+    window's frame texture, :class:`lfd.output.window.FrameTexture`).
 
     Parameters
     ----------
     width, height
         Pixels.
-    rgb
-        An RGB8 texture instead of RGBA8 (the output window's frame texture: a panel
-        image's bytes upload into it as they are).
 
     Raises
     ------
@@ -677,17 +675,14 @@ class OffscreenTarget:
         When the driver reports the framebuffer incomplete.
     """
 
-    def __init__(self, width: int, height: int, *, rgb: bool = False) -> None:
+    def __init__(self, width: int, height: int) -> None:
         gl = self._gl = _import_gl()
         self.width, self.height = int(width), int(height)
         self.texture = int(gl.glGenTextures(1))
         gl.glBindTexture(gl.GL_TEXTURE_2D, self.texture)
         _nearest_no_mipmaps(gl, gl.GL_TEXTURE_2D)
-        internal, layout, name = (
-            (gl.GL_RGB8, gl.GL_RGB, "RGB8") if rgb else (gl.GL_RGBA8, gl.GL_RGBA, "RGBA8")
-        )
         gl.glTexImage2D(
-            gl.GL_TEXTURE_2D, 0, internal, self.width, self.height, 0, layout,
+            gl.GL_TEXTURE_2D, 0, gl.GL_RGBA8, self.width, self.height, 0, gl.GL_RGBA,
             gl.GL_UNSIGNED_BYTE, None,
         )  # fmt: skip
         self.framebuffer = int(gl.glGenFramebuffers(1))
@@ -700,7 +695,7 @@ class OffscreenTarget:
         if status != gl.GL_FRAMEBUFFER_COMPLETE:
             self.release()
             raise BackendUnavailableError(
-                "gpu", reason=f"an {name} framebuffer is incomplete (0x{status:x})"
+                "gpu", reason=f"an RGBA8 framebuffer is incomplete (0x{status:x})"
             )
 
     @property

@@ -246,7 +246,10 @@ class Player:
         self._slot = 0
         #: What drew the frame on screen: "blit" (a panel image) or "gpu" (a slot).
         self._showing = "blit"
-        self._panel_buffers: list[NDArray[np.uint8]] = [np.empty((0, 0, 3), np.uint8)] * 2
+        #: The CPU path's two RGBX panel buffers, and a C-contiguous RGB one for the
+        #: registry's interlacers.
+        self._panel_buffers: list[NDArray[np.uint8]] = [np.empty((0, 0, 4), np.uint8)] * 2
+        self._rgb_scratch: NDArray[np.uint8] = np.empty((0, 0, 3), np.uint8)
         self._last_panel: NDArray[np.uint8] | None = None
         self._shown_anything = False
         #: Play a video's sound (:mod:`lfd.playback.audio`) and pace its frames by it.
@@ -337,36 +340,45 @@ class Player:
 
     def _cpu_panel(
         self, quilt: NDArray[np.uint8] | None, layout: Any, video: Any = None
-    ) -> NDArray[np.uint8]:
-        """The panel image of an RGB quilt, or of a video frame's YUV planes (``video``,
-        nearest: :func:`conversion.interlace.fast_yuv.interlace_yuv_fast`, which converts
-        only the texels shown)."""
+    ) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        """``(panel, upload)``: the panel image of an RGB quilt, or of a video frame's YUV
+        planes (``video``, nearest: :func:`conversion.interlace.fast_yuv.interlace_yuv_fast`,
+        which converts only the texels shown), ``(H, W, 3)``; and the ``(H, W, 4)`` RGBX
+        buffer it lies in, which the window uploads as a plain copy (an RGB upload is
+        converted texel by texel by Mesa: 38-78 ms against 1.9 ms under load).
+        """
         from conversion.interlace import interlace
 
         # Two buffers in turn: the one on screen (the crossfade's start) is never overwritten.
-        shape = (self.params.height, self.params.width, 3)
+        shape = (self.params.height, self.params.width, 4)
         if self._panel_buffers[0].shape != shape:
-            self._panel_buffers = [np.empty(shape, np.uint8), np.empty(shape, np.uint8)]
-        buffer = self._panel_buffers[1] if self._last_panel is self._panel_buffers[0] else None
-        buffer = self._panel_buffers[0] if buffer is None else buffer
+            self._panel_buffers = [np.full(shape, 255, np.uint8) for _ in range(2)]
+        first, second = self._panel_buffers
+        shown = self._last_panel
+        buffer = second if shown is not None and np.may_share_memory(shown, first) else first
+        panel = buffer[:, :, :3]
         if quilt is None:
             from conversion.interlace.fast_yuv import interlace_yuv_fast
 
-            panel = interlace_yuv_fast(
+            interlace_yuv_fast(
                 *video.planes,
                 self.params,
                 layout,
                 matrix=video.matrix,
                 range="pc" if video.full_range else "tv",
-                out=buffer,
+                out=panel,
             )
-        else:
-            panel = interlace(quilt, self.params, layout, filter=self.filter, out=buffer)
+        else:  # the registry's interlacers write C-contiguous (H, W, 3) images
+            if self._rgb_scratch.shape != (*shape[:2], 3):
+                self._rgb_scratch = np.empty((*shape[:2], 3), np.uint8)
+            panel[...] = interlace(
+                quilt, self.params, layout, filter=self.filter, out=self._rgb_scratch
+            )
         if self.tone is not None:
             from conversion.tone import apply_tone_response
 
-            panel = apply_tone_response(panel, self.tone)
-        return np.asarray(panel, dtype=np.uint8)
+            panel[...] = apply_tone_response(panel, self.tone)
+        return panel, buffer
 
     def _prepare(
         self, source: MediaSource, frame: MediaFrame, *, other_slot: bool = False
@@ -396,8 +408,8 @@ class Player:
             quilt, layout = None, source.layout
         else:
             quilt, layout = (_rgb_of(frame) if rgb is None else rgb), source.layout
-        panel = self._cpu_panel(quilt, layout, frame.video)
-        return _Prepared(lambda: self._present_image(panel), panel)
+        panel, upload = self._cpu_panel(quilt, layout, frame.video)
+        return _Prepared(lambda: self._present_image(panel, upload), panel)
 
     def _prepare_gpu(self, source: MediaSource, frame: MediaFrame, slot: int) -> _Prepared:
         """Upload (or render, for RGB-D on a hardware GPU) into ``slot`` of the GPU pass."""
@@ -417,9 +429,12 @@ class Player:
             self._gpu_pass.upload(np.ascontiguousarray(quilt), layout, slot)
         return _Prepared(lambda: self._present_slot(slot), None, slot)
 
-    def _present_image(self, image: NDArray[np.uint8]) -> None:
+    def _present_image(
+        self, image: NDArray[np.uint8], upload: NDArray[np.uint8] | None = None
+    ) -> None:
+        """Show a panel image (``upload``: the RGBX buffer holding it, the fast upload)."""
         self.window.set_pass(self._blit)
-        self.window.present(image)
+        self.window.present(image if upload is None else upload)
         self._last_panel, self._showing = image, "blit"
 
     def _present_slot(self, slot: int, mix: float | None = None) -> None:

@@ -65,6 +65,12 @@ def test_equals_the_reference_on_random_planes(
     result = interlace_yuv_fast(y, u, v, params, layout, matrix=matrix, range=colour_range, out=out)
     assert result is out
     assert np.array_equal(result, expected)
+    # Into the RGB channels of an RGBX buffer (the player's upload layout): X untouched.
+    rgbx = np.full((*expected.shape[:2], 4), 9, np.uint8)
+    interlace_yuv_fast(
+        y, u, v, params, layout, matrix=matrix, range=colour_range, out=rgbx[:, :, :3]
+    )
+    assert np.array_equal(rgbx[:, :, :3], expected) and np.all(rgbx[:, :, 3] == 9)
 
 
 def test_planes_of_another_size_than_the_layout_are_refused() -> None:
