@@ -62,7 +62,7 @@ exemplar-based image inpainting", IEEE TIP 13(9), 2004 (copies from the known re
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -541,44 +541,45 @@ def render_continued(
     return views, first.holes, covered
 
 
-def inpaint(
-    request: InpaintRequest,
-    *,
-    edge_px: float = DEFAULT_EDGE_PX,
-    margin: int = 2,
-    radius: float = 3.0,
-    large_px: int = DEFAULT_LARGE_PX,
-    block: int = DEFAULT_BLOCK,
-    min_offset: int = DEFAULT_MIN_OFFSET,
-    repeat: float = DEFAULT_REPEAT,
-) -> ExtendedFill:
+def inpaint(request: InpaintRequest, **options: Any) -> ExtendedFill:
     """Fill every view from one continued background layer, the frame continued too.
 
     Parameters
     ----------
     request
         Source, disparity and positions.
-    edge_px, margin, radius, large_px, block, min_offset, repeat
-        See :func:`continuation_layer`.
+    **options
+        ``edge_px``, ``margin``, ``radius``, ``large_px``, ``block``, ``min_offset``,
+        ``repeat``, ``guard``: see :func:`continuation_layer`.
 
     Returns
     -------
     ExtendedFill
         ``views (N, H, W, C)`` and the pixels outside the holes that a foreground cut
         by the frame edge, continued, now covers (:func:`render_continued`).
+
+    Raises
+    ------
+    InputError
+        Bad option values (see :func:`continuation_layer`).
     """
     from conversion.inpaint import ExtendedFill
 
     where = np.ascontiguousarray(np.atleast_1d(request.positions), dtype=np.float64)
     max_position = float(np.max(np.abs(where))) if where.size else 0.0
     d = np.ascontiguousarray(request.disparity, dtype=np.float32)
-    layer = continuation_layer(request.image, d, max_position, edge_px=edge_px, margin=margin,
-                               radius=radius, large_px=large_px, block=block,
-                               min_offset=min_offset, repeat=repeat)  # fmt: skip
-    pad_options = {"block": block, "min_offset": min_offset, "repeat": repeat}
+    layer = continuation_layer(request.image, d, max_position, **options)
+    pad_options = {k: options[k] for k in ("block", "min_offset", "repeat") if k in options}
     # The request's render is reused when it is the splat render with depth.
     first = request.rendered if request.render_method == "splat" else None
-    views, _, covered = render_continued(request.image, d, where, layer, gap=request.gap,
-                                         edge_px=edge_px, pad_options=pad_options,
-                                         first=first)  # fmt: skip
+    views, _, covered = render_continued(
+        request.image,
+        d,
+        where,
+        layer,
+        gap=request.gap,
+        edge_px=float(options.get("edge_px", DEFAULT_EDGE_PX)),
+        pad_options=pad_options,
+        first=first,
+    )
     return ExtendedFill(views=views, covered=covered)
