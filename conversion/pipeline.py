@@ -403,7 +403,8 @@ class Conversion:
     views
         ``(N, tile_height, tile_width, 3)`` uint8, leftmost camera first.
     holes
-        ``(N, tile_height, tile_width)`` bool: the filled disocclusions.
+        ``(N, tile_height, tile_width)`` bool: the filled disocclusions (with
+        ``other_eye``: only what neither eye saw, the pixels the inpainting invented).
     picture
         ``(tile_height, tile_width, 3)`` the source as fitted to a view.
     normalised_depth
