@@ -6,6 +6,7 @@
                   [--display auto|NAME|INDEX] [--no-window] [--passes 2] [--no-tone]
                   [--tone-levels 16] [--camera-curve srgb|linear|gamma:G|debevec]
                   [--cube OUT.cube] [--report REPORT.json]
+                  [--camera-focal-px PX] [--camera-offset X Y] [--camera-distance MM]
                   [--sim-set KEY=VALUE ...] [--sim-optic KEY=VALUE ...]
     lfd calibrate patterns --profile P --out DIR [--steps 4] [--encoding gamma:2.2]
     lfd calibrate simulate --profile TRUE --patterns DIR --out DIR
@@ -13,8 +14,8 @@
                            [--optics OPTICS.json] [--optic KEY=VALUE ...]
     lfd calibrate solve --profile P --patterns DIR --captures DIR --out NEW.json
                         [--format lfd|looking-glass] [--camera-curve srgb]
-                        [--camera-offset X Y] [--camera-distance MM] [--serial S]
-                        [--report REPORT.json]
+                        [--camera-offset X Y] [--camera-distance MM] [--camera-focal-px PX]
+                        [--serial S] [--report REPORT.json]
     lfd calibrate tone patterns --profile P --out DIR [--levels 16] [--no-brackets]
                                 [--compensate]  (verification frames for P's colour)
     lfd calibrate tone simulate --profile TRUE --patterns DIR --out DIR [--set ...] [--optic ...]
@@ -34,7 +35,11 @@ result written to ``--out`` and/or the user store (``--store``, by serial).
 ``simulate`` photographs them with a simulated camera (ground truth in ``truth.json``);
 ``solve`` matches captures to patterns by file stem, solves pitch, slope and center with
 their uncertainties, and writes a new profile (atomically) with camera-calibration
-provenance. ``tone ...`` does the same for the tone response (:mod:`calibration.tone`).
+provenance. A lens whose 1σ misses a target (pitch 1e-5 relative, angle 0.001°, centre
+0.005 period) is written all the same, for a next pass, and the command ends with one
+``uncertain:`` line naming the cause and the remedy and exit status 1 (the live path then
+does not ``--store`` it). ``tone ...`` does the same for the tone response
+(:mod:`calibration.tone`).
 Heavy modules load only when a subcommand runs.
 """
 
