@@ -185,9 +185,13 @@ def stereo_disparity(
     # diffusion of the neighbours (dense=False leaves those pixels to the background fill).
     out_l = np.where(consistent_l | dense, filtered_l, np.nan).astype(np.float32)
     out_r = np.where(consistent_r, disparity_r, np.nan).astype(np.float32)
-    if scale < 1:
-        out_l = cv2.resize(out_l, (width, height), interpolation=cv2.INTER_NEAREST) / scale
-        out_r = cv2.resize(out_r, (width, height), interpolation=cv2.INTER_NEAREST) / scale
     if not np.isfinite(out_l).any():
         raise InputError("no pixel of the pair could be matched: not a usable stereo pair")
-    return StereoDisparity(out_l.astype(np.float32), out_r.astype(np.float32))
+    if scale < 1:
+        # Scaled at the matching size (a tenth of the pixels), then resampled.
+        factor = np.float32(1.0 / scale)
+        out_l = cv2.resize(out_l * factor, (width, height), interpolation=cv2.INTER_NEAREST)
+        out_r = cv2.resize(out_r * factor, (width, height), interpolation=cv2.INTER_NEAREST)
+    return StereoDisparity(
+        out_l.astype(np.float32, copy=False), out_r.astype(np.float32, copy=False)
+    )
