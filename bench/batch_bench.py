@@ -255,6 +255,42 @@ def amdahl(loop_s: float, loop_cpu_s: float, single_s: float, ray2_s: float) -> 
     }
 
 
+def dispatch_rate(count: int = 400, workers: int = 2) -> dict[str, float]:
+    """Items/s and driver CPU per item when the workers do almost nothing: the driver's limit.
+
+    ``count`` empty files: each is one actor call that fails at once (stage ``read``), so
+    the rate is what the driver and Ray can dispatch and collect (the scaling model's
+    ``1 / d``), report rewrites included. Ray and the actors are warm.
+    """
+    import ray
+
+    from lfd.batch import batch_convert, runner
+
+    folder = Path(tempfile.mkdtemp(prefix="lfd-batch-dispatch-"))
+    try:
+        (folder / "in").mkdir()
+        for index in range(count):
+            (folder / "in" / f"e{index:05d}.png").write_bytes(b"")
+        profile = str(fleet_profiles(1)[0])
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 logging_level="ERROR")  # fmt: skip
+        runner._pool.clear()
+        batch_convert([str(folder / "in" / "e00000.png")], [profile], str(folder / "warm"),
+                      workers=workers)  # fmt: skip
+        started, cpu_started = time.perf_counter(), cpu_seconds()
+        result = batch_convert([str(folder / "in")], [profile], str(folder / "out"),
+                               workers=workers)  # fmt: skip
+        wall, cpu = time.perf_counter() - started, cpu_seconds() - cpu_started
+        if result.count("failed") != count:
+            raise SystemExit("dispatch: every empty file should fail at the read")
+    finally:
+        runner._pool.clear()
+        if ray.is_initialized():
+            ray.shutdown()
+        shutil.rmtree(folder, ignore_errors=True)
+    return {"items_per_s": count / wall, "driver_cpu_ms_per_item": cpu / count * 1e3}
+
+
 def ray_call_overhead() -> float:
     """Median round trip of an empty actor call, seconds (a warm local Ray)."""
     import ray
@@ -334,11 +370,15 @@ def chart(results: list[dict[str, Any]], path: Path, cpu: str) -> None:
 
 
 def save(
-    results: list[dict[str, Any]], args: argparse.Namespace, cpu: str, overhead: float
+    results: list[dict[str, Any]],
+    args: argparse.Namespace,
+    cpu: str,
+    overhead: float,
+    dispatch: dict[str, float],
 ) -> None:
     """The JSON (when asked for) and the chart of what was measured so far."""
     if args.json is not None:
-        payload = {"cpu": cpu, "ray_call_s": overhead, "results": results}
+        payload = {"cpu": cpu, "ray_call_s": overhead, "dispatch": dispatch, "results": results}
         args.json.write_text(json.dumps(payload, indent=2))
     if args.chart and results:
         chart(results, args.chart, cpu)
@@ -386,6 +426,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"CPU {cpu}; {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} at start")
     overhead = ray_call_overhead()
     print(f"Ray empty actor call: {overhead * 1e3:.2f} ms (median of 200)")
+    dispatch = dispatch_rate()
+    print(
+        f"dispatch: 400 items that fail at once, 2 warm workers: {dispatch['items_per_s']:.0f}"
+        f" items/s, driver {dispatch['driver_cpu_ms_per_item']:.2f} ms CPU per item (the model's d)"
+    )
     all_profiles = fleet_profiles(3)
     results = []
     for set_name in args.sets.split(","):
@@ -459,7 +504,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  Ray 1 worker, warm: {overhead:+.1%} against the loop; per item, ms:")
             print("    " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in stages.items()))
             # Written after every combination, so an interrupted run keeps what it measured.
-            save(results, args, cpu, overhead)
+            save(results, args, cpu, overhead, dispatch)
     by_key = {(r["set"], r["profiles"]): r for r in results}
     for set_name in args.sets.split(","):
         one, three = by_key.get((set_name, 1)), by_key.get((set_name, 3))
@@ -473,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{result['set']}, {result['profiles']} profile(s): {per_item:.3f} s per item per worker (warm)"
         )
-    save(results, args, cpu, overhead)
+    save(results, args, cpu, overhead, dispatch)
     if args.chart:
         print(f"chart {args.chart}")
     return 0
