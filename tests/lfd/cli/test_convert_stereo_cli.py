@@ -97,3 +97,23 @@ def test_progress_display_skips_rich_without_a_terminal(
     assert capsys.readouterr().err == ""
     monkeypatch.setenv("FORCE_COLOR", "1")
     assert convert_cli._stderr_may_be_a_terminal()
+
+
+def test_convert_stereo_pair_reads_an_mpo_as_its_two_eyes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from conversion.stereo.pairs import load_stereo_pair
+    from tests.conversion.stereo.test_stereo import _mpo
+
+    left, right, _ = synthetic_pair()
+    (tmp_path / "pair.mpo").write_bytes(_mpo([left, right]))
+    eyes = load_stereo_pair(tmp_path / "pair.mpo")
+    write_image(tmp_path / "l.png", eyes.left)
+    write_image(tmp_path / "r.png", eyes.right)
+    common = ["--views", "3", "--inpaint", "telea"]
+    assert main(["convert", str(tmp_path / "pair.mpo"), "--stereo", "pair",
+                 "-o", str(tmp_path / "a.png"), *common]) == 0  # fmt: skip
+    assert "(MPO)" in capsys.readouterr().err
+    assert main(["convert", str(tmp_path / "l.png"), "--stereo", str(tmp_path / "r.png"),
+                 "-o", str(tmp_path / "b.png"), *common]) == 0  # fmt: skip
+    assert np.array_equal(read_image(tmp_path / "a.png"), read_image(tmp_path / "b.png"))
