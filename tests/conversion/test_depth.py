@@ -77,8 +77,9 @@ def test_mixed_edge_pixels_grow_into_the_foreground() -> None:
 
 
 def test_registry_names_the_backends() -> None:
-    assert list(DEPTH_BACKENDS) == ["given", "heuristic", "depth-anything-v2"]
-    with pytest.raises(InputError, match="valid: auto, given, heuristic, depth-anything-v2"):
+    names = ["given", "heuristic", "depth-anything-v2", "video-depth-anything-small"]
+    assert list(DEPTH_BACKENDS) == names
+    with pytest.raises(InputError, match=f"valid: auto, {', '.join(names)}"):
         estimate_depth(np.zeros((4, 4, 3), np.uint8), "midas")
 
 
