@@ -29,8 +29,9 @@ its normalised depth:
   own flicker under the same fit is the floor.
 
 Variants: ``windows stitched + align`` (what lfd does), ``windows stitched, no align``
-(``exact_depth``: the range EMA only), ``windows unstitched + align`` (each window at its
-own scale), ``per-frame + align`` (a per-frame model such as Depth Anything V2).
+(``exact_depth``: the range EMA only), ``windows unstitched`` with and without the
+alignment (each window at its own scale: what the stitching removes), ``per-frame + align``
+(a per-frame model such as Depth Anything V2).
 """
 
 from __future__ import annotations
@@ -188,6 +189,7 @@ def measure_alignment(frames: int, width: int, height: int) -> dict[str, dict[st
         "windows stitched + align": ("windows", True),
         "windows stitched, no align": ("windows", False),
         "windows unstitched + align": ("unstitched", True),
+        "windows unstitched, no align": ("unstitched", False),
         "per-frame + align": ("per-frame", True),
     }
     results: dict[str, dict[str, float]] = {}
@@ -238,9 +240,9 @@ def chart(speed: dict[str, float], alignment: dict[str, dict[str, float]], path:
     ):
         left.text(bar.get_x() + bar.get_width() / 2, ratio, f"{ratio:.2f}x\n{speed[key]:.2f} s",
                   ha="center", va="bottom", fontsize=8)  # fmt: skip
-    left.set_ylabel("time per frame / DA-V2 Small's (518x518, random weights)")
+    left.set_ylabel("time per frame ÷ DA-V2 Small's")
     left.set_ylim(0, max(ratios) * 1.3)
-    left.set_title("speed per frame", fontsize=10)
+    left.set_title("speed per frame, 518x518, random weights", fontsize=10)
     for name, row in alignment.items():
         right.scatter(row["rmse"], row["flicker"], s=40)
         right.annotate(name, (row["rmse"], row["flicker"]), fontsize=8,
@@ -248,7 +250,11 @@ def chart(speed: dict[str, float], alignment: dict[str, dict[str, float]], path:
     right.set_xlabel("depth RMSE after one affine fit (normalised range)")
     right.set_ylabel("flicker along the flow (normalised range)")
     right.set_title("proxy windowed output: stitching and alignment", fontsize=10)
-    figure.suptitle(f"Video Depth Anything Small — {cpu_model()}", fontsize=9)
+    load = float(load_average())
+    shared = "; measured while other jobs shared the machine" if load > 1.5 else ""
+    figure.suptitle(
+        f"Video Depth Anything Small — {cpu_model()}, load {load:.1f}{shared}", fontsize=9
+    )
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.stem}.tmp{path.suffix}")
