@@ -262,6 +262,7 @@ def _guarded_fill(
     guard: int,
     radius: float,
     tolerance: float,
+    known: NDArray[np.bool_] | None = None,
 ) -> BackgroundLayer:
     """The Telea fill of the ``wide`` band again, ``guard`` background pixels beside it masked.
 
@@ -296,6 +297,8 @@ def _guarded_fill(
     to_back = np.sum((colour - local_mean(outer)) ** 2, axis=-1)
     fringe = ring & (to_front < to_back)
     mask = wide | fringe | (near & (distance <= reach + radius + 1))
+    if known is not None:
+        mask &= ~known  # pixels already filled (copies): sources, not holes
     filled = cv2.inpaint(np.ascontiguousarray(image), mask.astype(np.uint8) * 255, float(radius),
                          cv2.INPAINT_TELEA)  # fmt: skip
     colour = np.where(wide[:, :, None], filled.reshape(image.shape), layer.colour)
@@ -368,42 +371,61 @@ def continuation_layer(
     wide &= band
     if not wide.any():
         return layer
-    if guard > 0:
-        layer = _guarded_fill(image, d, layer, wide, guard, radius, tolerance)
     # "Background" for the copies: not nearer than the row's nearest band background
     # plus a tolerance (half an edge at the extreme view), and not the band itself.
     level = np.where(wide, layer.disparity, -np.inf).max(axis=1)
     source = ~band & (d <= level[:, None] + tolerance)
-    grey = _grey(image)
     offsets = row_block_offsets(
-        grey, source, wide.any(axis=1), block=block, min_offset=min_offset, repeat=repeat
+        _grey(image), source, wide.any(axis=1), block=block, min_offset=min_offset, repeat=repeat
     )
-    targets = np.nonzero(wide & (offsets[:, None] > 0))
-    if targets[0].size == 0:
-        return layer
-    copied, found = _copy_from_repeats(image, targets, offsets, source)
-    # Seam correction: the copy rule applied to the background ring just outside the
-    # band gives (picture − copy) there; Telea spreads that difference into the band.
-    if not found.any():
-        return layer
+    colour = layer.colour.copy()
     filled = np.zeros(band.shape, dtype=np.bool_)
-    filled[targets[0][found], targets[1][found]] = True
+    targets = np.nonzero(wide & (offsets[:, None] > 0))
+    if targets[0].size:
+        copied, found = _copy_from_repeats(image, targets, offsets, source)
+        ys, xs = targets[0][found], targets[1][found]
+        filled[ys, xs] = True
+        if found.any():
+            colour[ys, xs] = _seam_corrected(image, copied[found], filled, offsets, source, radius)
+    remaining = wide & ~filled
+    if guard > 0 and remaining.any():
+        # The rest of the wide band: Telea again, the copies now among its sources.
+        known = np.where(filled[:, :, None], colour, image)
+        colour = _guarded_fill(known, d, BackgroundLayer(colour, layer.disparity, band),
+                               remaining, guard, radius, tolerance, filled).colour  # fmt: skip
+    return BackgroundLayer(colour=colour, disparity=layer.disparity, band=band)
+
+
+def _seam_corrected(
+    image: NDArray[np.uint8],
+    copied: NDArray[np.float32],
+    filled: NDArray[np.bool_],
+    offsets: NDArray[np.int64],
+    source: NDArray[np.bool_],
+    radius: float,
+) -> NDArray[np.uint8]:
+    """The copies ``(M, C)`` (at ``filled``, row-major) plus the spread seam difference.
+
+    The copy rule applied to the background ring just outside ``filled`` gives
+    (picture − copy) there; Telea spreads it over ``filled`` (one 8-bit call for all
+    channels: the difference offset by 128, so corrections beyond ±127 saturate), and
+    it is added. Where the ring has no copy the difference is 0: no correction.
+    """
     ring = (cv2.dilate(filled.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0) & source
     ring &= offsets[:, None] > 0
     ring_targets = np.nonzero(ring)
     ring_copy, ring_found = _copy_from_repeats(image, ring_targets, offsets, source & ~ring)
     ring_y, ring_x = ring_targets[0][ring_found], ring_targets[1][ring_found]
-    colour = layer.colour.copy()
-    # Only the copied pixels are inpainted; around them the difference is the ring's, or
-    # 0 (no correction) where the ring has none.
-    mask = filled.astype(np.uint8) * 255
-    for c in range(image.shape[2]):
-        difference = np.zeros(band.shape, dtype=np.float32)
-        difference[ring_y, ring_x] = image[ring_y, ring_x, c] - ring_copy[ring_found, c]
-        difference = cv2.inpaint(difference, mask, float(radius), cv2.INPAINT_TELEA)
-        value = copied[found, c] + difference[targets[0][found], targets[1][found]]
-        colour[targets[0][found], targets[1][found], c] = np.clip(value + 0.5, 0, 255)
-    return BackgroundLayer(colour=colour, disparity=layer.disparity, band=band)
+    difference = np.full(image.shape, 128, dtype=np.uint8)
+    difference[ring_y, ring_x] = np.clip(
+        image[ring_y, ring_x].astype(np.float32) - ring_copy[ring_found] + 128.0, 0, 255
+    ).astype(np.uint8)
+    if image.shape[2] not in (1, 3):
+        return np.clip(copied + 0.5, 0, 255).astype(np.uint8)
+    spread = cv2.inpaint(difference, filled.astype(np.uint8) * 255, float(radius),
+                         cv2.INPAINT_TELEA).reshape(image.shape)  # fmt: skip
+    correction = spread[filled].astype(np.float32) - 128.0
+    return np.clip(copied + correction + 0.5, 0, 255).astype(np.uint8)
 
 
 def repeat_pad(
