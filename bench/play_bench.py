@@ -522,7 +522,8 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
     axis.set_xlabel("subpixels differing from the float64 reference (still quilt), %")
     axis.set_ylabel("achieved fps (1536x2048 Portrait, Xvfb)")
     axis.set_title(
-        f"lfd play under {report['renderer'].split(' (')[0]}: {report['cpu']}, {report['date']}",
+        f"lfd play under {report['renderer'].split(' (')[0]}: {report['cpu']}, {report['date']}, "
+        f"1-min load {report['load_average_1min']:.1f} on {report['cores']} cores",
         fontsize=8,
     )
     axis.legend(fontsize=7, loc="best")
