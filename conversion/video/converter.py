@@ -341,9 +341,9 @@ class VideoConverter:
         elif self._open_stream is not None:
             if cut:
                 self._finish_window()  # the network must not attend across a cut
-            self._awaiting.append(arrival)
-            if self._depth_stream is None:
+            if self._depth_stream is None:  # opened first: a failure leaves no frame queued
                 self._depth_stream = self._open_stream(**self.depth_options)
+            self._awaiting.append(arrival)
             self._depths.extend(self._depth_stream.push(picture))
             # One frame settles per push, as on the per-frame path, so at most one is
             # emitted per push: its views are the only ones alive, and the range
@@ -396,7 +396,7 @@ class VideoConverter:
             self._depths.extend(self._depth_stream.flush())
         if len(self._awaiting) != len(self._depths):
             missing = len(self._awaiting) - len(self._depths)
-            raise InputError(f"the depth backend left {missing} frames without depth")
+            raise InputError(f"the depth backend left {missing} frame(s) without depth")
 
     def _settle(self, arrival: _Arrival, inverse: NDArray[np.float32]) -> None:
         """Align a frame's depth and queue it for emission."""

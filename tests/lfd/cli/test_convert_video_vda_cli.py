@@ -69,3 +69,17 @@ def test_without_weights_it_is_one_line_and_exit_2(clip, tmp_path: Path, capsys)
     assert error.count("\n") == 1 and "video-depth-anything-small" in error
     assert "--convert" in error or "not installed" in error
     assert not list(tmp_path.glob("q*.mp4"))
+
+
+def test_corrupt_weights_are_one_line_and_exit_2(clip, tmp_path: Path, monkeypatch, capsys):
+    video, profile = clip
+    folder = tmp_path / "bad-model"
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps(vda.VideoDepthAnythingConfig.tiny().to_json()))
+    (folder / "model.safetensors").write_bytes(b"\x08\x00\x00\x00\x00\x00\x00\x00{bad json")
+    monkeypatch.setenv(vda.ENV_VAR, str(folder))
+    argv = ["convert", str(video), "--profile", str(profile), "--quilt", str(tmp_path / "q.mp4")]
+    assert main([*argv, "--depth-model", vda.BACKEND]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "corrupt or truncated" in error and str(folder) in error
+    assert not list(tmp_path.glob("q*.mp4"))
