@@ -9,7 +9,8 @@ Modules (imported only when used):
 - :mod:`conversion.video.temporal_fill`: disocclusions filled with background seen in
   earlier frames (a background memory carried by the background's motion).
 - :mod:`conversion.video.converter`: :class:`~conversion.video.converter.VideoConverter`,
-  the streaming converter (bounded window of frames).
+  the streaming converter (bounded window of frames; a windowed depth backend such as
+  Video Depth Anything gets the frames a window at a time, a cut closing the window).
 - :mod:`conversion.video.pipeline`: :func:`~conversion.video.pipeline.convert_video`, files
   in and out (chunked, resumable, atomic, audio copied).
 - :mod:`conversion.video.synthetic`: ray-cast videos with exact depth (tests, benchmark).
