@@ -204,12 +204,57 @@ def quality(frames: int = 24, views: int = 9, width: int = 210, height: int = 28
 
 
 _MEMORY_CHILD = """
-import resource, sys
-from conversion.video.pipeline import convert_video
-convert_video(sys.argv[1], quilt_path=sys.argv[2], depth_path=sys.argv[3], end_s=float(sys.argv[4]),
-              preset="ultrafast")
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+import sys
+import numpy as np
+stage, clip, out, depth, seconds = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], float(sys.argv[5])
+from conversion.video_io import VideoWriter, read_frames
+if stage == "convert_video":
+    from conversion.video.pipeline import convert_video
+    convert_video(clip, quilt_path=out, depth_path=depth, end_s=seconds)
+elif stage == "decode":
+    for frame in read_frames(clip, end_s=seconds):
+        pass
+elif stage == "converter":
+    from conversion.video.converter import VideoConverter
+    converter = VideoConverter(depth_model="heuristic")
+    pairs = zip(read_frames(clip, end_s=seconds), read_frames(depth, end_s=seconds))
+    for frame, grey in pairs:
+        for done in converter.push(frame.rgb, depth=grey.rgb[:, :, 0].astype(np.float32) / 255):
+            pass
+    for done in converter.flush_iter():
+        pass
+else:
+    import cv2
+    from conversion.video.pipeline import encoder_lookahead
+    lookahead = encoder_lookahead("h264", None, 3360, 3360, "yuv420p") if stage == "encode" else None
+    with VideoWriter(out, width=3360, height=3360, fps=25, lookahead=lookahead) as writer:
+        for frame in read_frames(clip, end_s=seconds):
+            tile = cv2.resize(frame.rgb[:, 160:1120], (420, 560), interpolation=cv2.INTER_AREA)
+            writer.write(np.tile(tile, (6, 8, 1)))
+# VmHWM, not getrusage: ru_maxrss of a child started by subprocess (vfork + exec)
+# includes the parent's peak, which is how an earlier run reported 4.2 GB.
+with open("/proc/self/status") as status:
+    print(next(line.split()[1] for line in status if line.startswith("VmHWM")))
 """
+
+#: Memory stages: what each child runs (``encode``: x264 with the pipeline's look-ahead cap).
+MEMORY_STAGES: dict[str, str] = {
+    "decode": "decode the 720p clip",
+    "converter": "converter alone (frames + given depth in, 48 views out)",
+    "encode": "encode 3360x3360 H.264 (medium, look-ahead capped as convert_video does)",
+    "encode-preset": "encode 3360x3360 H.264 (medium, its own 40-frame look-ahead)",
+    "convert_video": "convert_video end to end (720p + depth video -> Portrait quilt)",
+}
+
+
+def peak_rss_mb(stage: str, clip: Path, work: Path, depth_video: Path, seconds: float) -> float:
+    """Peak resident memory (VmHWM) of one stage run in a fresh interpreter, MB."""
+    done = subprocess.run(
+        [sys.executable, "-c", _MEMORY_CHILD, stage, str(clip), str(work / f"m_{stage}.mp4"),
+         str(depth_video), str(seconds)],
+        capture_output=True, text=True, cwd=REPO, check=True, timeout=1800,
+    )  # fmt: skip
+    return int(done.stdout.split()[-1]) / 1024
 
 
 def speed(clip: Path, seconds: float) -> dict[str, float]:
@@ -257,14 +302,14 @@ def speed(clip: Path, seconds: float) -> dict[str, float]:
                 converter.push(frames[k], depth=None if depths is None else depths[k])
             converter.flush()
             out[f"conversion alone ({label}), frames/s"] = count / (time.perf_counter() - started)
-        for length in (seconds, 4 * seconds):
-            done = subprocess.run(
-                [sys.executable, "-c", _MEMORY_CHILD, str(clip), str(work / "m.mp4"),
-                 str(depth_video), str(length)],
-                capture_output=True, text=True, cwd=REPO, check=True, timeout=1200,
-            )  # fmt: skip
-            frames_done = min(len(frames), round(length * 25))
-            out[f"peak RSS, {frames_done} frames, MB"] = int(done.stdout.split()[-1]) / 1024
+        clip_s = len(frames) / 25.0
+        for stage in MEMORY_STAGES:
+            lengths = (seconds, clip_s) if stage == "convert_video" else (seconds,)
+            for length in lengths:
+                frames_done = min(len(frames), round(length * 25))
+                out[f"peak RSS, {stage}, {frames_done} frames, MB"] = peak_rss_mb(
+                    stage, clip, work, depth_video, length
+                )
     return out
 
 

@@ -1142,6 +1142,13 @@ class VideoWriter:
         to YUV conversion, and tagged on the stream.
     rotation
         Counter-clockwise display rotation to record in the container, degrees.
+    threads
+        Encoder threads (0: the encoder's choice; x264 takes 1.5 per core).
+    lookahead
+        Frames the encoder's rate control looks ahead (x264 ``rc-lookahead``, x265
+        ``rc-lookahead``; None: the preset's, 40 for ``medium``). Each costs a frame and
+        its quarter-size analysis copies: about 32 MB at 3360×3360 in x264, so the preset
+        default alone holds 1.3 GB there.
 
     Raises
     ------
@@ -1169,6 +1176,7 @@ class VideoWriter:
         full_range: bool = False,
         rotation: int = 0,
         threads: int = 0,
+        lookahead: int | None = None,
     ) -> None:
         self.path = Path(path)
         if codec not in VIDEO_CODECS:
@@ -1201,6 +1209,9 @@ class VideoWriter:
             )
         if fps is None and time_base is None:
             raise ValueError("give fps or time_base")
+        if lookahead is not None and not 0 <= lookahead <= 250:
+            raise ValueError(f"lookahead must be 0 to 250 frames, not {lookahead!r}")
+        self.lookahead = lookahead
         if audio_from is not None:
             refuse_overwrite(path, audio_from)
         self.width, self.height = int(width), int(height)
@@ -1270,7 +1281,11 @@ class VideoWriter:
         if preset is not None:
             options["preset"] = str(preset)
         if encoder == "libx265":
-            options["x265-params"] = "log-level=error"
+            options["x265-params"] = "log-level=error" + (
+                f":rc-lookahead={self.lookahead}" if self.lookahead is not None else ""
+            )
+        elif self.lookahead is not None and encoder.startswith("libx264"):
+            options["rc-lookahead"] = str(self.lookahead)
         stream = self._container.add_stream(encoder, options=options)
         stream.width, stream.height = self.width, self.height
         stream.pix_fmt = coded_format

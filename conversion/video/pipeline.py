@@ -32,6 +32,7 @@ Public API
 - :func:`convert_video` ``(input_path, *, quilt_path, panel_path, ...) -> VideoConversion``
 - :class:`VideoConversion`, :class:`VideoProgress`
 - :func:`quilt_codec` ``(width, height) -> str``, :data:`PANEL_PIX_FMTS`
+- :func:`encoder_lookahead` ``(codec, preset, width, height, pix_fmt) -> int | None``
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ __all__ = [
     "VideoConversion",
     "VideoProgress",
     "convert_video",
+    "encoder_lookahead",
     "quilt_codec",
 ]
 
@@ -74,6 +76,22 @@ H264_MAX_PIXELS = 4096 * 4096
 DEFAULT_CHUNK_FRAMES = 50
 
 MANIFEST = "manifest.json"
+
+#: Bytes of raw frames one encoder's rate-control look-ahead may hold. x264 keeps each
+#: look-ahead frame with its quarter-size analysis planes (about 2.8 bytes per pixel:
+#: 32 MB per 3360×3360 frame, measured), so the ``medium`` preset's 40 frames alone held
+#: 1.3 GB for a Portrait quilt; capped here at 10 frames for it (2.4 → 1.4 GB peak for
+#: x264, −0.25 dB PSNR at −10 % bits), while small frames keep the preset's look-ahead.
+LOOKAHEAD_BYTES = 180_000_000
+
+#: Rate-control look-ahead of each preset, frames (x264 ``common/base.c``
+#: ``x264_param_default_preset``; x265 ``docs/reST/presets.rst``).
+PRESET_LOOKAHEAD: dict[str, dict[str, int]] = {
+    "h264": {"ultrafast": 0, "superfast": 0, "veryfast": 10, "faster": 20, "fast": 30,
+             "medium": 40, "slow": 50, "slower": 60, "veryslow": 60, "placebo": 60},
+    "hevc": {"ultrafast": 5, "superfast": 10, "veryfast": 15, "faster": 15, "fast": 15,
+             "medium": 20, "slow": 25, "slower": 40, "veryslow": 40, "placebo": 60},
+}  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,6 +136,36 @@ class VideoConversion:
 def quilt_codec(width: int, height: int) -> str:
     """``"hevc"`` for quilts over 4096² pixels, else ``"h264"``."""
     return "hevc" if width * height > H264_MAX_PIXELS else "h264"
+
+
+def encoder_lookahead(
+    codec: str, preset: str | None, width: int, height: int, pix_fmt: str
+) -> int | None:
+    """The rate-control look-ahead for one output: the preset's, capped by :data:`LOOKAHEAD_BYTES`.
+
+    Parameters
+    ----------
+    codec
+        ``"h264"``, ``"hevc"`` or ``"ffv1"`` (intra only: no look-ahead).
+    preset
+        The encoder preset (None: ``medium``).
+    width, height
+        Frame size, pixels.
+    pix_fmt
+        The coded format (``yuv420p``: 1.5 bytes per pixel; ``yuv444p``/``rgb24``: 3).
+
+    Returns
+    -------
+    int or None
+        Frames; None where the preset's own is within the cap (the encoder decides).
+    """
+    table = PRESET_LOOKAHEAD.get(codec)
+    if table is None:
+        return None
+    own = table.get(preset or "medium", max(table.values()))
+    frame_bytes = width * height * (1.5 if pix_fmt.startswith("yuv420") else 3.0)
+    cap = max(1, int(LOOKAHEAD_BYTES // frame_bytes))
+    return cap if cap < own else None
 
 
 @dataclass(slots=True)
@@ -601,6 +649,9 @@ def convert_video(
                 pix_fmt=output.pix_fmt,
                 crf=crf,
                 preset=preset,
+                lookahead=encoder_lookahead(
+                    output.codec, preset, output.width, output.height, output.pix_fmt
+                ),
             )
 
     def close_chunk() -> None:
@@ -617,8 +668,8 @@ def convert_video(
         nonlocal chunk_count, done, preview_views, made
         if frame.index < skip_to:
             return
-        if preview_views is None:
-            preview_views = frame.views
+        if preview_views is None and preview_path is not None:
+            preview_views = frame.views  # 34 MB for a Portrait: kept only when asked for
         if not writers:
             open_chunk()
         chunk_writers = dict(writers)
@@ -687,7 +738,9 @@ def convert_video(
             if index < 0 or ("broken" not in str(error) and "ends early" not in str(error)):
                 raise
             broken = str(error)
-        for converted in converter.flush():
+        # One frame at a time: the look-ahead window's views (31 frames of 48 views: 1 GB
+        # for a Portrait) are never alive at once, as they are in flush()'s list.
+        for converted in converter.flush_iter():
             write(converted)
         if writers:
             close_chunk()

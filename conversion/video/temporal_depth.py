@@ -15,7 +15,9 @@ object enters or leaves. Both make the views breathe. Three steps remove that:
    (Huber IRLS, :func:`fit_scale_shift`), as Video Depth Anything aligns its overlapping
    windows (Chen et al. 2025, §3.3: scale and shift by least squares on the overlap).
    Tracked pixels are then blended with the warped previous value (``blend``), a
-   recursive filter along the motion that removes per-pixel noise. Cuts start afresh;
+   recursive filter along the motion that removes per-pixel noise; pixels that stand
+   still and keep their colour are filtered harder (``still_blend``): their depth
+   should not change at all, and with zero flow nothing is resampled or smeared. Cuts start afresh;
    ``exact=True`` (``--exact-depth``, measured depth) turns all of this off.
 3. **Range** (:class:`RangeSmoother`): the normalisation range (0.5/99.5 percentiles of
    the aligned inverse depth) is smoothed by an exponential moving average with decay
@@ -115,11 +117,16 @@ class Tracking:
         (static or tracked).
     static
         True when the two frames are the same picture (no flow was computed).
+    still
+        ``(H, W)`` bool: trusted pixels that stand still and keep their colour (flow under
+        :data:`STILL_FLOW_PX` and grey change under :data:`STILL_GREY` levels); None:
+        not computed.
     """
 
     backward: NDArray[np.float32]
     trusted: NDArray[np.bool_]
     static: bool = False
+    still: NDArray[np.bool_] | None = None
 
 
 #: A frame is the same picture as the previous one when the mean absolute difference is
@@ -127,6 +134,16 @@ class Tracking:
 STATIC_MEAN = 0.5
 STATIC_P99 = 3.0
 
+
+#: A pixel stands still when its flow is under this (px, each axis) ...
+STILL_FLOW_PX = 0.5
+#: ... and its grey level (3×3 mean) changed by at most this (levels of 255).
+STILL_GREY = 3.0
+
+#: Weight of the current frame's depth on still pixels (:class:`DepthAligner`): a slow
+#: filter, since a still pixel's depth changes only when the estimate does (the
+#: heuristic's foreground mask moves with the subject and flickers on still background).
+STILL_BLEND = 0.1
 
 #: DIS presets by name (OpenCV).
 FLOW_PRESETS: dict[str, int] = {
@@ -180,7 +197,10 @@ class FlowTracker:
         grey_current = cv2.cvtColor(current, cv2.COLOR_RGB2GRAY)
         backward = self._dis.calc(grey_current, grey_previous, None)
         forward = self._dis.calc(grey_previous, grey_current, None)
-        return Tracking(backward, ~occlusion_mask(backward, forward))
+        trusted = ~occlusion_mask(backward, forward)
+        change = cv2.blur(cv2.absdiff(grey_current, grey_previous), (3, 3))
+        still = trusted & (np.abs(backward).max(axis=2) < STILL_FLOW_PX) & (change <= STILL_GREY)
+        return Tracking(backward, trusted, still=still)
 
 
 def warp_backward(values: NDArray[np.floating], flow: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -273,15 +293,29 @@ class DepthAligner:
         Measured depth: pass it through unchanged (``--exact-depth``).
     blend
         Weight of the current frame on tracked pixels (1 = no recursive filtering).
+    still_blend
+        The same on still pixels (:attr:`Tracking.still`; default :data:`STILL_BLEND`).
+        These are not resampled (their flow is zero), so a strong filter there smears
+        nothing; moving pixels keep ``blend``, since the flow is least right at moving
+        depth edges.
     min_inliers
         Below this inlier fraction the fit is not trusted and the frame starts afresh.
     """
 
-    def __init__(self, *, exact: bool = False, blend: float = 0.5, min_inliers: float = 0.3):
-        if not 0 < blend <= 1:
-            raise InputError(f"blend must be in (0, 1], not {blend!r}")
+    def __init__(
+        self,
+        *,
+        exact: bool = False,
+        blend: float = 0.5,
+        still_blend: float | None = None,
+        min_inliers: float = 0.3,
+    ):
+        still_blend = STILL_BLEND if still_blend is None else still_blend
+        if not 0 < blend <= 1 or not 0 < still_blend <= 1:
+            raise InputError(f"blend must be in (0, 1], not {blend!r} / {still_blend!r}")
         self.exact = bool(exact)
         self.blend = float(blend)
+        self.still_blend = float(still_blend)
         self.min_inliers = float(min_inliers)
         self._previous: NDArray[np.float32] | None = None
         #: ``(scale, shift, inliers)`` of the last fit (``None`` after a reset).
@@ -332,9 +366,11 @@ class DepthAligner:
             return current
         self.last_fit = (scale, shift, inliers)
         aligned = (scale * current + shift).astype(np.float32)
-        if self.blend < 1.0:
-            both = tracking.trusted & np.isfinite(warped) & np.isfinite(aligned)
-            aligned[both] = self.blend * aligned[both] + (1.0 - self.blend) * warped[both]
+        weight = np.full(current.shape, self.blend, np.float32)
+        if tracking.still is not None:
+            weight[tracking.still] = self.still_blend
+        both = tracking.trusted & np.isfinite(warped) & np.isfinite(aligned) & (weight < 1.0)
+        aligned[both] = weight[both] * aligned[both] + (1.0 - weight[both]) * warped[both]
         self._previous = aligned
         return aligned
 

@@ -162,6 +162,12 @@ class TemporalFill:
         The layered band and its inpainting (:func:`conversion.inpaint.layered.background_layer`).
     gap
         The renderer's joining threshold, pixels.
+    memory
+        False: no background memory, every frame filled on its own (the still ``layered``
+        fill). For guessed depth (the heuristic): its far/near labels flip from frame to
+        frame, so the memory keeps stale content as "background" and the fill changes
+        more than a per-frame one (bigbuckbunny, outer views: warp error 1.274 with the
+        memory, 1.172 without, per-frame conversion 1.733; ×10⁻³).
     """
 
     def __init__(
@@ -174,6 +180,7 @@ class TemporalFill:
         margin: int = 2,
         radius: float = 3.0,
         gap: float = 1.0,
+        memory: bool = True,
     ) -> None:
         if window < 1 or not (tolerance_px > 0 and math.isfinite(tolerance_px)):
             raise InputError("the fill window must be ≥ 1 frame and the tolerance positive")
@@ -184,6 +191,7 @@ class TemporalFill:
         self.margin = int(margin)
         self.radius = float(radius)
         self.gap = float(gap)
+        self.memory = bool(memory)
         self.reset()
 
     def reset(self) -> None:
@@ -258,7 +266,7 @@ class TemporalFill:
         """
         self.reset()
         max_position = float(np.max(np.abs(np.asarray(positions, dtype=np.float64))))
-        if not upcoming or max_position == 0:
+        if not upcoming or max_position == 0 or not self.memory:
             return
         end = len(upcoming)
         for k in range(1, len(upcoming)):
@@ -334,6 +342,14 @@ class TemporalFill:
         max_position = float(np.max(np.abs(where)))
         if max_position == 0:
             raise InputError("the views need at least one position off the centre")
+        if not self.memory:
+            layer = background_layer(
+                image, d, max_position, edge_px=self.edge_px, inner=self.inner,
+                margin=self.margin, radius=self.radius,
+            )  # fmt: skip
+            band = int(layer.band.sum())
+            rendered = render_under(image, d, where, layer, gap=self.gap)
+            return rendered, FillStats(band, 0, 0, band)
         shape = (d.shape[0], d.shape[1])
         if motion is None and self._primed:
             motion = np.eye(2, 3)  # the memory is this frame's already (prime)

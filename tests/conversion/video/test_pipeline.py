@@ -237,3 +237,24 @@ def test_the_shared_clip_with_heuristic_depth(shared_data: Path, tiny_profile: P
     assert any("guess" in note for note in result.warnings)  # the heuristic says so
     frames = _decode(result.written["quilt"])
     assert frames[0].pts_s == pytest.approx(0.0) and frames[-1].rgb.std() > 10
+
+
+def test_encoder_lookahead_is_capped_for_big_frames_only() -> None:
+    from conversion.video.pipeline import LOOKAHEAD_BYTES, encoder_lookahead
+
+    # A Portrait quilt (3360², 4:2:0: 17 MB a frame): medium's 40 frames -> 10.
+    assert encoder_lookahead("h264", None, 3360, 3360, "yuv420p") == 10
+    assert encoder_lookahead("h264", "medium", 3360, 3360, "yuv420p") == 10
+    # A preset that looks ahead less than the cap keeps its own (None: the encoder's).
+    assert encoder_lookahead("h264", "veryfast", 3360, 3360, "yuv420p") is None
+    assert encoder_lookahead("h264", "ultrafast", 3360, 3360, "yuv420p") is None
+    # 4:4:4 frames are twice the bytes; x265's medium looks 20 ahead.
+    assert encoder_lookahead("h264", None, 1536, 2048, "yuv444p") == 19
+    assert encoder_lookahead("hevc", None, 3360, 3360, "yuv420p") == 10
+    assert encoder_lookahead("hevc", "slow", 1000, 1000, "yuv444p") is None
+    # Small frames and intra-only codecs: the encoder decides.
+    assert encoder_lookahead("h264", None, 420, 560, "yuv420p") is None
+    assert encoder_lookahead("ffv1", None, 3360, 3360, "yuv444p") is None
+    for size in (1000, 2000, 3000, 4000, 6000):
+        frames = encoder_lookahead("h264", None, size, size, "yuv420p") or 40
+        assert frames * size * size * 1.5 <= max(LOOKAHEAD_BYTES, size * size * 1.5)

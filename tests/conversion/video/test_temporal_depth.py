@@ -168,3 +168,42 @@ def test_exact_depth_is_passed_through() -> None:
         DepthAligner(blend=0.0)
     with pytest.raises(InputError, match="preset"):
         FlowTracker("warp")
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_still_pixels_are_filtered_harder_than_moving_ones(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    shape = (24, 32)
+    previous = rng.uniform(0.2, 1.0, shape).astype(np.float32)
+    current = rng.uniform(0.2, 1.0, shape).astype(np.float32)
+    trusted = rng.random(shape) < 0.8
+    still = trusted & (rng.random(shape) < 0.5)
+    tracking = Tracking(np.zeros((*shape, 2), np.float32), trusted, still=still)
+    aligner = DepthAligner(blend=0.5, still_blend=0.1)
+    aligner.align(previous, None)
+    aligned = aligner.align(current, tracking)
+    scale, shift, _ = aligner.last_fit
+    # The plain reference, pixel by pixel.
+    for y in range(shape[0]):
+        for x in range(shape[1]):
+            fitted = scale * current[y, x] + shift
+            weight = 0.1 if still[y, x] else 0.5
+            expected = weight * fitted + (1 - weight) * previous[y, x] if trusted[y, x] else fitted
+            assert aligned[y, x] == pytest.approx(expected, rel=1e-5, abs=1e-6)
+
+
+def test_still_pixels_are_the_background_a_moving_square_leaves_alone() -> None:
+    import cv2
+
+    noise = np.random.default_rng(5).integers(0, 256, (64, 96, 3), dtype=np.uint8)
+    background = cv2.GaussianBlur(noise, (0, 0), 1.5)
+    frames = []
+    for left in (20, 24):
+        frame = background.copy()
+        frame[20:44, left : left + 20] = (220, 40, 40)
+        frames.append(frame)
+    tracking = FlowTracker().track(frames[0], frames[1])
+    assert tracking.still is not None and not tracking.static
+    assert tracking.still[:, 60:].mean() > 0.9  # background away from the square
+    assert tracking.still[22:42, 26:42].mean() < 0.2  # the square moved 4 px
+    assert not (tracking.still & ~tracking.trusted).any()

@@ -133,3 +133,18 @@ def test_a_shot_start_is_primed_with_background_revealed_later() -> None:
         plain.views.reshape(-1, WIDTH, 3), truth, mask=holes
     )
     assert gain > 3.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_without_memory_every_frame_is_the_still_layered_fill(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    fill = TemporalFill(memory=False)
+    for k in range(3):
+        image, disparity = _frame(_texture(10 * seed + k), int(rng.integers(5, 70)))
+        disparity += rng.uniform(-0.3, 0.3, disparity.shape).astype(np.float32)
+        motion = None if k == 0 else np.eye(2, 3)
+        rendered, stats = fill.fill(image, disparity, POSITIONS, motion)
+        reference = render_layered(image, disparity, POSITIONS, gap=1.0)
+        assert np.array_equal(rendered.views, reference.views)
+        assert stats.from_memory_real == stats.from_memory_inpainted == 0
+        assert stats.inpainted == stats.band > 0
