@@ -263,7 +263,7 @@ def speed(clip: Path, seconds: float) -> dict[str, float]:
 
     from conversion.depth import estimate_depth
     from conversion.video.converter import VideoConverter
-    from conversion.video.pipeline import convert_video
+    from conversion.video.pipeline import convert_video, encoder_lookahead
     from conversion.video_io import VideoWriter, read_frames
 
     out: dict[str, float] = {}
@@ -281,7 +281,12 @@ def speed(clip: Path, seconds: float) -> dict[str, float]:
         count = round(seconds * 25)
         # Floor: decode, and encode a quilt-sized video of the same length, same settings.
         started = time.perf_counter()
-        with VideoWriter(work / "floor_qs8x6a0.75.mp4", width=3360, height=3360, fps=25) as writer:
+        # The same encoder settings as convert_video's quilt, look-ahead cap included.
+        lookahead = encoder_lookahead("h264", None, 3360, 3360, "yuv420p")
+        floor_path = work / "floor_qs8x6a0.75.mp4"
+        with VideoWriter(
+            floor_path, width=3360, height=3360, fps=25, lookahead=lookahead
+        ) as writer:
             for decoded in read_frames(clip, end_s=seconds):
                 tile = cv2.resize(
                     decoded.rgb[:, 160:1120], (420, 560), interpolation=cv2.INTER_AREA
