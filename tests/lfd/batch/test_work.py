@@ -72,12 +72,19 @@ def test_a_write_that_fails_is_stage_write_and_leaves_no_temporary(
 
 
 def test_each_actor_runs_its_share_of_the_cores(ray_session) -> None:
+    from lfd.batch import runner
     from lfd.batch.runner import THREAD_ENV, _actor_class
 
+    # The warm actors an earlier batch left hold the session's CPUs: free them first.
+    for actor in runner._pool.get("actors", []):
+        ray_session.kill(actor)
+    runner._pool.clear()
     # Both actors start at once (a worker process with its own environment each).
     actors = {threads: _actor_class(ray_session, threads)[0].remote(threads) for threads in (1, 2)}
     try:
-        replies = ray_session.get([actor.thread_counts.remote() for actor in actors.values()])
+        replies = ray_session.get(
+            [actor.thread_counts.remote() for actor in actors.values()], timeout=120
+        )
         counts = dict(zip(actors, replies, strict=True))
     finally:
         for actor in actors.values():
