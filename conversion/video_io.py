@@ -69,7 +69,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from conversion.inputs import MAX_INPUT_PIXELS
-from lfd.errors import InputError, LfdTimeoutError, LfdWarning
+from lfd.errors import InputError, LfdTimeoutError, LfdWarning, StreamBrokenError
 
 __all__ = [
     "PLANE_FORMATS",
@@ -452,7 +452,15 @@ class _Decoded:
 
 
 class _StreamBroken(Exception):
-    """Internal: decoding stopped before the end of the stream (carries the reason)."""
+    """Internal: decoding stopped before the end of the stream (carries the reason).
+
+    ``truncated``: frames decoded before the stream broke or ended early, and they are
+    good (raised to callers as :class:`~lfd.errors.StreamBrokenError`).
+    """
+
+    def __init__(self, reason: str, *, truncated: bool = False):
+        super().__init__(reason)
+        self.truncated = truncated
 
 
 def _decode_timed(
@@ -537,7 +545,9 @@ def _decode_timed(
         if pending is not None:
             yield pending
             decoded += 1
-        raise _StreamBroken(f"stream broken {describe_last()} ({_ffmpeg_reason(error)})") from error
+        raise _StreamBroken(
+            f"stream broken {describe_last()} ({_ffmpeg_reason(error)})", truncated=True
+        ) from error
     if pending is None:
         if start_s is None:
             raise _StreamBroken("has no decodable video frame")
@@ -548,7 +558,8 @@ def _decode_timed(
     if expected_end is not None and end < expected_end - max(1.5 * nominal, 0.1):
         raise _StreamBroken(
             f"stream ends early: last good frame {decoded - 1} at {pending.pts_s:.3f} s, "
-            f"the container says {expected_end:.3f} s (truncated file?)"
+            f"the container says {expected_end:.3f} s (truncated file?)",
+            truncated=True,
         )
     # Packets the decoder returned no picture for: corrupt data it dropped. (The
     # decoder's own frames carry their packets' pts, so the sets match on good files.)
@@ -741,7 +752,8 @@ def read_frames(
             else:
                 yield from _resample(source, output, Fraction(fps), start_s, end_s, tolerance)
         except _StreamBroken as broken:
-            raise InputError(str(broken), path=str(path)) from None
+            error_type = StreamBrokenError if broken.truncated else InputError
+            raise error_type(str(broken), path=str(path)) from None
 
 
 def _resample(

@@ -214,6 +214,14 @@ class InputError(LfdError, ValueError):
         LfdError.__init__(self, text, path=path, problem=problem)
 
 
+class StreamBrokenError(InputError):
+    """A video stream broke or ended early after its first frames decoded.
+
+    What came before the break is good: a converter may keep it and say where it broke
+    (the message names the last good frame).
+    """
+
+
 class CalibrationError(LfdError, RuntimeError):
     """A calibration cannot be solved from the captures; ``hint`` says what to fix."""
 

@@ -380,6 +380,10 @@ class VideoConverter:
         self._since_estimate = 0
         estimate = estimate_depth(arrival.picture, self.depth_model, **self.depth_options)
         self._note(estimate.warnings)
+        if estimate.is_guess:
+            # Guessed far/near labels flip between frames: a background memory would keep
+            # stale content (conversion.video.temporal_fill.TemporalFill, memory=False).
+            self._fill.memory = False
         return to_inverse(estimate.values, estimate.kind)
 
     def _settle_next(self) -> None:

@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lfd.errors import InputError
+from lfd.errors import InputError, StreamBrokenError
 
 __all__ = [
     "PANEL_PIX_FMTS",
@@ -734,8 +734,9 @@ def convert_video(
                     depth_kind="inverse" if rgbd_input else depth_kind,
                 ):
                     write(converted)
-        except InputError as error:
-            if index < 0 or ("broken" not in str(error) and "ends early" not in str(error)):
+        except StreamBrokenError as error:
+            # What decoded before the break is kept; the result says where it broke.
+            if index < 0:
                 raise
             broken = str(error)
         # One frame at a time: the look-ahead window's views (31 frames of 48 views: 1 GB

@@ -150,3 +150,19 @@ def test_a_model_runs_every_few_frames_and_the_flow_carries_depth(
     assert all(np.isfinite(f.normalised_depth).all() for f in out)
     with pytest.raises(InputError, match="estimate_every"):
         VideoConverter(profile=str(tiny_profile), estimate_every=0)
+
+
+def test_guessed_depth_gets_no_fill_memory_and_given_depth_does(
+    tiny_profile: Path, scene_frames
+) -> None:
+    rgb, z = scene_frames
+    frames = [cv2.resize(f, (48, 64), interpolation=cv2.INTER_AREA) for f in rgb[:10]]
+    depths = [
+        cv2.resize(1.0 / d, (48, 64), interpolation=cv2.INTER_NEAREST).astype(np.float32)
+        for d in z[:10]
+    ]
+    given = _run(VideoConverter(profile=str(tiny_profile), lookahead=2), frames, depths)
+    guessed = _run(VideoConverter(profile=str(tiny_profile), lookahead=2), frames)
+    assert sum(f.fill.from_memory_real for f in given if f.fill) > 0
+    assert all(f.fill.from_memory_real == f.fill.from_memory_inpainted == 0 for f in guessed)
+    assert all(f.fill.inpainted == f.fill.band for f in guessed)

@@ -71,9 +71,14 @@ def test_without_weights_it_is_one_line_and_exit_2(clip, tmp_path: Path, capsys)
     assert not list(tmp_path.glob("q*.mp4"))
 
 
-def test_corrupt_weights_are_one_line_and_exit_2(clip, tmp_path: Path, monkeypatch, capsys):
+# "broken-model": the message names the folder, and a message with "broken" in it once
+# passed for a truncated video (the converter kept going and said "no frame to convert").
+@pytest.mark.parametrize("folder_name", ["bad-model", "broken-model"])
+def test_corrupt_weights_are_one_line_and_exit_2(
+    clip, tmp_path: Path, monkeypatch, capsys, folder_name: str
+):
     video, profile = clip
-    folder = tmp_path / "bad-model"
+    folder = tmp_path / folder_name
     folder.mkdir()
     (folder / "config.json").write_text(json.dumps(vda.VideoDepthAnythingConfig.tiny().to_json()))
     (folder / "model.safetensors").write_bytes(b"\x08\x00\x00\x00\x00\x00\x00\x00{bad json")
