@@ -137,6 +137,15 @@ _VFR_PROBE_FRAMES = 30
 _DEFAULT_LAYOUTS = {1: "mono", 2: "stereo", 3: "2.1", 4: "4.0", 5: "5.0", 6: "5.1", 8: "7.1"}
 _HWACCEL_ORDER = ("cuda", "vaapi", "qsv", "videotoolbox", "d3d11va", "dxva2", "drm")
 
+#: (device type, codec) -> why that hardware decoder failed, for this process. Probing a
+#: device opens and decodes the file once; a kiosk opens a file per item, and on a machine
+#: without the devices (FFmpeg builds list cuda, qsv, drm whether or not one exists) that
+#: was three extra opens each time (23 s under load 20 against 4.4 s with
+#: ``hwaccel="none"``, session 4's playback profile). A failure is remembered; a success
+#: is probed again, since it costs nothing extra (the probe's open is the decode's).
+_HWACCEL_FAILURES: dict[tuple[str, str], str] = {}
+_HWACCEL_FAILURES_LOCK = threading.Lock()
+
 
 @dataclass(frozen=True, slots=True)
 class VideoInfo:
@@ -949,23 +958,32 @@ class ThreadedVideoReader:
             return {}
         reasons = []
         for name in candidates:
+            key = (name, self.info.codec)
+            with _HWACCEL_FAILURES_LOCK:
+                known = _HWACCEL_FAILURES.get(key)
+            if known is not None:
+                reasons.append(f"{name}: {known}")
+                continue
             options = {"hwaccel": HWAccel(device_type=name, allow_software_fallback=True)}
+            reason = None
             try:
                 container, stream = _open_input(self.path, **options)
                 with container:
                     frame = next(container.decode(stream), None)
                     used = bool(stream.codec_context.is_hwaccel)
             except InputError as error:
-                reasons.append(f"{name}: {error.problem}")
-                continue
+                reason = error.problem
             except (av.error.FFmpegError, OSError) as error:
-                reasons.append(f"{name}: {_ffmpeg_reason(error)}")
-                continue
-            if frame is not None and used:
-                self._decoder = f"hardware ({name})"
-                self.decoder_note = f"decoding on {name}"
-                return options
-            reasons.append(f"{name}: cannot decode {self.info.codec}")
+                reason = _ffmpeg_reason(error)
+            else:
+                if frame is not None and used:
+                    self._decoder = f"hardware ({name})"
+                    self.decoder_note = f"decoding on {name}"
+                    return options
+                reason = f"cannot decode {self.info.codec}"
+            with _HWACCEL_FAILURES_LOCK:
+                _HWACCEL_FAILURES[key] = reason
+            reasons.append(f"{name}: {reason}")
         self.decoder_note = "software: " + (
             "; ".join(reasons) if reasons else "no hardware decoder in this FFmpeg build"
         )

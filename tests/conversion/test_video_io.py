@@ -470,6 +470,30 @@ def test_hwaccel_auto_falls_back_to_software_with_a_reason(tmp_path: Path) -> No
         assert reader.decoder == "software" and "no-such-device" in reader.decoder_note
 
 
+def test_a_failed_hardware_decoder_is_probed_once_per_codec(tmp_path: Path, monkeypatch) -> None:
+    import av.codec.hwaccel
+
+    monkeypatch.setattr(av.codec.hwaccel, "hwdevices_available", lambda: ["drm", "cuda"])
+    monkeypatch.setattr(av.codec.hwaccel, "HWAccel", lambda device_type, **_: device_type)
+    monkeypatch.setattr(video_io, "_HWACCEL_FAILURES", {})
+    real_open = video_io._open_input
+    probes: list[str] = []
+
+    def counting_open(path, **options):
+        if "hwaccel" in options:
+            probes.append(options["hwaccel"])
+            raise av.error.FFmpegError(22, "no such device")  # as FFmpeg says without one
+        return real_open(path, **options)
+
+    monkeypatch.setattr(video_io, "_open_input", counting_open)
+    first, second = (make_video(tmp_path / f"{n}.mp4", frames=3) for n in "ab")
+    for path in (first, second):
+        with ThreadedVideoReader(path, hwaccel="auto") as reader:
+            assert len(list(reader)) == 3 and reader.decoder == "software"
+            assert "cuda:" in reader.decoder_note and "drm:" in reader.decoder_note
+    assert sorted(probes) == ["cuda", "drm"]  # the second file asked neither device again
+
+
 # --------------------------------------------------------------------------- writer
 
 
