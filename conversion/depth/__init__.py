@@ -8,6 +8,9 @@ Backends (:data:`DEPTH_BACKENDS`, one module each, imported only when used):
   image edges); its result says plainly that it is a guess (``is_guess``, ``warnings``).
 - ``"depth-anything-v2"``: :mod:`conversion.depth.depth_anything` (Depth Anything V2
   through transformers, local weights; torch and transformers load only here).
+- ``"video-depth-anything-small"``: :mod:`conversion.depth.video_depth_anything` (Video
+  Depth Anything Small in torch, local safetensors converted once from the official
+  .pth; windowed: also ``open_stream``).
 
 Every backend module exposes ``estimate(image, **options) -> DepthEstimate`` and may
 expose ``is_available() -> bool`` (cheap: no model load). :func:`estimate_depth` is the
