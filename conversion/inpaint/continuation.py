@@ -28,8 +28,9 @@ What fills that layer differs, and only where the holes are large:
    across the background is followed.
 4. **Beyond the frame edge.** The layer is extended past the left and right edges by
    the same per-row-block repeat, measured on the ``EDGE_STRIP`` columns along that
-   edge; a block with no repeat continues its edge column. The picture itself is
-   continued too (edge column, colour and disparity): a foreground the frame cuts then
+   edge; a block with no repeat is mirrored at the edge. The picture itself is
+   continued too (edge column, colour and disparity, where it is nearer than both the
+   plain render and the layer): a foreground the frame cuts then
    goes on beyond it and, in the outer views, covers the background that the plain
    render shows through the gap the frame edge leaves (so this method also changes
    those non-hole pixels, reported to the dispatcher as
@@ -440,7 +441,8 @@ def repeat_pad(
 
     Column ``W − 1 + k`` repeats column ``W − δ + ((k − 1) mod δ)`` (and mirrored at the
     left), with ``δ`` the repeat of the ``EDGE_STRIP`` columns along that edge; blocks
-    without a repeat continue their edge column. Disparity is copied with the colour.
+    without a repeat keep the mirrored layer (:func:`mirror_pad`). Disparity is copied
+    with the colour.
 
     Returns
     -------
