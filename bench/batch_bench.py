@@ -423,6 +423,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     cpu = cpu_model()
+    # Every Ray started here runs its workers at nice 0, as batch_convert's own local Ray does.
+    os.environ.setdefault("RAY_worker_niceness", "0")
     print(f"CPU {cpu}; {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} at start")
     overhead = ray_call_overhead()
     print(f"Ray empty actor call: {overhead * 1e3:.2f} ms (median of 200)")

@@ -317,6 +317,10 @@ def _start_ray(ray: Any, address: str | None, workers: int | None) -> tuple[int,
         }
         if address is None:
             options["num_cpus"] = workers or usable_cores()
+            # Ray starts its workers at nice 15; on a machine shared with anything else that
+            # slows every item (a numba parallel region waits for its slowest thread). The
+            # raylet reads this at start; a cluster keeps its own setting.
+            os.environ.setdefault("RAY_worker_niceness", "0")
         else:
             options["address"] = address
         try:
