@@ -68,10 +68,16 @@ def deflate_library() -> str:
     return "isal" if _deflate() is not zlib else "zlib"
 
 
-def _chunk(kind: bytes, data: bytes | memoryview) -> bytes:
-    """One chunk: length, type, data, CRC-32 over type and data (spec §5.3)."""
-    crc = zlib.crc32(data, zlib.crc32(kind))
-    return struct.pack(">I", len(data)) + kind + bytes(data) + struct.pack(">I", crc)
+def _chunk(kind: bytes, data: bytes | memoryview) -> list[bytes | memoryview]:
+    """One chunk's parts: length, type, data, CRC-32 over type and data (spec §5.3).
+
+    Parts, not one ``bytes``: the caller joins the whole file once. Concatenating each
+    chunk (and copying the IDAT data out of its memoryview) and zlib's CRC cost 25 ms of
+    CPU per Portrait quilt (3360×3360, 20 MB of PNG: 172 → 148 ms, ``time.process_time``).
+    """
+    crc32 = getattr(_deflate(), "crc32", zlib.crc32)  # ISA-L's is ~3x faster, same value
+    crc = crc32(data, crc32(kind))
+    return [struct.pack(">I", len(data)), kind, data, struct.pack(">I", crc)]
 
 
 def _up_filtered(rows: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -134,11 +140,9 @@ def encode_png(
     deflate = _deflate()
     compressed = memoryview(deflate.compress(_up_filtered(rows), level))
     header = struct.pack(">IIBBBBB", width, height, bit_depth, _COLOUR_TYPE[channels], 0, 0, 0)
-    parts = [_SIGNATURE, _chunk(b"IHDR", header)]
+    parts = [_SIGNATURE, *_chunk(b"IHDR", header)]
     step = max(int(idat_size), 1)
-    parts.extend(
-        _chunk(b"IDAT", compressed[start : start + step])
-        for start in range(0, len(compressed), step)
-    )
-    parts.append(_chunk(b"IEND", b""))
+    for start in range(0, len(compressed), step):
+        parts += _chunk(b"IDAT", compressed[start : start + step])
+    parts += _chunk(b"IEND", b"")
     return b"".join(parts)

@@ -357,16 +357,25 @@ def index_table(plan: InterlacePlan) -> NDArray[np.uint32] | None:
     return index
 
 
-#: Plans that have interlaced one frame: their next frame builds and uses the index table.
-_used_plans: weakref.WeakSet[InterlacePlan] = weakref.WeakSet()
+#: The plan of the last numba nearest frame: a plan used twice in a row (a video's frames)
+#: builds and uses its index table.
+_last_plan: weakref.ref[InterlacePlan] | None = None
 
 
 def _index_for_repeat(plan: InterlacePlan) -> NDArray[np.uint32] | None:
-    """The plan's index table from its second frame on; None on its first."""
+    """The plan's index table from its second frame in a row on; None otherwise.
+
+    "In a row", not "ever": plans that take turns (a batch interlacing one quilt for three
+    panel units) would evict each other's tables from the :data:`INDEX_CACHE_SIZE` cache
+    and rebuild one per frame, 70 ms of CPU each instead of a 17 ms gather for a Portrait
+    panel (measured, one thread); they keep the offset tables instead.
+    """
+    global _last_plan
     if plan.filter != "nearest" or plan.backend != "numba":
         return None
-    if plan not in _used_plans:
-        _used_plans.add(plan)
+    previous = _last_plan() if _last_plan is not None else None
+    _last_plan = weakref.ref(plan)
+    if previous is not plan:
         return None
     return index_table(plan)
 

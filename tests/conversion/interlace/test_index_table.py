@@ -80,6 +80,45 @@ def test_every_frame_of_a_plan_equals_the_reference(case) -> None:
         np.testing.assert_array_equal(frame, reference)
 
 
+def test_plans_that_take_turns_build_no_index_table() -> None:
+    """Three panel units of one model interlacing one quilt in turn (a batch): no table.
+
+    With an "ever used" rule their tables evicted each other from the 2-entry cache, so
+    every frame built one (70 ms against a 17 ms gather for a Portrait).
+    """
+    layout = QuiltLayout(4, 3, 40, 33)
+    quilt = np.random.default_rng(7).integers(0, 256, (33, 40, 3), dtype=np.uint8)
+    units = [
+        lens_parameters(
+            pitch=47.0 + unit,
+            slope=-6.5,
+            center=0.1 * unit,
+            dpi=300.0,
+            width=24,
+            height=18,
+            inv_view=True,
+            flip_image_x=False,
+            flip_subp=False,
+        )
+        for unit in range(3)
+    ]
+    fast.plan_for.cache_clear()
+    kernels = fast._numba_kernels()
+    indexed = _Counting(kernels.gather_indexed)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(kernels, "gather_indexed", indexed)
+        for _ in range(3):
+            for params in units:
+                np.testing.assert_array_equal(
+                    interlace_fast_numba(quilt, params, layout),
+                    interlace_reference(quilt, params, layout),
+                )
+        assert indexed.calls == 0
+        for _ in range(3):  # one unit's frames in a row (a video): the table from frame 2
+            interlace_fast_numba(quilt, units[0], layout)
+        assert indexed.calls == 2
+
+
 def interlace_fast_numba(quilt: np.ndarray, params: RenderParameters, layout: QuiltLayout):
     return fast.interlace_fast(quilt, params, layout, filter="nearest", backend="numba")
 
