@@ -28,25 +28,15 @@ from typing import Any
 import click
 
 from lfd.cli.convert_video import RoutesVideo
-from lfd.cli.options import FiniteFloat
+from lfd.cli.options import DEPTH_KIND_NAMES, INPAINT_NAMES, FiniteFloat
 
 __all__ = ["convert", "progress_display"]
 
-DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
 DEPTH_MODEL_NAMES: tuple[str, ...] = (
     "auto",
     "heuristic",
     "depth-anything-v2",
     "video-depth-anything-small",
-)
-INPAINT_NAMES: tuple[str, ...] = (
-    "none",
-    "telea",
-    "ns",
-    "layered",
-    "diffusion",
-    "exemplar",
-    "continuation",
 )
 
 #: The progress display appears only for work that has already taken this long (s).

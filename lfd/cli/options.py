@@ -13,7 +13,21 @@ from typing import Any
 
 import click
 
-__all__ = ["MAX_SECONDS", "MAX_TIMEOUT_S", "FiniteFloat"]
+__all__ = ["DEPTH_KIND_NAMES", "INPAINT_NAMES", "MAX_SECONDS", "MAX_TIMEOUT_S", "FiniteFloat"]
+
+# Spelled out so `--help` imports no numpy or conversion module; the convert and views CLI
+# tests check them against conversion.inputs.DEPTH_KINDS and
+# conversion.inpaint.INPAINT_METHODS.
+DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
+INPAINT_NAMES: tuple[str, ...] = (
+    "none",
+    "telea",
+    "ns",
+    "layered",
+    "diffusion",
+    "exemplar",
+    "continuation",
+)
 
 #: Longest ``--seconds`` a command runs for (a bit over 11 days); no option means "until stopped".
 MAX_SECONDS = 1e6

@@ -18,22 +18,11 @@ from pathlib import Path
 
 import click
 
-from lfd.cli.options import FiniteFloat
+from lfd.cli.options import DEPTH_KIND_NAMES, INPAINT_NAMES, FiniteFloat
 from lfd.errors import InputError
 
 __all__ = ["parse_positions", "views"]
 
-# Spelled out so `lfd views --help` imports no numpy; tests check them against the modules.
-DEPTH_KIND_NAMES: tuple[str, ...] = ("inverse", "metric", "disparity")
-INPAINT_NAMES: tuple[str, ...] = (
-    "none",
-    "telea",
-    "ns",
-    "layered",
-    "diffusion",
-    "exemplar",
-    "continuation",
-)
 #: Most camera positions in one run (a quilt holds at most 256 views).
 MAX_POSITIONS = 256
 
