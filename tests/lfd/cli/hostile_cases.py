@@ -168,6 +168,26 @@ def quilt(name: str = "q_qs2x2a0.75.png") -> Callable[[Path], None]:
     return raw_file(name, png_bytes(8, 8))
 
 
+def tiny_video(name: str = "clip.mp4", frames: int = 3) -> Callable[[Path], None]:
+    """A real 32x24 H.264 video made with PyAV (a readable input, so the refusal under
+    test is the option's, not the file's)."""
+
+    def make(d: Path) -> None:
+        import av
+        import numpy as np
+
+        with av.open(str(d / name), "w") as container:
+            stream = container.add_stream("libx264", rate=10)
+            stream.width, stream.height, stream.pix_fmt = 32, 24, "yuv420p"
+            for index in range(frames):
+                picture = np.full((24, 32, 3), 40 * index, dtype=np.uint8)
+                frame = av.VideoFrame.from_ndarray(picture, format="rgb24")
+                container.mux(stream.encode(frame))
+            container.mux(stream.encode())
+
+    return make
+
+
 def fifo(name: str) -> Callable[[Path], None]:
     return lambda d: os.mkfifo(d / name)
 
@@ -1369,6 +1389,10 @@ def _playback_and_fleet_cases() -> list[Case]:
              env=no_display),
         Case("play-fifo", (*play, "{d}/pipe.mp4"), 2, "not a regular file", fifo("pipe.mp4"),
              env=no_display, timeout=20),
+        Case("play-cpu-and-gpu", (*play, "{d}/q_qs2x2a0.75.png", "--cpu", "--gpu"), 2,
+             "either --cpu or --gpu, not both", quilt(), env=no_display),
+        Case("kiosk-cpu-and-gpu", (*kiosk, "{d}", "--cpu", "--gpu"), 2,
+             "either --cpu or --gpu, not both", quilt(), env=no_display),
         Case("kiosk-malformed-playlist", (*kiosk, "{d}/bad.json"), 2, "malformed json",
              raw_file("bad.json", "{not json"), env=no_display),
         Case("kiosk-duration-overflow", (*kiosk, "{d}/pl.json"), 2, "capped at 86400",
@@ -1384,6 +1408,10 @@ def _playback_and_fleet_cases() -> list[Case]:
              raw_file("m.csv", "nope,columns\n1,2\n")),
         Case("convert-junk-video", ("convert", "{d}/junk.mp4", "-o", "{d}/panel.mkv"), 2,
              "not a readable video", junk_video),
+        Case("convert-video-vda-without-weights", ("convert", "{d}/clip.mp4", "--profile",
+             PORTRAIT, "--quilt", "{d}/q.mp4", "--depth-model", "video-depth-anything-small"),
+             2, "no Video Depth Anything weights found", tiny_video(),
+             env={"LFD_VIDEO_DEPTH_MODEL": "/nonexistent/lfd-vda"}),
         Case("convert-video-420-panel", ("convert", "{d}/junk.mp4", "-o", "{d}/panel.mp4",
              "--pix-fmt", "yuv420p"), 2, "crosstalk", junk_video),
     ]  # fmt: skip
