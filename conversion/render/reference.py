@@ -12,6 +12,9 @@ Public API
 - :func:`render_views_reference` ``(image, disparity, positions, *, gap, offset,
   out_width) -> (views, holes, depth)``
 - :func:`splat_row` ``(t, key, colours, connected, out_width, integer) -> (row, hole, z)``
+- :func:`render_two_layers_reference` ``(image, disparity, back_image, back_disparity,
+  back_offset, positions, *, gap) -> (views, holes)``: the rule of
+  :func:`conversion.render._kernels.splat_two_layers`
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["render_views_reference", "splat_row"]
+__all__ = ["render_two_layers_reference", "render_views_reference", "splat_row"]
 
 
 def splat_row(
@@ -127,25 +130,114 @@ def render_views_reference(
         ``views (N, H, Wo, C)``, ``holes (N, H, Wo)``, ``depth (N, H, Wo)`` float32
         (interpolated disparity of the visible surface, −inf at holes).
     """
-    height, width, channels = image.shape
     if out_width is None:
-        out_width = int(width - 2 * offset)
+        out_width = int(image.shape[1] - 2 * offset)
+    rows, holes, depth = _render_rows(image, disparity, positions, gap, offset, out_width)
+    rows[holes] = 0
+    return rows.astype(image.dtype), holes, depth.astype(np.float32)
+
+
+def _render_rows(
+    image: NDArray[np.generic],
+    disparity: NDArray[np.floating],
+    positions: NDArray[np.float64],
+    gap: float,
+    offset: float,
+    out_width: int,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """Every view's rows by :func:`splat_row`: float64 colours, holes, float64 nearness."""
+    height, width, channels = image.shape
     integer = bool(np.issubdtype(image.dtype, np.integer))
     count = len(positions)
-    views = np.zeros((count, height, out_width, channels), dtype=image.dtype)
+    views = np.zeros((count, height, out_width, channels), dtype=np.float64)
     holes = np.ones((count, height, out_width), dtype=bool)
-    depth = np.full((count, height, out_width), -np.inf, dtype=np.float32)
+    depth = np.full((count, height, out_width), -np.inf, dtype=np.float64)
     columns = np.arange(width, dtype=np.float64)
     for view, p in enumerate(np.asarray(positions, dtype=np.float64)):
         for y in range(height):
             d = disparity[y].astype(np.float64)
             t = columns - offset - p * d
             connected = np.abs(p * (d[1:] - d[:-1])) < gap
-            row, hole, z = splat_row(
+            views[view, y], holes[view, y], depth[view, y] = splat_row(
                 t, d, image[y].astype(np.float64), connected, out_width, integer
             )
-            row[hole] = 0
-            views[view, y] = row.astype(image.dtype)
-            holes[view, y] = hole
-            depth[view, y] = z
     return views, holes, depth
+
+
+def _fill_missing_runs(
+    row: NDArray[np.float64], missing: NDArray[np.bool_], depth: NDArray[np.float64]
+) -> None:
+    """Fill each run of ``missing`` from its row neighbour with the smaller ``depth``.
+
+    A run touching one end of the row takes the neighbour on the other side; a row with
+    nothing but missing pixels is black.
+    """
+    width = row.shape[0]
+    if missing.all():
+        row[:] = 0
+        return
+    starts = np.flatnonzero(missing & ~np.r_[False, missing[:-1]])
+    ends = np.flatnonzero(missing & ~np.r_[missing[1:], False]) + 1
+    for start, end in zip(starts, ends, strict=True):
+        left, right = start - 1, end
+        if left < 0:
+            source = right
+        elif right >= width:
+            source = left
+        else:
+            source = left if depth[left] <= depth[right] else right
+        row[start:end] = row[source]
+
+
+def render_two_layers_reference(
+    image: NDArray[np.generic],
+    disparity: NDArray[np.floating],
+    back_image: NDArray[np.generic],
+    back_disparity: NDArray[np.floating],
+    back_offset: float,
+    positions: NDArray[np.float64],
+    *,
+    gap: float,
+) -> tuple[NDArray[np.generic], NDArray[np.bool_]]:
+    """Render a front layer with a back layer under it, in plain numpy (the oracle).
+
+    Each layer is rendered by :func:`render_views_reference` (the back one with
+    ``back_offset`` padding columns on its left). Where the front layer has a hole, the
+    back layer shows; pixels neither covers take the row neighbour (left or right of the
+    run) whose rendered disparity is smaller, the background side.
+
+    Parameters
+    ----------
+    image
+        ``(H, W, C)`` front colours (integer or float).
+    disparity
+        ``(H, W)`` front disparity per unit of position, pixels.
+    back_image
+        ``(H, Wb, C)`` back colours, ``Wb = W + 2·back_offset``.
+    back_disparity
+        ``(H, Wb)`` back disparity, pixels.
+    back_offset
+        Padding columns on each side of the back layer, pixels.
+    positions
+        ``(N,)`` camera positions.
+    gap
+        Surface-joining threshold, pixels.
+
+    Returns
+    -------
+    tuple
+        ``views (N, H, W, C)`` in the image's dtype and ``holes (N, H, W)``: the front
+        layer's holes (what the back layer or the row fill supplied).
+    """
+    width = image.shape[1]
+    front, holes, front_depth = _render_rows(image, disparity, positions, gap, 0.0, width)
+    back, back_holes, back_depth = _render_rows(
+        back_image, back_disparity, positions, gap, back_offset, width
+    )
+    views = np.where(holes[..., None], back, front)
+    depth = np.where(holes, back_depth, front_depth)
+    missing = holes & back_holes
+    depth[missing] = np.inf
+    for view, y in zip(*np.nonzero(missing.any(axis=2)), strict=True):
+        _fill_missing_runs(views[view, y], missing[view, y], depth[view, y])
+    return views.astype(image.dtype), holes
