@@ -57,6 +57,7 @@ from __future__ import annotations
 import functools
 import weakref
 from dataclasses import dataclass
+from fractions import Fraction
 from types import ModuleType
 from typing import Any, Literal
 
@@ -90,9 +91,11 @@ from lfd.profiles.render import RenderParameters
 __all__ = [
     "BACKENDS",
     "InterlacePlan",
+    "PatternTables",
     "index_table",
     "interlace_fast",
     "numba_available",
+    "pattern_tables",
     "plan_for",
 ]
 
@@ -357,6 +360,165 @@ def index_table(plan: InterlacePlan) -> NDArray[np.uint32] | None:
     return index
 
 
+#: A pattern plan is kept only while its patch list stays below this share of subpixels.
+PATTERN_PATCH_LIMIT = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class PatternTables:
+    """What the table-free nearest gather needs for one panel and layout (a few MB at 4K).
+
+    ``conversion.interlace._pattern_kernels`` documents the arithmetic. Attributes:
+    ``row_bases (H,)`` (texel row and view 0's tile origin, flat samples),
+    ``row_phases (H, 3)`` (``P0``, 2**-32 lenticule), ``columns (3, W)`` int32, ``dx``,
+    ``inv``, ``n_views``, ``magic``, ``view_step``, ``row_step``, and the patches:
+    ``patch_starts (H + 1,)``, ``patch_positions``, ``patch_addresses``.
+    """
+
+    row_bases: NDArray[np.int64]
+    row_phases: NDArray[np.int64]
+    columns: NDArray[np.int32]
+    dx: int
+    inv: int
+    n_views: int
+    magic: int
+    view_step: int
+    row_step: int
+    patch_starts: NDArray[np.int64]
+    patch_positions: NDArray[np.int64]
+    patch_addresses: NDArray[np.int64]
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the tables, bytes."""
+        arrays = (
+            self.row_bases,
+            self.row_phases,
+            self.columns,
+            self.patch_starts,
+            self.patch_positions,
+            self.patch_addresses,
+        )
+        return sum(a.nbytes for a in arrays)
+
+    def kernel_arguments(self) -> tuple[Any, ...]:
+        """The arguments of ``gather_pattern`` between ``flat`` and ``out``."""
+        return (
+            self.row_bases,
+            self.row_phases,
+            self.columns,
+            self.dx,
+            self.inv,
+            self.n_views,
+            self.magic,
+            self.view_step,
+            self.row_step,
+            self.patch_starts,
+            self.patch_positions,
+            self.patch_addresses,
+        )
+
+
+@functools.cache
+def _pattern_kernels() -> ModuleType | None:
+    """The table-free gather's kernels (loaded on first use), or None without numba."""
+    if _numba_kernels() is None:
+        return None
+    from conversion.interlace import _pattern_kernels as kernels
+
+    return kernels
+
+
+def _fixed_point_fraction(value: Fraction) -> int:
+    """``round(frac(value)·2**32) mod 2**32``, exactly."""
+    return round((value - (value.numerator // value.denominator)) * 2**32) % 2**32
+
+
+@functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
+def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTables | None:
+    """The tables of the table-free nearest gather for a panel and layout (cached).
+
+    The per-row fixed-point phase is checked against the reference's view of every
+    subpixel (the numba plan's ``views``), and each subpixel where it differs gets a
+    patch: the reference's address.
+
+    Returns
+    -------
+    PatternTables or None
+        None where the pattern does not apply (numba missing, Gen3 cells, more than 256
+        views or quilt columns, a quilt of 2**31 samples or more) or needs more than
+        :data:`PATTERN_PATCH_LIMIT` of the subpixels patched; the caller then gathers
+        through the plan's view table.
+    """
+    kernels = _pattern_kernels()
+    n_views, columns_count = layout.view_count, layout.columns
+    if kernels is None or uses_cells(params) or n_views > 256 or columns_count > 256:
+        return None
+    if layout.height * layout.width * 3 >= 2**31:
+        return None
+    magic = -(-(1 << 16) // columns_count)
+    if any((k * magic) >> 16 != k // columns_count for k in range(n_views)):
+        return None  # not reached for N, columns <= 256; kept as the proof's check
+    plan = plan_for(params, layout, "nearest", "numba")
+    assert plan.views is not None and plan.row_offsets is not None
+    assert plan.column_offsets is not None and plan.view_offsets is not None
+    height, width = params.height, params.width
+    stride = layout.width * 3
+    view_step = 3 * layout.tile_width
+    row_step = layout.tile_height * stride + columns_count * view_step
+    origin = int(tile_tops(layout)[0]) * stride  # view 0's tile: left edge 0
+    # Row start phases: the reference's float64 z at x = 0 (the same operations in the
+    # same order), its fraction in 2**-32 units; the column step pitch'/W exactly.
+    v = pixel_v(params)
+    u0 = pixel_u(params)[0]
+    row_phases = np.empty((height, 3), dtype=np.int64)
+    for o, c in enumerate(output_sources(params)):
+        z = (u0 + c * params.subp + v * params.tilt) * params.pitch - params.center
+        fraction = z - np.floor(z)
+        row_phases[:, o] = np.round(fraction * 2.0**32).astype(np.int64) & 0xFFFFFFFF
+    dx = _fixed_point_fraction(Fraction(params.pitch) / width)
+    inv = 0xFFFFFFFF if params.inv_view else 0
+    counts = np.empty(height, dtype=np.int64)
+    kernels.pattern_mismatch_counts(plan.views, row_phases, dx, inv, n_views, counts)
+    total = int(counts.sum())
+    if total > PATTERN_PATCH_LIMIT * height * width * 3:
+        return None
+    starts = np.zeros(height + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
+    positions = np.empty(total, dtype=np.int64)
+    exact_views = np.empty(total, dtype=np.int64)
+    kernels.pattern_mismatches(
+        plan.views, row_phases, dx, inv, n_views, starts, positions, exact_views
+    )
+    rows = np.repeat(np.arange(height), counts)
+    addresses = (
+        plan.row_offsets[rows]
+        + plan.column_offsets[positions // 3]
+        + plan.view_offsets[exact_views]
+        + positions % 3
+    ).astype(np.int64)
+    columns = np.ascontiguousarray(
+        (plan.column_offsets[None, :] + np.arange(3)[:, None]).astype(np.int32)
+    )
+    tables = PatternTables(
+        row_bases=(plan.row_offsets + origin).astype(np.int64),
+        row_phases=row_phases,
+        columns=columns,
+        dx=dx,
+        inv=inv,
+        n_views=n_views,
+        magic=magic,
+        view_step=view_step,
+        row_step=row_step,
+        patch_starts=starts,
+        patch_positions=positions,
+        patch_addresses=addresses,
+    )
+    for array in (row_phases, columns, starts, positions, addresses, tables.row_bases):
+        array.setflags(write=False)
+    return tables
+
+
 #: The plan of the last numba nearest frame: a plan used twice in a row (a video's frames)
 #: builds and uses its index table.
 _last_plan: weakref.ref[InterlacePlan] | None = None
@@ -465,6 +627,12 @@ def interlace_fast(
         index = _index_for_repeat(plan)
         if index is not None:
             kernels.gather_indexed(flat, index, result.reshape(index.shape))
+            return result
+        tables = pattern_tables(params, layout)
+        if tables is not None:
+            pattern = _pattern_kernels()
+            assert pattern is not None
+            pattern.gather_pattern(flat, *tables.kernel_arguments(), result)
             return result
         kernels.gather_nearest(
             flat, plan.views, plan.row_offsets, plan.column_offsets, plan.view_offsets, result

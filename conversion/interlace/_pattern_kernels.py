@@ -1,0 +1,228 @@
+"""numba kernels of the table-free nearest gather (imported only when used).
+
+Why no per-subpixel table: in one output row the lens phase of output channel ``o`` is
+linear in the column, ``z = z0[y, o] + x·pitch'/W`` (`looking-glass-notes.md` §4.2, the
+reference's step 2 without Gen3 cells), the texel column depends only on ``x`` and the
+texel row only on ``y``. So a row's addresses are computed from a 32-bit fixed-point
+phase (``2**-32`` of a lenticule per unit, wrapping at one lenticule):
+
+- ``P(y, x, o) = (P0[y, o] + x·dx) mod 2**32``;
+- ``h = ((P xor inv) >> 8)``, 24 bits of ``f`` (of ``1 − f`` when ``inv`` is all ones);
+- view ``k = (h·N) >> 24`` (``N ≤ 256`` views: the product fits 32 bits);
+- tile row ``q = (k·magic) >> 16 = k // columns`` (checked exact for every ``k < N``);
+- address ``base[y] + k·view_step − q·row_step + columns[o, x]`` into the flat quilt.
+
+That is an approximation of the reference's float64 choice; :func:`pattern_mismatches`
+lists where it differs (views within ~1e-5 of a boundary: tens per 4K frame), and the
+gather patches those subpixels after each row, so the image is the reference's.
+
+Per row the gather runs in two passes over a ``(3, W)`` int32 buffer: the addresses, 8
+pixels at a time in ``<8 x i32>`` LLVM vectors (:func:`addresses8`: numba types
+``uint32 · uint32`` as uint64, which LLVM then will not narrow to 32-bit lanes, so the
+vector code is written as LLVM IR; generic vector IR, no x86 intrinsics: any target),
+then a scalar gather. AVX2's ``vpgatherdd`` was tried for the second pass and ran no
+faster on Zen 3 (12.0 against 11.0 ms for 24.6 M gathers from L1, one thread), nor did
+interleaved addresses or 8 bytes packed per store (docs/benchmarks.md, Session 5).
+
+Public API
+----------
+- :func:`gather_pattern` (the kernel), :func:`pattern_address` (one subpixel, scalar)
+- :func:`pattern_mismatch_counts`, :func:`pattern_mismatches` (plan time)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+from numpy.typing import NDArray
+
+from conversion._numba_loading import numba
+
+__all__ = [
+    "addresses8",
+    "gather_pattern",
+    "pattern_address",
+    "pattern_mismatch_counts",
+    "pattern_mismatches",
+    "pattern_view",
+]
+
+_I32 = ir.IntType(32)
+_V8 = ir.VectorType(_I32, 8)
+
+#: Output rows per parallel work item (balanced: every row costs the same).
+ROWS_PER_TASK = 16
+
+
+@intrinsic
+def addresses8(  # type: ignore[no-untyped-def]
+    typingctx, phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, buffer
+):
+    """``buffer[x + j] = address of pixel x + j`` for ``j < 8`` (see the module docstring).
+
+    ``phase`` is ``P`` at pixel ``x`` (any integer: its low 32 bits count); every
+    operation is on 32-bit lanes with wraparound, as :func:`pattern_address` computes it.
+    """
+    signature = types.void(
+        phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, buffer
+    )
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        (phase_v, dx_v, inv_v, n_v, magic_v, view_v, row_v, base_v, col_v, x_v, buf_v) = args
+
+        def splat(value: Any) -> Any:
+            if value.type.width > 32:
+                value = builder.trunc(value, _I32)
+            elif value.type.width < 32:
+                value = builder.zext(value, _I32)
+            lane0 = builder.insert_element(ir.Constant(_V8, None), value, ir.Constant(_I32, 0))
+            return builder.shuffle_vector(lane0, ir.Constant(_V8, None), ir.Constant(_V8, [0] * 8))
+
+        def shift(count: int) -> Any:
+            return ir.Constant(_V8, [count] * 8)
+
+        lanes = ir.Constant(_V8, list(range(8)))
+        phases = builder.add(splat(phase_v), builder.mul(splat(dx_v), lanes))
+        high = builder.lshr(builder.xor(phases, splat(inv_v)), shift(8))
+        view = builder.lshr(builder.mul(high, splat(n_v)), shift(24))
+        tile_row = builder.lshr(builder.mul(view, splat(magic_v)), shift(16))
+        offset = builder.sub(builder.mul(view, splat(view_v)), builder.mul(tile_row, splat(row_v)))
+        offset = builder.add(offset, splat(base_v))
+        column_array = context.make_array(sig.args[8])(context, builder, col_v)
+        column_pointer = builder.bitcast(builder.gep(column_array.data, [x_v]), _V8.as_pointer())
+        offset = builder.add(offset, builder.load(column_pointer, align=4))
+        buffer_array = context.make_array(sig.args[10])(context, builder, buf_v)
+        target = builder.bitcast(builder.gep(buffer_array.data, [x_v]), _V8.as_pointer())
+        builder.store(offset, target, align=4)
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
+@numba.njit(cache=True, inline="always")
+def pattern_view(phase: int, inv: int, n_views: int) -> int:
+    """The pattern's view for fixed-point phase ``phase``: ``((P xor inv) >> 8)·N >> 24``."""
+    high = ((phase ^ inv) & 0xFFFFFFFF) >> 8
+    return (high * n_views) >> 24
+
+
+@numba.njit(cache=True, inline="always")
+def pattern_address(
+    phase: int,
+    inv: int,
+    n_views: int,
+    magic: int,
+    view_step: int,
+    row_step: int,
+    base: int,
+    column: int,
+) -> int:
+    """One subpixel's address, as :func:`addresses8` computes it (exact in int64)."""
+    view = pattern_view(phase, inv, n_views)
+    tile_row = (view * magic) >> 16
+    return base + view * view_step - tile_row * row_step + column
+
+
+@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def gather_pattern(
+    flat: NDArray[np.generic],
+    row_bases: NDArray[np.int64],
+    row_phases: NDArray[np.int64],
+    columns: NDArray[np.int32],
+    dx: int,
+    inv: int,
+    n_views: int,
+    magic: int,
+    view_step: int,
+    row_step: int,
+    patch_starts: NDArray[np.int64],
+    patch_positions: NDArray[np.int64],
+    patch_addresses: NDArray[np.int64],
+    out: NDArray[np.generic],
+) -> None:
+    """Nearest interlace without a per-subpixel table (see the module docstring).
+
+    Shapes: ``flat (Hq·Wq·3,)``, ``row_bases (H,)``, ``row_phases (H, 3)`` (``P0``),
+    ``columns (3, W)`` int32 (texel column offset plus ``o``), ``patch_starts (H + 1,)``
+    and, per patched subpixel, ``patch_positions`` (``3·x + o`` in its row) and
+    ``patch_addresses`` (the reference's address), ``out (H, W, 3)``.
+    """
+    height, width, _ = out.shape
+    body = width - width % 8
+    tasks = (height + ROWS_PER_TASK - 1) // ROWS_PER_TASK
+    for task in numba.prange(tasks):
+        buffer = np.empty((3, width), dtype=np.int32)
+        for y in range(task * ROWS_PER_TASK, min((task + 1) * ROWS_PER_TASK, height)):
+            base = row_bases[y]
+            for o in range(3):
+                start = row_phases[y, o]
+                row_buffer, row_columns = buffer[o], columns[o]
+                for x in range(0, body, 8):
+                    addresses8(
+                        start + x * dx, dx, inv, n_views, magic, view_step, row_step, base,
+                        row_columns, x, row_buffer,
+                    )  # fmt: skip
+                for x in range(body, width):
+                    row_buffer[x] = pattern_address(
+                        start + x * dx, inv, n_views, magic, view_step, row_step, base,
+                        row_columns[x],
+                    )  # fmt: skip
+            red, green, blue = buffer[0], buffer[1], buffer[2]
+            for x in range(width):
+                # uint64: numba then skips the negative-index wraparound test.
+                out[y, x, 0] = flat[np.uint64(red[x])]
+                out[y, x, 1] = flat[np.uint64(green[x])]
+                out[y, x, 2] = flat[np.uint64(blue[x])]
+            for patch in range(patch_starts[y], patch_starts[y + 1]):
+                position = patch_positions[patch]
+                out[y, position // 3, position % 3] = flat[np.uint64(patch_addresses[patch])]
+
+
+@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def pattern_mismatch_counts(
+    views: NDArray[np.unsignedinteger],
+    row_phases: NDArray[np.int64],
+    dx: int,
+    inv: int,
+    n_views: int,
+    counts: NDArray[np.int64],
+) -> None:
+    """``counts[y]`` = subpixels of row ``y`` whose pattern view is not ``views[y, x, o]``."""
+    height, width, _ = views.shape
+    for y in numba.prange(height):
+        count = 0
+        for o in range(3):
+            start = row_phases[y, o]
+            for x in range(width):
+                if pattern_view(start + x * dx, inv, n_views) != views[y, x, o]:
+                    count += 1
+        counts[y] = count
+
+
+@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def pattern_mismatches(
+    views: NDArray[np.unsignedinteger],
+    row_phases: NDArray[np.int64],
+    dx: int,
+    inv: int,
+    n_views: int,
+    starts: NDArray[np.int64],
+    positions: NDArray[np.int64],
+    exact_views: NDArray[np.int64],
+) -> None:
+    """Fill ``positions`` (``3·x + o``, ascending per row) and the reference's views of the
+    mismatches :func:`pattern_mismatch_counts` counted, row ``y`` from ``starts[y]``."""
+    height, width, _ = views.shape
+    for y in numba.prange(height):
+        at = starts[y]
+        for x in range(width):
+            for o in range(3):
+                view = views[y, x, o]
+                if pattern_view(row_phases[y, o] + x * dx, inv, n_views) != view:
+                    positions[at] = 3 * x + o
+                    exact_views[at] = view
+                    at += 1
