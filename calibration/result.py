@@ -12,10 +12,13 @@ Public API
 - :class:`LensEstimate`, :class:`SetReport`, :class:`ModelFit`, :class:`CalibrationResult`
 - :data:`LENS_TARGETS`; :meth:`CalibrationResult.over_targets`,
   :meth:`CalibrationResult.uncertain_reason` (why a result does not claim the targets)
+- :meth:`CalibrationResult.with_told_distance_sigma` (a told camera distance's 1σ, e.g. a
+  tape measure's, propagated into the lens's uncertainty)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -25,9 +28,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from calibration.distortion import RadialDistortion
-from calibration.phase import LensPlane
+from calibration.phase import LensPlane, mean_subpixel_offset
 from calibration.pose import FOCAL_35MM_PRIOR_MM
-from calibration.viewpoint import Viewpoint
+from calibration.viewpoint import Viewpoint, seen_phase_coefficients
 from lfd.profiles.model import DisplayProfile, Lens, Provenance
 
 __all__ = ["LENS_TARGETS", "CalibrationResult", "LensEstimate", "ModelFit", "SetReport"]
@@ -289,6 +292,9 @@ class CalibrationResult:
         )  # the position's share of the σ, worst value
         if share < 0.5:
             cause = "the photos' noise and registration"
+        elif self.viewpoint_source.startswith("told"):
+            told = (self.viewpoint_sigma_mm or (0.0, 0.0, 0.0))[2]
+            cause = f"the told camera distance is known to ±{told:.2g} mm only (1σ)"
         elif self.viewpoint_source.startswith("pose (distance assumed nominal)"):
             low, high = FOCAL_35MM_PRIOR_MM
             cause = (
@@ -303,6 +309,97 @@ class CalibrationResult:
                 f"sideways and {sd:.2g} mm in distance (1σ)"
             )
         return f"{values}: {cause}"
+
+    def with_told_distance_sigma(
+        self, sigma_mm: float, profile: DisplayProfile, *, nominal_mm: float | None = None
+    ) -> CalibrationResult:
+        """This result with a told camera distance's 1σ in the lens's uncertainty.
+
+        A distance told to the solver (``--camera-distance``) was solved for as exact; a
+        tape measure knows it to a few mm. The seen phase ``(s0, s_x, s_y)`` of equation (1)
+        (:func:`calibration.viewpoint.seen_phase_coefficients`) moves with the distance,
+        and the solved plane moves the opposite way, as for a position from the markers
+        (``calibration.solve._position_covariance``)::
+
+            ΔP = W·Δs_x,   ΔQ = −H·Δs_y,   Δc = −Δs₀ + ΔP·(½ + o_x)/W + ΔQ·(1 − (½ + o_y)/H)
+
+        with ``Δs`` the central difference of the seen phase over ``D ± σ``. Its spread is
+        added in quadrature to :attr:`uncertainty` (independent of the photos' noise) and
+        kept in :attr:`viewpoint_uncertainty`; :attr:`viewpoint_sigma_mm` becomes
+        ``(0, 0, σ)``.
+
+        Parameters
+        ----------
+        sigma_mm
+            1σ of the told distance, mm (≥ 0; 0 returns the result unchanged).
+        profile
+            The profile the patterns were made from (panel size, DPI, view cone, lens flip).
+        nominal_mm
+            The panel's nominal viewing distance, mm, as given to the solve (default
+            :func:`~calibration.viewpoint.nominal_distance_mm`).
+
+        Raises
+        ------
+        ValueError
+            ``sigma_mm`` negative or not finite, or the result's position was not told.
+        """
+        if not (math.isfinite(sigma_mm) and sigma_mm >= 0):
+            raise ValueError(f"a distance's 1σ must be finite and ≥ 0, not {sigma_mm}")
+        if not self.viewpoint_source.startswith("told"):
+            raise ValueError("only a told camera position carries a told distance's σ")
+        if sigma_mm == 0:
+            return self
+        from calibration.viewpoint import nominal_distance_mm
+        from lfd.profiles.render import render_parameters
+
+        panel, lens = profile.panel, profile.lens
+        width, height = panel.width, panel.height
+        distance = (
+            self.viewpoint.distance_mm
+            or nominal_mm
+            or nominal_distance_mm(width, height, panel.dpi)
+        )
+        sigma = min(sigma_mm, 0.5 * distance)  # the central difference stays in front
+        plane = self.estimate.plane
+
+        def seen(d: float) -> NDArray[np.float64]:
+            moved = Viewpoint(self.viewpoint.offset_mm, d)
+            return np.array(
+                seen_phase_coefficients(
+                    plane, width, height, panel.dpi, profile.viewing.view_cone, moved,
+                    nominal_mm=nominal_mm,
+                )
+            )  # fmt: skip
+
+        ds0, dsx, dsy = (seen(distance + sigma) - seen(distance - sigma)) / 2 * (sigma_mm / sigma)
+        o_x, o_y = mean_subpixel_offset(render_parameters(profile))
+        dp, dq = width * dsx, -height * dsy
+        dc = -ds0 + dp * (0.5 + o_x) / width + dq * (1 - (0.5 + o_y) / height)
+
+        def values(sign: float) -> tuple[float, float, float]:
+            moved = LensPlane(plane.p + sign * dp, plane.q + sign * dq, plane.center)
+            pitch, slope, _ = moved.to_lens_values(width, height, panel.dpi, lens.flip_image_x)
+            return pitch, slope, math.degrees(math.atan(1.0 / slope))
+
+        high, low = values(1.0), values(-1.0)
+        spread = {
+            "pitch": abs(high[0] - low[0]) / 2,
+            "slope": abs(high[1] - low[1]) / 2,
+            "center": abs(float(dc)),
+            "angle_degrees": abs(high[2] - low[2]) / 2,
+            "p": abs(float(dp)),
+            "q": abs(float(dq)),
+        }
+        uncertainty = dict(self.uncertainty)
+        for key, value in spread.items():
+            uncertainty[key] = math.hypot(uncertainty.get(key, 0.0), value)
+        return dataclasses.replace(
+            self,
+            uncertainty=uncertainty,
+            viewpoint_source=f"told (distance ± {sigma_mm:g} mm)",
+            viewpoint_sigma_mm=(0.0, 0.0, float(sigma_mm)),
+            viewpoint_uncertainty=spread,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready report (no per-point residuals)."""

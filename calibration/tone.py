@@ -34,6 +34,13 @@ Steps (:func:`solve_tone`):
    the noise cannot reveal), with dynamic contrast, or with auto white balance. Below
    that limit the difference is a floor on each gamma's uncertainty:
    ``σ_γ² = σ_fit² + (a / (Y(½)·ln 2))²`` with ``a`` the worst difference.
+7. **Judge the uncertainty** (:meth:`ToneResult.uncertain_reason`): the chosen model's 1σ
+   as a colour error, the CIEDE2000 between the curve and the curve moved by 1σ (the
+   gamma by ``±σ_γ``; a LUT's measured light by ``±hypot(σ_Y, a)`` at each code) at the
+   worst measured code of red, green and blue, against :data:`TONE_TARGET_DELTA_E`
+   (0.5: the budget the gamma model is allowed beyond noise, so that model error plus
+   1σ stays within DisplayCAL's mean criterion of 1.0). Over it, the result is
+   *uncertain*: ``lfd calibrate tone solve`` writes it and exits 1 with the reason.
 
 :func:`verify_tone` then measures re-captured ramps drawn **pre-compensated** for the
 solved response (:func:`conversion.tone.apply_tone_response`, target sRGB): the light
@@ -48,6 +55,8 @@ primaries are taken to be sRGB's for the ΔE, and tone is relative to the panel'
 Public API
 ----------
 - :class:`ToneSettings`, :class:`ChannelFit`, :class:`ToneResult`, :class:`ToneVerification`
+- :data:`TONE_TARGET_DELTA_E`; :meth:`ToneResult.sigma_delta_e`,
+  :meth:`ToneResult.uncertain_reason` (why a result does not claim the target)
 - :func:`solve_tone` ``(manifest, captures, *, camera_curve="srgb") -> ToneResult``
 - :func:`verify_tone` ``(manifest, captures, *, camera_curve="srgb") -> ToneVerification``
 - :func:`solve_tone_from_folders`, :func:`verify_tone_from_folders`
@@ -85,6 +94,7 @@ from lfd.errors import CalibrationError, InputError
 from lfd.profiles.model import ChannelTone, DisplayProfile, Provenance, ToneResponse
 
 __all__ = [
+    "TONE_TARGET_DELTA_E",
     "ChannelFit",
     "ToneResult",
     "ToneSettings",
@@ -100,6 +110,15 @@ __all__ = [
 #: DisplayCAL's verification criteria (nominal): ΔE*00 average and maximum.
 DELTA_E_MEAN_LIMIT = 1.0
 DELTA_E_MAX_LIMIT = 3.0
+
+#: The tone target a result's 1σ must meet for it to claim it: the CIEDE2000 that the
+#: fitted curve's 1σ makes at its worst measured code (red, green, blue). 0.5 is the
+#: budget :attr:`ToneSettings.gamma_max_delta_e` allows the gamma model beyond noise,
+#: so model error plus 1σ stays within DisplayCAL's mean criterion (1.0).
+TONE_TARGET_DELTA_E = 0.5
+
+#: The channels a profile stores (grey is measured for the additivity check only).
+_STORED_CHANNELS = ("red", "green", "blue")
 
 #: Linear sRGB (D65) to CIE XYZ, IEC 61966-2-1 (rows X, Y, Z).
 _SRGB_TO_XYZ = np.array(
@@ -321,6 +340,77 @@ class ToneResult:
             delta_e_max=None if verification is None else round(verification.max, 4),
         )
 
+    def sigma_delta_e(self) -> dict[str, tuple[float, int]]:
+        """``{channel: (ΔE00, code)}``: the colour error of each stored channel's 1σ.
+
+        The CIEDE2000 between the chosen model and the model moved by 1σ, at its worst
+        measured code between black and white (module docstring, step 7): a gamma moved
+        by ``±σ_γ``; a LUT's measured light by ``±hypot(σ_Y, additivity)`` (the
+        additivity is a systematic floor on the light, as it floors ``σ_γ``).
+        """
+        worst: dict[str, tuple[float, int]] = {}
+        for name in _STORED_CHANNELS:
+            fit = self.channels[name]
+            inner = (fit.codes > 0) & (fit.codes < 255)
+            if not inner.any():
+                worst[name] = (0.0, 0)
+                continue
+            codes = fit.codes[inner]
+            colour_of = _CHANNEL_RGB[name]
+            if fit.model == "gamma":
+                x = codes / 255.0
+                centre = x**fit.gamma
+                moved = [x ** (fit.gamma + s) for s in (-fit.gamma_sigma, fit.gamma_sigma)]
+            else:
+                centre = fit.measured[inner]
+                sigma = np.hypot(fit.sigma[inner], self.additivity)
+                moved = [np.clip(centre - sigma, 0.0, None), centre + sigma]
+            error = np.max(
+                [delta_e_2000(m[:, None] * colour_of, centre[:, None] * colour_of) for m in moved],
+                axis=0,
+            )
+            error = np.where(np.isfinite(error), error, np.inf)  # NaN: no claim either
+            k = int(np.argmax(error))
+            worst[name] = (float(error[k]), int(codes[k]))
+        return worst
+
+    def uncertain_reason(self) -> str | None:
+        """One line: which channels' 1σ exceed :data:`TONE_TARGET_DELTA_E` and why; or None.
+
+        The cause named is the larger share of the σ: the channels' additivity (a
+        systematic floor: JPEG damage, white balance, dynamic contrast; named only where
+        it exceeds 3σ of the ramps' own noise) or the photos' noise (white − black as a
+        share of the camera's full scale is said).
+        """
+        worst = self.sigma_delta_e()
+        over = {k: v for k, v in worst.items() if not v[0] <= TONE_TARGET_DELTA_E}
+        if not over:
+            return None
+        values = ", ".join(
+            f"{name} ± ΔE00 {error:.2g} at code {code}" for name, (error, code) in over.items()
+        )
+        # The additivity's share of σ_γ (it floors σ_γ as a / (Y(½)·ln 2), solve_tone); it
+        # is a systematic cause only when it exceeds what the ramps' own noise makes of
+        # grey − (red + green + blue): beyond 3σ of that difference.
+        share = max(
+            (self.additivity / (0.5 ** self.channels[n].gamma * math.log(2)))
+            / max(self.channels[n].gamma_sigma, 1e-300)
+            for n in over
+        )
+        noise = math.sqrt(sum(float(np.max(fit.sigma)) ** 2 for fit in self.channels.values()))
+        if share >= 0.7 and self.additivity > 3 * noise:
+            cause = (
+                f"the channels add up to within {100 * self.additivity:.2g}% of white only "
+                "(JPEG compression, white balance, dynamic contrast)"
+            )
+        else:
+            signal = float(np.max(self.primaries.sum(axis=1)))
+            cause = (
+                f"the photos' noise (white − black is {100 * signal:.2g}% of the camera's "
+                "full scale)"
+            )
+        return f"tone {values} (target {TONE_TARGET_DELTA_E:g}): {cause}"
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready report."""
         return {
@@ -331,6 +421,11 @@ class ToneResult:
             "marker_rms": self.marker_rms,
             "additivity": self.additivity,
             "distortion": None if self.distortion is None else self.distortion.to_dict(),
+            # Added keys (older readers ignore them): each stored channel's 1σ in ΔE00, the
+            # target, and why the result is uncertain (None: it claims the target).
+            "sigma_delta_e": {n: e for n, (e, _) in self.sigma_delta_e().items()},
+            "target_delta_e": TONE_TARGET_DELTA_E,
+            "uncertain": self.uncertain_reason(),
         }
 
 
@@ -969,9 +1064,17 @@ def tone_to_profile(
         created=created or datetime.now(UTC),
         method=f"{old.method}; {method}" if old.method else method,
         origin=old.origin if origin is None else origin,
-        notes=old.notes,
+        notes=_joined_notes(old.notes, result.uncertain_reason()),
         residuals=residuals,
         uncertainty=uncertainty,
     )
     updated = profile.model_copy(update={"colour": tone, "provenance": provenance})
     return DisplayProfile.model_validate(updated.model_dump())
+
+
+def _joined_notes(notes: str | None, uncertain: str | None) -> str | None:
+    """The provenance notes with the tone's uncertain verdict added (a stale one replaced)."""
+    kept = [p for p in (notes or "").split("; ") if p and not p.startswith("uncertain: tone ")]
+    if uncertain is not None:
+        kept.append(f"uncertain: {uncertain}")
+    return "; ".join(kept) or None

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -55,9 +55,55 @@ from lfd.cli.options import FiniteFloat
 
 if TYPE_CHECKING:
     from calibration.exif_focal import ExifFocal
+    from calibration.tone import ToneResult
     from calibration.viewpoint import Viewpoint
 
 __all__ = ["calibrate"]
+
+_DISTANCE = FiniteFloat(0, 1e5, min_open=True)
+_DISTANCE_SD = FiniteFloat(0, 1e4)
+
+
+class MeasuredDistance(click.ParamType):
+    """``MM`` or ``MM±SD`` (also ``MM+-SD``): a measured distance and its 1σ, mm.
+
+    ``0 < MM <= 1e5`` and ``0 <= SD < MM``, each finite; the value is ``(MM, SD or None)``.
+    """
+
+    name = "MM[±SD]"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        if isinstance(value, tuple):
+            return value
+        text = str(value).strip().replace("+-", "±")
+        mm_text, _, sd_text = text.partition("±")
+        mm = _DISTANCE.convert(mm_text.strip(), param, ctx)
+        if not sd_text.strip():
+            if "±" in text:
+                self.fail(f"{value!r}: give the 1σ after ± (400±5)", param, ctx)
+            return (mm, None)
+        sd = _DISTANCE_SD.convert(sd_text.strip(), param, ctx)
+        if not sd < mm:
+            self.fail(f"{value!r}: a 1σ of {sd:g} mm is no measurement of {mm:g} mm", param, ctx)
+        return (mm, sd)
+
+
+def _distance_sd(
+    distance: tuple[float, float | None] | None, sd_option: float | None
+) -> float | None:
+    """The told distance's 1σ from ``MM±SD`` or ``--camera-distance-sd`` (not both)."""
+    if sd_option is not None and distance is None:
+        raise click.UsageError("--camera-distance-sd needs --camera-distance MM")
+    if distance is None:
+        return None
+    if sd_option is not None and distance[1] is not None:
+        raise click.UsageError("give the distance's 1σ once: MM±SD or --camera-distance-sd")
+    sd = distance[1] if distance[1] is not None else sd_option
+    if sd is not None and not sd < distance[0]:
+        raise click.UsageError(
+            f"--camera-distance-sd {sd:g} mm is no measurement of {distance[0]:g} mm"
+        )
+    return sd
 
 
 @click.group("calibrate", invoke_without_command=True)
@@ -127,10 +173,19 @@ __all__ = ["calibrate"]
 @click.option(
     "--camera-distance",
     "live_distance",
-    type=FiniteFloat(0, 1e5, min_open=True),
+    type=MeasuredDistance(),
     default=None,
-    metavar="MM",
-    help="Live: the camera's measured distance, mm (default: from the markers' pose).",
+    metavar="MM[±SD]",
+    help="Live: the camera's measured distance and its 1σ, mm (default: from the markers' "
+    "pose; without ±SD taken as exact).",
+)
+@click.option(
+    "--camera-distance-sd",
+    "live_distance_sd",
+    type=_DISTANCE_SD,
+    default=None,
+    metavar="SD",
+    help="Live: 1σ of --camera-distance, mm (a tape measure: a few mm).",
 )
 @click.option(
     "--camera-focal-px",
@@ -160,7 +215,8 @@ def calibrate(
     live_report: Path | None,
     settle: float,
     live_offset: tuple[float, float] | None,
-    live_distance: float | None,
+    live_distance: tuple[float, float | None] | None,
+    live_distance_sd: float | None,
     live_focal_px: float | None,
     sim_camera: tuple[str, ...],
     sim_optics: tuple[str, ...],
@@ -177,6 +233,7 @@ def calibrate(
         or store
         or live_offset is not None
         or live_distance is not None
+        or live_distance_sd is not None
         or live_focal_px is not None
     )
     if ctx.invoked_subcommand is not None:
@@ -193,10 +250,11 @@ def calibrate(
         raise click.UsageError("the live path needs --camera SOURCE and --profile P")
     if out_file is None and not store:
         raise click.UsageError("give --out NEW.json and/or --store for the result")
+    distance_sd = _distance_sd(live_distance, live_distance_sd)
     _live(
         camera_source, profile_name, out_file, store, serial, display, no_window, passes, tone,
         tone_levels, live_curve, cube_file, live_report, settle, sim_camera, sim_optics,
-        _told_viewpoint(live_offset, live_distance), live_focal_px,
+        _told_viewpoint(live_offset, live_distance), live_focal_px, distance_sd,
     )  # fmt: skip
 
 
@@ -226,6 +284,7 @@ def _live(
     sim_optics: tuple[str, ...],
     viewpoint: Viewpoint | None,
     focal_px: float | None,
+    distance_sd: float | None = None,
 ) -> None:
     """The live path (:func:`calibration.live.calibrate_live`)."""
     from calibration.live import (
@@ -312,12 +371,27 @@ def _live(
         camera.release()
     new = result.profile
     lens_result = result.passes[-1].result
-    uncertain = lens_result.uncertain_reason() is not None
+    if distance_sd:
+        lens_result = lens_result.with_told_distance_sigma(distance_sd, profile)
+        new = _with_lens_uncertainty(new, lens_result)
+    elif distance_sd is None and viewpoint is not None and viewpoint.distance_mm is not None:
+        _note_exact_distance()
+    uncertain = [
+        part
+        for part, reason in (
+            ("lens", lens_result.uncertain_reason()),
+            ("tone", None if result.tone is None else result.tone.uncertain_reason()),
+        )
+        if reason is not None
+    ]
     if out_file is not None:
         save_profile_file(new, out_file)
         click.echo(f"wrote {out_file}")
     if store and uncertain:
-        click.echo(f"not stored: the lens is uncertain (below); {serial} keeps its profile")
+        click.echo(
+            f"not stored: the {' and '.join(uncertain)} {'is' if len(uncertain) == 1 else 'are'}"
+            f" uncertain (below); {serial} keeps its profile"
+        )
     elif store:
         path = ProfileStore().save(new)
         click.echo(f"stored {new.identity.serial} in {path}")
@@ -340,11 +414,12 @@ def _live(
             + ("passes" if v.passed else "FAILS")
             + " DisplayCAL's criteria (mean ≤ 1.0, max ≤ 3)"
         )
-    _exit_if_uncertain(
-        lens_result,
-        profile,
-        "nothing stored" if out_file is None else f"{out_file} is written for a next pass",
-    )
+    written = "nothing stored" if out_file is None else f"{out_file} is written for a next pass"
+    if "lens" in uncertain:
+        _exit_if_uncertain(lens_result, profile, written)
+    if result.tone is not None:
+        click.echo(_tone_sigma_line(result.tone))
+        _exit_if_tone_uncertain(result.tone, written)
 
 
 @calibrate.command("patterns")
@@ -471,10 +546,18 @@ def simulate_command(
 )
 @click.option(
     "--camera-distance",
-    type=FiniteFloat(0, 1e5, min_open=True),
+    type=MeasuredDistance(),
     default=None,
-    metavar="MM",
-    help="Camera distance, mm, 0 < MM <= 1e5 (default: measured from the markers' pose).",
+    metavar="MM[±SD]",
+    help="Camera distance and its 1σ, mm, 0 < MM <= 1e5, 0 <= SD < MM (default: measured "
+    "from the markers' pose; without ±SD taken as exact).",
+)
+@click.option(
+    "--camera-distance-sd",
+    type=_DISTANCE_SD,
+    default=None,
+    metavar="SD",
+    help="1σ of --camera-distance, mm (a tape measure: a few mm), 0 <= SD < MM.",
 )
 @click.option(
     "--camera-focal-px",
@@ -499,7 +582,8 @@ def solve_command(
     fmt: str,
     camera_curve: str,
     camera_offset: tuple[float, float] | None,
-    camera_distance: float | None,
+    camera_distance: tuple[float, float | None] | None,
+    camera_distance_sd: float | None,
     camera_focal_px: float | None,
     serial: str | None,
     report_file: Path | None,
@@ -507,9 +591,11 @@ def solve_command(
     """Solve pitch, slope and center from CAPTURES of the PATTERNS; write a new profile.
 
     Where the camera stood is measured from the markers' pose unless --camera-offset or
-    --camera-distance tell it (then the pose only checks it). The pose needs the camera's
-    focal length for the distance: --camera-focal-px, else the markers photo's EXIF.
+    --camera-distance tell it (then the pose only checks it; a told distance's 1σ,
+    MM±SD or --camera-distance-sd, enters the lens's uncertainty). The pose needs the
+    camera's focal length for the distance: --camera-focal-px, else the markers photo's EXIF.
     """
+    distance_sd = _distance_sd(camera_distance, camera_distance_sd)
     _check_outputs([out_file, report_file], [profile_name, patterns_dir, captures_dir])
     from calibration.solve import solve_lens_from_folders
     from lfd.errors import InputError
@@ -545,6 +631,10 @@ def solve_command(
         raise InputError(
             f"the patterns in {patterns_dir} were made for another panel than {profile_name}"
         )
+    if distance_sd:
+        result = result.with_told_distance_sigma(distance_sd, manifest.profile)
+    elif camera_distance is not None and distance_sd is None:
+        _note_exact_distance()
     new = result.to_profile(profile, origin=str(captures_dir), serial=serial)
     save_profile_file(new, out_file, fmt)  # type: ignore[arg-type]
     if report_file is not None:
@@ -745,7 +835,9 @@ def tone_solve_command(
         click.echo(f"wrote {cube_file}")
     if report_file is not None:
         atomic_write_text(report_file, json.dumps(result.to_dict(), indent=2) + "\n")
+    click.echo(_tone_sigma_line(result))
     click.echo(f"wrote {out_file} (verify it: lfd calibrate tone patterns --compensate ...)")
+    _exit_if_tone_uncertain(result, f"{out_file} is written for a next pass")
 
 
 @tone_group.command("verify")
@@ -799,7 +891,9 @@ def tone_verify_command(
         raise click.exceptions.Exit(1)
 
 
-def _told_viewpoint(offset: tuple[float, float] | None, distance: float | None) -> Viewpoint | None:
+def _told_viewpoint(
+    offset: tuple[float, float] | None, distance: tuple[float, float | None] | None
+) -> Viewpoint | None:
     """The camera position given on the command line, or None (measured from the markers)."""
     if offset is None and distance is None:
         return None
@@ -807,8 +901,26 @@ def _told_viewpoint(offset: tuple[float, float] | None, distance: float | None) 
 
     return Viewpoint(
         offset_mm=(float(offset[0]), float(offset[1])) if offset else (0.0, 0.0),
-        distance_mm=distance,
+        distance_mm=None if distance is None else float(distance[0]),
     )
+
+
+def _note_exact_distance() -> None:
+    click.echo(
+        "lfd: note: the told --camera-distance is taken as exact; give its 1σ (MM±SD, a tape "
+        "measure's few mm) to have it in the lens's uncertainty",
+        err=True,
+    )
+
+
+def _with_lens_uncertainty(profile, result):  # type: ignore[no-untyped-def]
+    """``profile`` with the lens's uncertainty in its provenance replaced by ``result``'s."""
+    from lfd.profiles import DisplayProfile
+
+    uncertainty = {**profile.provenance.uncertainty, **result.uncertainty}
+    provenance = profile.provenance.model_copy(update={"uncertainty": uncertainty})
+    updated = profile.model_copy(update={"provenance": provenance})
+    return DisplayProfile.model_validate(updated.model_dump())
 
 
 def _exit_if_uncertain(result, profile, written: str) -> None:  # type: ignore[no-untyped-def]
@@ -826,7 +938,16 @@ def _exit_if_uncertain(result, profile, written: str) -> None:  # type: ignore[n
         remedy = (
             "give the camera's focal length (--camera-focal-px PX from a camera "
             "calibration, or photos whose EXIF records the 35 mm-equivalent focal length) "
-            f"or the distance measured to ±{tolerance:.1g} mm (--camera-distance MM)"
+            f"or the distance measured to ±{tolerance:.1g} mm (--camera-distance MM±SD)"
+        )
+    elif "told camera distance" in reason:
+        from calibration.viewpoint import distance_tolerance_mm
+
+        tolerance = distance_tolerance_mm(result.estimate.plane, profile)
+        remedy = (
+            f"measure the distance to ±{tolerance:.1g} mm (--camera-distance MM±SD), or give "
+            "the camera's focal length (--camera-focal-px PX) and leave the distance to the "
+            "markers' pose"
         )
     elif "position from the markers" in reason:
         remedy = (
@@ -837,6 +958,41 @@ def _exit_if_uncertain(result, profile, written: str) -> None:  # type: ignore[n
         remedy = (
             "photograph again with more light and a still camera, or make patterns from "
             "this result and solve again"
+        )
+    click.echo(f"lfd: uncertain: {reason}; {remedy} ({written})", err=True)
+    raise click.exceptions.Exit(1)
+
+
+def _tone_sigma_line(result: ToneResult) -> str:
+    """Each stored channel's 1σ as a colour error, against the tone target."""
+    from calibration.tone import TONE_TARGET_DELTA_E
+
+    worst = result.sigma_delta_e()
+    return (
+        "1σ as colour: "
+        + ", ".join(f"{name} ΔE00 {error:.2g}" for name, (error, _) in worst.items())
+        + f" at the worst code (target {TONE_TARGET_DELTA_E:g})"
+    )
+
+
+def _exit_if_tone_uncertain(result: ToneResult, written: str) -> None:
+    """One line on stderr and exit 1 when a channel's 1σ misses the tone target (it says why).
+
+    The tone's counterpart of :func:`_exit_if_uncertain`: a result the solver cannot vouch
+    for is never reported with exit 0 (issue 12 §4).
+    """
+    reason = result.uncertain_reason()
+    if reason is None:
+        return
+    if "add up" in reason:
+        remedy = (
+            "photograph PNG/RAW or at the camera's highest JPEG quality, fix the white "
+            "balance, and turn off the panel's dynamic contrast"
+        )
+    else:
+        remedy = (
+            "raise the exposure (keeping white below saturation), lower the ISO, or use "
+            "RAW-derived linear images (--camera-curve linear)"
         )
     click.echo(f"lfd: uncertain: {reason}; {remedy} ({written})", err=True)
     raise click.exceptions.Exit(1)
