@@ -557,8 +557,9 @@ def picture_with_embedded_depth(
     heif = is_heif(head)
     if not heif and head[:2] != b"\xff\xd8":
         return None, None, []
+    eye = [] if heif else _second_eye_note(file)
     if not use_depth:
-        return (read_heif_picture(file) if heif else None), None, []
+        return (read_heif_picture(file) if heif else None), None, eye
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=1) as pool:
@@ -580,7 +581,7 @@ def picture_with_embedded_depth(
             ) from None
     if depth is None:
         note = f"{file.name} carries no depth image: depth from the depth model" if heif else ""
-        return (picture if heif else None), None, [note] if note else []
+        return (picture if heif else None), None, ([note] if note else []) + eye
     if picture is None:
         picture = load_picture(file)
     values = depth.values if depth.kind != "metric" else 1.0 / depth.values
@@ -593,4 +594,24 @@ def picture_with_embedded_depth(
         picture = cv2.resize(picture, (width, height), interpolation=cv2.INTER_AREA)
     refined = refine_depth(values, picture, shape=(height, width))
     notes = [f"depth: {depth.source}, upsampled to {width}x{height} guided by the photo's edges"]
-    return picture, depth_from_array(refined, "inverse", source=depth.source), notes
+    return picture, depth_from_array(refined, "inverse", source=depth.source), notes + eye
+
+
+def _second_eye_note(file: Path) -> list[str]:
+    """One note when a JPEG is a stereo MPO converted as a single picture (its first eye).
+
+    Not used by default: a stereo conversion is another method (rectification check,
+    disparity matching, refusals for too little overlap or swapped eyes) that the user
+    picks with ``--stereo pair``; the note says it exists.
+    """
+    from conversion.stereo.pairs import mpo_carries_second_eye
+    from lfd.files import read_regular_file
+
+    try:
+        data = read_regular_file(file)
+    except (OSError, ValueError):
+        return []  # the picture reader says what is wrong with the file
+    if not mpo_carries_second_eye(data):
+        return []
+    return [f"{file.name} carries a second eye (a stereo MPO): its first image is converted "
+            "alone; --stereo pair uses both"]  # fmt: skip

@@ -5,6 +5,8 @@ Public API
 - :class:`StereoPair` (``left``, ``right``, ``source``)
 - :func:`load_stereo_pair` ``(path, stereo=None) -> StereoPair``
 - :func:`split_pair` ``(image, layout) -> (left, right)``
+- :func:`mpo_carries_second_eye` ``(data) -> bool``: a JPEG whose MPF holds a second
+  image of the primary's size (a stereo MPO), for the plain converter's note
 - :data:`PAIR_LAYOUTS`
 
 References
@@ -104,6 +106,43 @@ def _mpo_frames(data: bytes, path: str) -> list[NDArray[np.uint8]] | None:
         reason = " ".join(str(error).split())[:120]
         raise InputError(f"a corrupt MPO frame: {reason}", path=path) from None
     return frames
+
+
+#: MPF image types (CIPA DC-007 §5.2.3.3.1, Pillow's names) that are a second eye.
+_STEREO_MP_TYPES = ("Multi-Frame Image: (Disparity)", "Multi-Frame Image: (Multi-Angle)")
+
+
+def mpo_carries_second_eye(data: bytes) -> bool:
+    """Whether a JPEG's MPF holds a second eye: :func:`load_stereo_pair` would use it.
+
+    A second image counts when its MP type says disparity or multi-angle, or, untyped
+    (Pillow writes "Undefined"; 3D cameras write disparity), when it has the primary
+    image's size and names no depth, matte or gain map: MPF also carries smaller
+    thumbnails and an iPhone's auxiliary images, which are no eye. Only the headers
+    are read (no decode).
+    """
+    if data[:2] != b"\xff\xd8" or b"MPF\x00" not in data[: 1 << 20]:
+        return False
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(io.BytesIO(data)) as picture:
+            if int(getattr(picture, "n_frames", 1)) < 2:
+                return False
+            entries = (getattr(picture, "mpinfo", None) or {}).get(0xB002) or []
+            size = picture.size
+            types = [e.get("Attribute", {}).get("MPType", "") for e in entries]
+            if len(types) > 1 and types[1] in _STEREO_MP_TYPES:
+                return True
+            picture.seek(1)
+            second = picture.size
+            offsets = getattr(picture, "_MpoImageFile__mpoffsets", None) or []
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, EOFError):
+        return False  # the converter's own reader says what is wrong with the file
+    if second != size or len(offsets) < 2:
+        return False
+    head = data[offsets[1] : offsets[1] + (1 << 16)].lower()
+    return not any(word in head for word in (b"depth", b"matte", b"gainmap", b"disparity"))
 
 
 def load_stereo_pair(

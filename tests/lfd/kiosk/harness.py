@@ -7,6 +7,8 @@
   thread; :meth:`KioskProcess.wait_for` waits for a log line, never forever.
 - :func:`set_monitor`, :func:`remove_monitor`: ``xrandr --setmonitor/--delmonitor``.
 - :class:`NotifyListener`: a real unix datagram socket standing in for systemd.
+- :class:`CpuShareProbe`: how much slower than a quiet machine this one runs now (wall
+  over CPU time of a fixed chunk of work, sampled on a thread), to scale wall-clock limits.
 """
 
 from __future__ import annotations
@@ -257,3 +259,43 @@ class NotifyListener:
         self._stop.set()
         self._thread.join(timeout=5)
         self.socket.close()
+
+
+class CpuShareProbe:
+    """Sample how much CPU a process gets here: the wall time of a fixed 20 ms CPU chunk
+    over its CPU time (1.0 on an idle core, about 5 with five runnable processes per core).
+
+    Used as a context manager around work whose wall-clock limits assume a quiet machine;
+    :meth:`slowdown` then scales them. The chunk runs every 0.2 s on a daemon thread, so
+    the probe itself costs about a tenth of a core.
+    """
+
+    CHUNK_CPU_S = 0.02
+    PERIOD_S = 0.2
+
+    def __init__(self) -> None:
+        self.ratios: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="cpu-share-probe", daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.PERIOD_S):
+            wall0, cpu0 = time.perf_counter(), time.thread_time()
+            while time.thread_time() - cpu0 < self.CHUNK_CPU_S:
+                sum(range(2000))
+            wall, cpu = time.perf_counter() - wall0, time.thread_time() - cpu0
+            self.ratios.append(wall / max(cpu, 1e-9))
+
+    def __enter__(self) -> CpuShareProbe:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+    def slowdown(self, quantile: float = 0.9) -> float:
+        """The ``quantile`` of the sampled ratios, at least 1 (1 when nothing was sampled)."""
+        if not self.ratios:
+            return 1.0
+        return max(1.0, float(np.quantile(self.ratios, quantile)))

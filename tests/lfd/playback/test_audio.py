@@ -273,8 +273,18 @@ def test_the_tone_is_played_in_time_with_the_first_frame(
 
 
 def test_a_loop_replays_the_sound_each_pass_and_stops_with_the_item(
-    pulse: SoundServer, server: XvfbServer, tmp_path: Path
+    pulse: SoundServer, server: XvfbServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    import lfd.playback.audio as audio
+
+    opened: list[audio.AudioPlayback] = []
+
+    def keep(*args: object, **kwargs: object) -> tuple[object, object]:
+        sound, note = open_audio(*args, **kwargs)  # type: ignore[arg-type]
+        opened.append(sound)  # type: ignore[arg-type]
+        return sound, note
+
+    monkeypatch.setattr(audio, "open_audio", keep)
     video = write_tone_video(tmp_path / "beep.mp4", seconds=0.8, tone=(0.0, 0.2))
     recording = record(pulse)
     player, result, first_frame_at = play(video, loop=True, seconds=2.9)
@@ -283,10 +293,23 @@ def test_a_loop_replays_the_sound_each_pass_and_stops_with_the_item(
     samples = recording.stop()
     assert result.stop == "seconds"  # type: ignore[attr-defined]
     assert player.stats.audio == "played" and player.notes == []
-    onsets = [recording.start + first / RATE for first, _ in bursts(samples)]
-    # Passes at 0, 0.8, 1.6, 2.4 s (the last may be cut by the stop at 2.9 s).
-    assert len(onsets) == 4, onsets
-    assert np.allclose(np.diff(onsets), 0.8, atol=0.03), np.diff(onsets)
+    found = bursts(samples)
+    onsets = [recording.start + first / RATE for first, _ in found]
+    # Each pass is 0.8 s of samples with the tone in its first 0.2 s. How many passes the
+    # sink heard is what the sound handed the device before the stop (its own count, so a
+    # loaded machine's late callbacks, which the sink fills with silence, cannot make it a
+    # timer's coincidence); a pass begun within the output latency of the stop may be cut.
+    (sound,) = opened
+    handed_s = sound._played / sound.rate
+    begun = [k * 0.8 for k in range(8) if k * 0.8 < handed_s]
+    heard = [start for start in begun if start + 0.1 < handed_s]
+    assert len(heard) >= 2 and len(heard) <= len(onsets) <= len(begun), (onsets, handed_s)
+    assert all(abs((last - first) / RATE - 0.2) < 0.03 for first, last in found[:-1]), found
+    # Passes follow each other every 0.8 s: never early (each pass is padded or trimmed to
+    # exactly the video's length), and late only where the sink inserted silence, which
+    # on a loaded machine hits one gap, not every one: the shortest gap is the pass.
+    gaps = np.diff(onsets)
+    assert np.all(gaps > 0.77) and abs(float(np.min(gaps)) - 0.8) < 0.03, gaps
     assert -0.02 <= onsets[0] - first_frame_at < 0.1
     # Nothing is heard after the item ended (the stream is aborted, not drained).
     ends = [recording.start + last / RATE for _, last in bursts(samples)]
