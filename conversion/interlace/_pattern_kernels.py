@@ -12,7 +12,7 @@ phase (``2**-32`` of a lenticule per unit, wrapping at one lenticule):
 - tile row ``q = (k·magic) >> 16 = k // columns`` (checked exact for every ``k < N``);
 - address ``base[y] + k·view_step − q·row_step + columns[o, x]`` into the flat quilt.
 
-That is an approximation of the reference's float64 choice; :func:`pattern_mismatches`
+That is an approximation of the reference's float64 choice; :func:`pattern_patch_counts`
 lists where it differs (views within ~1e-5 of a boundary: tens per 4K frame), and the
 gather patches those subpixels after each row, so the image is the reference's.
 
@@ -27,7 +27,7 @@ interleaved addresses or 8 bytes packed per store (docs/benchmarks.md, Session 5
 Public API
 ----------
 - :func:`gather_pattern` (the kernel), :func:`pattern_address` (one subpixel, scalar)
-- :func:`pattern_mismatch_counts`, :func:`pattern_mismatches` (plan time)
+- :func:`pattern_patch_counts`, :func:`pattern_patches`, :func:`reference_view` (plan time)
 """
 
 from __future__ import annotations
@@ -46,9 +46,10 @@ __all__ = [
     "addresses8",
     "gather_pattern",
     "pattern_address",
-    "pattern_mismatch_counts",
-    "pattern_mismatches",
+    "pattern_patch_counts",
+    "pattern_patches",
     "pattern_view",
+    "reference_view",
 ]
 
 _I32 = ir.IntType(32)
@@ -182,47 +183,137 @@ def gather_pattern(
                 out[y, position // 3, position % 3] = flat[np.uint64(patch_addresses[patch])]
 
 
-@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def pattern_mismatch_counts(
-    views: NDArray[np.unsignedinteger],
+@numba.njit(cache=True, inline="always")
+def reference_view(
+    x: int,
+    y: int,
+    channel: int,
+    width: int,
+    height: int,
+    subp: float,
+    tilt: float,
+    pitch: float,
+    center: float,
+    inv_view: bool,
+    n_views: int,
+) -> int:
+    """The reference's nearest view of one subpixel without Gen3 cells: the float64
+    operations of :func:`~conversion.interlace.reference.lens_phase` and
+    :func:`~conversion.interlace.reference.nearest_views`, in their order (so the same
+    value, ties included)."""
+    u = (x + 0.5) / width
+    v = 1.0 - (y + 0.5) / height
+    z = ((u + channel * subp) + v * tilt) * pitch - center
+    f = z - np.floor(z)
+    if inv_view:
+        f = 1.0 - f
+    return int(min(np.floor(f * n_views), n_views - 1))
+
+
+#: Columns screened at once for subpixels near a view boundary (a branch-free loop).
+SCREEN_BLOCK = 64
+
+
+@numba.njit(cache=True, inline="always")
+def _row_patches(
+    y: int,
     row_phases: NDArray[np.int64],
+    sources: NDArray[np.int64],
     dx: int,
     inv: int,
     n_views: int,
-    counts: NDArray[np.int64],
-) -> None:
-    """``counts[y]`` = subpixels of row ``y`` whose pattern view is not ``views[y, x, o]``."""
-    height, width, _ = views.shape
-    for y in numba.prange(height):
-        count = 0
+    margin: int,
+    lens: NDArray[np.float64],
+    width: int,
+    height: int,
+    positions: NDArray[np.int64],
+    exact_views: NDArray[np.int64],
+    at: int,
+    store: bool,
+) -> int:
+    """Check row ``y``: every subpixel whose pattern value ``(h·N) mod 2**24`` is within
+    ``margin`` of a view boundary gets the reference's view; where it differs, a patch
+    (stored from ``at`` when ``store``, ascending ``3·x + o``). Returns ``at`` plus the
+    patches found."""
+    subp, tilt, pitch, center = lens[0], lens[1], lens[2], lens[3]
+    # n_views <= 256: masked so that LLVM multiplies in 32-bit halves (vpmuludq).
+    views = n_views & 0x1FF
+    for block in range(0, width, SCREEN_BLOCK):
+        stop = min(block + SCREEN_BLOCK, width)
+        near = False
         for o in range(3):
             start = row_phases[y, o]
-            for x in range(width):
-                if pattern_view(start + x * dx, inv, n_views) != views[y, x, o]:
-                    count += 1
-        counts[y] = count
+            for x in range(block, stop):  # branch-free: vectorised
+                scaled = (((((start + x * dx) ^ inv) & 0xFFFFFFFF) >> 8) * views) & 0xFFFFFF
+                near |= (scaled <= margin) | (scaled >= 0x1000000 - margin)
+        if not near:
+            continue
+        for x in range(block, stop):
+            for o in range(3):
+                phase = row_phases[y, o] + x * dx
+                scaled = ((((phase ^ inv) & 0xFFFFFFFF) >> 8) * views) & 0xFFFFFF
+                if margin < scaled < 0x1000000 - margin:
+                    continue
+                view = reference_view(
+                    x, y, sources[o], width, height, subp, tilt, pitch, center, inv != 0,
+                    n_views,
+                )  # fmt: skip
+                if view != pattern_view(phase, inv, n_views):
+                    if store:
+                        positions[at] = 3 * x + o
+                        exact_views[at] = view
+                    at += 1
+    return at
 
 
 @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def pattern_mismatches(
-    views: NDArray[np.unsignedinteger],
+def pattern_patch_counts(
     row_phases: NDArray[np.int64],
+    sources: NDArray[np.int64],
     dx: int,
     inv: int,
     n_views: int,
+    margin: int,
+    lens: NDArray[np.float64],
+    width: int,
+    counts: NDArray[np.int64],
+) -> None:
+    """``counts[y]``: subpixels of row ``y`` where the pattern's view is not the reference's.
+
+    Only subpixels within ``margin`` (2**-24 view units) of a view boundary are computed
+    the reference's way; ``margin`` bounds the pattern's error (``pattern_tables``).
+    ``lens`` is ``(subp, tilt, pitch', center)``; ``sources[o]`` the physical channel of
+    output channel ``o``.
+    """
+    height = counts.shape[0]
+    none = np.empty(0, dtype=np.int64)
+    for y in numba.prange(height):
+        counts[y] = _row_patches(
+            y, row_phases, sources, dx, inv, n_views, margin, lens, width, height, none, none,
+            0, False,
+        )  # fmt: skip
+
+
+@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def pattern_patches(
+    row_phases: NDArray[np.int64],
+    sources: NDArray[np.int64],
+    dx: int,
+    inv: int,
+    n_views: int,
+    margin: int,
+    lens: NDArray[np.float64],
+    width: int,
     starts: NDArray[np.int64],
     positions: NDArray[np.int64],
     exact_views: NDArray[np.int64],
 ) -> None:
-    """Fill ``positions`` (``3·x + o``, ascending per row) and the reference's views of the
-    mismatches :func:`pattern_mismatch_counts` counted, row ``y`` from ``starts[y]``."""
-    height, width, _ = views.shape
+    """Fill the patches :func:`pattern_patch_counts` counted: ``positions`` (``3·x + o``,
+    ascending in each row) and the reference's views, row ``y`` from ``starts[y]``."""
+    height = starts.shape[0] - 1
     for y in numba.prange(height):
-        at = starts[y]
-        for x in range(width):
-            for o in range(3):
-                view = views[y, x, o]
-                if pattern_view(row_phases[y, o] + x * dx, inv, n_views) != view:
-                    positions[at] = 3 * x + o
-                    exact_views[at] = view
-                    at += 1
+        if starts[y + 1] > starts[y]:  # most rows have none
+            _row_patches(
+                y, row_phases, sources, dx, inv, n_views, margin, lens, width, height,
+                positions, exact_views, starts[y], True,
+            )  # fmt: skip

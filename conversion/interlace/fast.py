@@ -242,6 +242,20 @@ def _nearest_view_table(
             views[start:stop, :, output_channel] = zc
 
 
+def _offsets(
+    params: RenderParameters, layout: QuiltLayout
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Flat-index offsets into the C-contiguous quilt: of the texel row inside a tile per
+    output row ``(H,)``, of the texel column per output column ``(W,)``, of each view's
+    tile origin ``(N,)``."""
+    stride = layout.width * 3  # flat elements per quilt row
+    texel_y = layout.tile_height - 1 - texel_rows_from_bottom(params, layout)
+    row_offsets = (texel_y * stride).astype(np.int64)
+    column_offsets = (texel_columns(params, layout) * 3).astype(np.int64)
+    view_offsets = (tile_tops(layout) * stride + tile_lefts(layout) * 3).astype(np.int64)
+    return row_offsets, column_offsets, view_offsets
+
+
 @functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
 def plan_for(
     params: RenderParameters,
@@ -283,11 +297,7 @@ def plan_for(
                 views[rows] = k
                 weights[rows] = q  # type: ignore[index]
 
-    stride = layout.width * 3  # flat elements per quilt row
-    texel_y = layout.tile_height - 1 - texel_rows_from_bottom(params, layout)
-    row_offsets = (texel_y * stride).astype(np.int64)
-    column_offsets = (texel_columns(params, layout) * 3).astype(np.int64)
-    view_offsets = (tile_tops(layout) * stride + tile_lefts(layout) * 3).astype(np.int64)
+    row_offsets, column_offsets, view_offsets = _offsets(params, layout)
     next_view_offsets = view_offsets[np.minimum(np.arange(n_views) + 1, n_views - 1)]
     for array in (views, weights, row_offsets, column_offsets, view_offsets, next_view_offsets):
         if array is not None:
@@ -434,13 +444,33 @@ def _fixed_point_fraction(value: Fraction) -> int:
     return round((value - (value.numerator // value.denominator)) * 2**32) % 2**32
 
 
+def _pattern_margin(params: RenderParameters, n_views: int) -> int:
+    """A bound on how far the pattern's ``h·N`` (2**-24 view units) is from the reference's
+    ``f·N``, rounded up: subpixels nearer a view boundary than this are checked.
+
+    The pattern's phase error, in lenticules: the row start and the column step rounded to
+    2**-32 (``2**-33·(1 + W)`` after ``W`` columns), 8 bits dropped (2**-24) and ``1 − f``
+    taken as the complement (2**-32); plus twice the float64 error of ``z`` (once in the
+    row start, once in the reference), taken as 32 roundings of its largest term
+    ``(2 + 3|subp| + |tilt|)·|pitch'| + |center|``, far more than its ~10 operations make;
+    times ``N``, plus the reference's own ``1 − f`` and ``f·N`` roundings.
+    """
+    largest = (2 + 3 * abs(params.subp) + abs(params.tilt)) * abs(params.pitch)
+    float_error = 32 * 2.0**-53 * (largest + abs(params.center) + 1)
+    phase_error = 2.0**-33 * (1 + params.width) + 2 * float_error + 2.0**-24 + 2.0**-31
+    view_error = n_views * phase_error + 2.0**-40
+    return int(np.ceil(view_error * 2**24)) + 4
+
+
 @functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
 def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTables | None:
     """The tables of the table-free nearest gather for a panel and layout (cached).
 
-    The per-row fixed-point phase is checked against the reference's view of every
-    subpixel (the numba plan's ``views``), and each subpixel where it differs gets a
-    patch: the reference's address.
+    No per-subpixel table is built: only the subpixels whose pattern phase lies within
+    :func:`_pattern_margin` of a view boundary get the reference's float64 view
+    (``_pattern_kernels.reference_view``), and each one where it differs gets a patch,
+    the reference's address (57 of 24.9 M subpixels at 4K). So the image is the
+    reference's (tested against the full view table on random lenses).
 
     Returns
     -------
@@ -459,27 +489,29 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     magic = -(-(1 << 16) // columns_count)
     if any((k * magic) >> 16 != k // columns_count for k in range(n_views)):
         return None  # not reached for N, columns <= 256; kept as the proof's check
-    plan = plan_for(params, layout, "nearest", "numba")
-    assert plan.views is not None and plan.row_offsets is not None
-    assert plan.column_offsets is not None and plan.view_offsets is not None
+    row_offsets, column_offsets, view_offsets = _offsets(params, layout)
     height, width = params.height, params.width
     stride = layout.width * 3
     view_step = 3 * layout.tile_width
     row_step = layout.tile_height * stride + columns_count * view_step
-    origin = int(tile_tops(layout)[0]) * stride  # view 0's tile: left edge 0
+    origin = int(view_offsets[0])  # view 0's tile (left edge 0)
     # Row start phases: the reference's float64 z at x = 0 (the same operations in the
     # same order), its fraction in 2**-32 units; the column step pitch'/W exactly.
+    sources = np.asarray(output_sources(params), dtype=np.int64)
     v = pixel_v(params)
     u0 = pixel_u(params)[0]
     row_phases = np.empty((height, 3), dtype=np.int64)
-    for o, c in enumerate(output_sources(params)):
-        z = (u0 + c * params.subp + v * params.tilt) * params.pitch - params.center
+    for o, c in enumerate(sources.tolist()):
+        z = ((u0 + c * params.subp) + v * params.tilt) * params.pitch - params.center
         fraction = z - np.floor(z)
         row_phases[:, o] = np.round(fraction * 2.0**32).astype(np.int64) & 0xFFFFFFFF
     dx = _fixed_point_fraction(Fraction(params.pitch) / width)
     inv = 0xFFFFFFFF if params.inv_view else 0
+    margin = _pattern_margin(params, n_views)
+    lens = np.array([params.subp, params.tilt, params.pitch, params.center], dtype=np.float64)
+    check = (row_phases, sources, dx, inv, n_views, margin, lens, width)
     counts = np.empty(height, dtype=np.int64)
-    kernels.pattern_mismatch_counts(plan.views, row_phases, dx, inv, n_views, counts)
+    kernels.pattern_patch_counts(*check, counts)
     total = int(counts.sum())
     if total > PATTERN_PATCH_LIMIT * height * width * 3:
         return None
@@ -487,21 +519,16 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     np.cumsum(counts, out=starts[1:])
     positions = np.empty(total, dtype=np.int64)
     exact_views = np.empty(total, dtype=np.int64)
-    kernels.pattern_mismatches(
-        plan.views, row_phases, dx, inv, n_views, starts, positions, exact_views
-    )
+    kernels.pattern_patches(*check, starts, positions, exact_views)
     rows = np.repeat(np.arange(height), counts)
     addresses = (
-        plan.row_offsets[rows]
-        + plan.column_offsets[positions // 3]
-        + plan.view_offsets[exact_views]
-        + positions % 3
-    ).astype(np.int64)
+        row_offsets[rows] + column_offsets[positions // 3] + view_offsets[exact_views]
+    ) + positions % 3
     columns = np.ascontiguousarray(
-        (plan.column_offsets[None, :] + np.arange(3)[:, None]).astype(np.int32)
+        (column_offsets[None, :] + np.arange(3)[:, None]).astype(np.int32)
     )
     tables = PatternTables(
-        row_bases=(plan.row_offsets + origin).astype(np.int64),
+        row_bases=(row_offsets + origin).astype(np.int64),
         row_phases=row_phases,
         columns=columns,
         dx=dx,
@@ -512,10 +539,11 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
         row_step=row_step,
         patch_starts=starts,
         patch_positions=positions,
-        patch_addresses=addresses,
+        patch_addresses=addresses.astype(np.int64),
     )
-    for array in (row_phases, columns, starts, positions, addresses, tables.row_bases):
+    for array in (row_phases, columns, starts, positions, tables.patch_addresses):
         array.setflags(write=False)
+    tables.row_bases.setflags(write=False)
     return tables
 
 
@@ -616,8 +644,15 @@ def interlace_fast(
     filter = check_filter(filter)
     resolved = _resolve_backend(backend)
     result = check_output(out, params, quilt.dtype)
-    plan = plan_for(params, layout, filter, resolved)
     flat = np.ascontiguousarray(quilt).reshape(-1)
+    if resolved == "numba" and filter == "nearest":
+        tables = pattern_tables(params, layout)
+        if tables is not None:
+            pattern = _pattern_kernels()
+            assert pattern is not None
+            pattern.gather_pattern(flat, *tables.kernel_arguments(), result)
+            return result
+    plan = plan_for(params, layout, filter, resolved)
     if resolved == "numpy":
         _run_numpy(plan, flat, result)
         return result
@@ -627,12 +662,6 @@ def interlace_fast(
         index = _index_for_repeat(plan)
         if index is not None:
             kernels.gather_indexed(flat, index, result.reshape(index.shape))
-            return result
-        tables = pattern_tables(params, layout)
-        if tables is not None:
-            pattern = _pattern_kernels()
-            assert pattern is not None
-            pattern.gather_pattern(flat, *tables.kernel_arguments(), result)
             return result
         kernels.gather_nearest(
             flat, plan.views, plan.row_offsets, plan.column_offsets, plan.view_offsets, result
