@@ -141,6 +141,9 @@ def mpo_carries_second_eye(data: bytes) -> bool:
         return False  # the converter's own reader says what is wrong with the file
     if second != size or len(offsets) < 2:
         return False
+    declared = entries[1].get("Size", 0) if len(entries) > 1 else 0
+    if offsets[1] + declared > len(data):  # cut short: --stereo pair would refuse it
+        return False
     head = data[offsets[1] : offsets[1] + (1 << 16)].lower()
     return not any(word in head for word in (b"depth", b"matte", b"gainmap", b"disparity"))
 

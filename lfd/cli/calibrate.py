@@ -6,7 +6,7 @@
                   [--display auto|NAME|INDEX] [--no-window] [--passes 2] [--no-tone]
                   [--tone-levels 16] [--camera-curve srgb|linear|gamma:G|debevec]
                   [--cube OUT.cube] [--report REPORT.json]
-                  [--camera-focal-px PX] [--camera-offset X Y] [--camera-distance MM]
+                  [--camera-focal-px PX] [--camera-offset X Y] [--camera-distance MM[±SD]]
                   [--sim-set KEY=VALUE ...] [--sim-optic KEY=VALUE ...]
     lfd calibrate patterns --profile P --out DIR [--steps 4] [--encoding gamma:2.2]
     lfd calibrate simulate --profile TRUE --patterns DIR --out DIR
@@ -14,7 +14,7 @@
                            [--optics OPTICS.json] [--optic KEY=VALUE ...]
     lfd calibrate solve --profile P --patterns DIR --captures DIR --out NEW.json
                         [--format lfd|looking-glass] [--camera-curve srgb]
-                        [--camera-offset X Y] [--camera-distance MM] [--camera-focal-px PX]
+                        [--camera-offset X Y] [--camera-distance MM[±SD]] [--camera-focal-px PX]
                         [--serial S] [--report REPORT.json]
     lfd calibrate tone patterns --profile P --out DIR [--levels 16] [--no-brackets]
                                 [--compensate]  (verification frames for P's colour)

@@ -57,6 +57,11 @@ class Case:
     xfail: str | None = None
     #: Needs ``chattr +i`` (root ignores permission bits): made immutable before the run.
     immutable: tuple[str, ...] = ()
+    #: How the one stderr line of a non-zero exit starts: ``lfd: uncertain: `` for a
+    #: calibration that is written for a next pass but not vouched for (exit 1).
+    line: str = "lfd: error: "
+    #: Outputs such a command writes all the same (names in the case folder).
+    leaves: tuple[str, ...] = ()
 
 
 # --------------------------------------------------------------------------- builders
@@ -1368,7 +1373,87 @@ def _calibrate_cases() -> list[Case]:
             2,
             "not a finite number",
         ),
+        *_distance_sd_cases(solve),
+        Case(
+            "calibrate-live-camera-distance-sd-inf",
+            (
+                "calibrate",
+                "--camera",
+                "0",
+                "--profile",
+                PORTRAIT,
+                "--out",
+                "{d}/o.json",
+                "--camera-distance",
+                "400+-inf",
+            ),
+            2,
+            "not a finite number",
+        ),
+        Case(
+            "calibrate-tone-solve-dark-noisy-uncertain",
+            (
+                "calibrate",
+                "tone",
+                "solve",
+                "--profile",
+                "{d}/true.json",
+                "--patterns",
+                "{d}/tone",
+                "--captures",
+                "{d}/noisy",
+                "--out",
+                "{d}/o.json",
+            ),
+            1,
+            "(target 0.5): the photos' noise",
+            noisy_tone_captures,
+            line="lfd: uncertain: tone ",
+            leaves=("o.json",),
+            timeout=90,
+        ),
     ]
+
+
+def _distance_sd_cases(solve: tuple[str, ...]) -> list[Case]:
+    """A told camera distance's 1σ (``MM±SD``, ``--camera-distance-sd``), malformed."""
+    folders = ("--patterns", "{d}", "--captures", "{d}", "--out", "{d}/o.json")
+    cases = [
+        ("calibrate-camera-distance-sd-empty", ("400±",), "give the 1σ after ±"),
+        ("calibrate-camera-distance-sd-nan", ("400±nan",), "not a finite number"),
+        ("calibrate-camera-distance-sd-negative", ("400+-" + "-3",), "not in the range"),
+        ("calibrate-camera-distance-sd-as-large", ("400±400",), "is no measurement of 400"),
+        ("calibrate-camera-distance-sd-twice", ("400±5", "--camera-distance-sd", "5"),
+         "give the distance's 1σ once"),
+        ("calibrate-camera-distance-sd-option-too-large", ("40", "--camera-distance-sd", "40"),
+         "is no measurement of 40"),
+    ]  # fmt: skip
+    return [
+        Case(name, (*solve, *folders, "--camera-distance", *rest), 2, message)
+        for name, rest, message in cases
+    ] + [
+        Case("calibrate-camera-distance-sd-alone",
+             (*solve, *folders, "--camera-distance-sd", "5"), 2, "needs --camera-distance"),
+    ]  # fmt: skip
+
+
+def noisy_tone_captures(d: Path) -> None:
+    """Tone frames (4 codes) of a small panel photographed dark and noisy: white 4 % of
+    the camera's full scale over ambient light, a 600 e⁻ sensor (the solve succeeds but
+    its 1σ costs over ΔE00 0.5: uncertain, exit 1)."""
+    from calibration.camera import CameraConfig, PanelOptics
+    from calibration.tone_patterns import simulate_tone_captures, write_tone_patterns
+    from lfd.profiles import save_profile_file
+
+    template = load_template("lkg-portrait")
+    small = template.model_dump(mode="json")
+    small["panel"].update(width=640, height=480)
+    small["lens"].update(pitch=105.12, slope=-7.1423, center=0.4735)  # the Portrait's, x2
+    profile = template.model_validate(small)
+    save_profile_file(profile, d / "true.json")
+    write_tone_patterns(profile, d / "tone", levels=4, brackets=())
+    camera = CameraConfig(width=800, height=600, exposure=0.04, ambient=0.05, full_well_e=600)
+    simulate_tone_captures(profile, d / "tone", d / "noisy", camera, PanelOptics())
 
 
 def _playback_and_fleet_cases() -> list[Case]:
@@ -1417,6 +1502,41 @@ def _playback_and_fleet_cases() -> list[Case]:
     ]  # fmt: skip
 
 
+def mpo_file(name: str, frames: int = 2, cut: int = 0) -> Callable[[Path], None]:
+    """An MPO (multi-picture JPEG, as 3D cameras write) of ``frames`` 32×48 noise images,
+    its last ``cut`` bytes cut off."""
+
+    def make(d: Path) -> None:
+        import io
+
+        from PIL import Image
+
+        rng = np.random.default_rng(9)
+        images = [
+            Image.fromarray(rng.integers(0, 256, (32, 48, 3), dtype=np.uint8))
+            for _ in range(frames)
+        ]
+        buffer = io.BytesIO()
+        images[0].save(buffer, format="MPO", save_all=True, append_images=images[1:])
+        data = buffer.getvalue()
+        write(d, name, data[: len(data) - cut])
+
+    return make
+
+
+def _stereo_cases() -> list[Case]:
+    """``lfd convert --stereo pair`` on files that hold no usable pair."""
+    pair = ("--stereo", "pair", "-o", "{d}/o.png")
+    return [
+        Case("convert-stereo-pair-one-image-jpeg", ("convert", "{d}/one.jpg", *pair), 2,
+             "holds one image, not a stereo pair", mpo_file("one.jpg", frames=1)),
+        Case("convert-stereo-pair-mpo-second-eye-cut", ("convert", "{d}/cut.mpo", *pair), 2,
+             "corrupt mpo frame", mpo_file("cut.mpo", cut=200)),
+        Case("convert-stereo-pair-png", ("convert", "{d}/p.png", *pair), 2,
+             "not a stereo file", raw_file("p.png", png_bytes(48, 32))),
+    ]  # fmt: skip
+
+
 CASES: list[Case] = [
     *_profiles_cases(),
     *_image_cases(),
@@ -1425,6 +1545,7 @@ CASES: list[Case] = [
     *_views_cases(),
     *_device_cases(),
     *_calibrate_cases(),
+    *_stereo_cases(),
     *_more_cases(),
     *_playback_and_fleet_cases(),
 ]
@@ -1523,8 +1644,8 @@ def verdict(case: Case, outcome: Outcome) -> list[str]:
         problems.append(f"exit {outcome.status}, not {case.status}: {outcome.stderr[-300:]}")
     lines = outcome.stderr.strip().splitlines()
     if case.status != 0:
-        if len(lines) != 1 or not lines[0].startswith("lfd: error: "):
-            problems.append(f"not one 'lfd: error:' line: {lines}")
+        if len(lines) != 1 or not lines[0].startswith(case.line):
+            problems.append(f"not one {case.line.strip()!r} line: {lines}")
         elif case.message.lower() not in lines[0].lower() or "internal error" in lines[0]:
             problems.append(f"{case.message!r} not in {lines[0]!r}")
     changed = sorted(
@@ -1532,7 +1653,7 @@ def verdict(case: Case, outcome: Outcome) -> list[str]:
     )
     if changed:
         problems.append(f"inputs changed or removed: {changed}")
-    left = sorted(set(outcome.after) - set(outcome.before))
+    left = sorted(set(outcome.after) - set(outcome.before) - set(case.leaves))
     if case.status != 0 and left:
         problems.append(f"a failed command left files behind: {left}")
     return problems

@@ -56,6 +56,8 @@ def test_only_a_second_image_of_the_primarys_size_is_an_eye() -> None:
     assert not mpo_carries_second_eye(plain.getvalue())
     assert not mpo_carries_second_eye(_mpo([eye]))
     assert not mpo_carries_second_eye(b"\x89PNG\r\n\x1a\n" + bytes(64))
-    # Truncated after the MPF header: no claim (the converter's reader reports the file).
+    # Truncated after the MPF header, or in the second eye: no claim (--stereo pair would
+    # refuse it; the converter's reader reports the file).
     whole = _mpo([eye, eye])
     assert not mpo_carries_second_eye(whole[: whole.index(b"MPF\x00") + 40])
+    assert not mpo_carries_second_eye(whole[:-100])
