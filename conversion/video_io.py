@@ -11,7 +11,9 @@ Public API
 - :func:`read_frames` ``(path, *, output="rgb", start_s=None, end_s=None, fps=None)``
   (a plain generator: every frame, in order, nothing dropped)
 - :class:`ThreadedVideoReader` ``(path, *, output="planes", queue_frames=8, drop="oldest",
-  hwaccel="auto", loop=False)`` (decodes on its own thread into a bounded queue)
+  hwaccel="auto", loop=False, fast_decode=False, decode_threads=None)`` (decodes on its own
+  thread into a bounded queue; planes are read-only views of the decoder's buffers; its
+  ``skip_nonref`` skips non-reference frames while the consumer is behind)
 - :class:`VideoWriter` ``(path, *, width, height, fps=None, time_base=None, codec="h264",
   pix_fmt="yuv420p", crf=None, preset=None, audio_from=None, ...)`` (atomic)
 - :data:`VIDEO_CODECS` (name -> FFmpeg encoder), :data:`PLANE_FORMATS`
@@ -472,14 +474,42 @@ class _StreamBroken(Exception):
         self.truncated = truncated
 
 
+@dataclass(slots=True)
+class _DecodeControl:
+    """What a decoding thread's consumer asks of the decoder, and what it did (per reader).
+
+    ``skip_nonref``: set by the consumer when it is behind; from the next packet on FFmpeg
+    skips frames no other frame refers to (``AVDISCARD_NONREF``: the B frames of H.264 and
+    HEVC that are not references), so their decoding costs nothing; cleared, it decodes
+    every frame again (``AVDISCARD_DEFAULT``). ``packets``: non-empty packets sent to the
+    decoder; ``packets_skippable``: those sent while skipping (a skipped frame is one of
+    these that gave no picture).
+    """
+
+    skip_nonref: bool = False
+    packets: int = 0
+    packets_skippable: int = 0
+
+
 def _decode_timed(
-    container: Any, stream: Any, path: str, start_s: float | None
+    container: Any,
+    stream: Any,
+    path: str,
+    start_s: float | None,
+    control: _DecodeControl | None = None,
 ) -> Iterator[_Decoded]:
     """Decode frames in presentation order with exact seconds; one frame of look-ahead.
 
     ``duration_s`` is the gap to the next frame's pts; for the last frame, its own
     duration, else the average frame interval. Raises :class:`_StreamBroken` with a
     one-line reason naming the last good frame when the stream breaks or ends early.
+
+    ``control`` (a reader's :class:`_DecodeControl`) is read before each packet: while its
+    ``skip_nonref`` is set, non-reference frames are skipped by FFmpeg. The frame threads
+    take the setting with each packet (FFmpeg ``pthread_frame.c``,
+    ``update_context_from_user``), so a change applies from the next packet on. Packets sent
+    while skipping are left out of the corrupt-data check (no picture is expected of them),
+    and a pass that ends while skipping is not checked for ending early.
     """
     time_base = Fraction(stream.time_base) if stream.time_base else Fraction(1, 90000)
     origin = int(stream.start_time or 0)
@@ -528,9 +558,18 @@ def _decode_timed(
     packet_ticks: set[int] = set()
     frame_ticks: set[int] = set()
     corrupt_ticks: set[int] = set()
+    skipping = False
+    if control is not None:  # a rewound stream keeps its context: start from decoding all
+        stream.codec_context.skip_frame = "DEFAULT"
     try:
         for packet in container.demux(stream):
-            if packet.size and packet.pts is not None and not packet.is_discard:
+            if control is not None and control.skip_nonref != skipping:
+                skipping = control.skip_nonref
+                stream.codec_context.skip_frame = "NONREF" if skipping else "DEFAULT"
+            if packet.size and control is not None:
+                control.packets += 1
+                control.packets_skippable += skipping
+            if packet.size and packet.pts is not None and not packet.is_discard and not skipping:
                 packet_ticks.add(packet.pts)
             for frame in packet.decode():
                 item = timed(frame)
@@ -564,6 +603,8 @@ def _decode_timed(
     yield pending
     decoded += 1
     end = pending.pts_s + pending.duration_s
+    if skipping:  # the last frames may have been skipped on purpose
+        expected_end = None
     if expected_end is not None and end < expected_end - max(1.5 * nominal, 0.1):
         raise _StreamBroken(
             f"stream ends early: last good frame {decoded - 1} at {pending.pts_s:.3f} s, "
@@ -623,19 +664,26 @@ def _to_rgb(frame: Any, matrix: str, full_range: bool, rotation: int) -> NDArray
     return rgb
 
 
-def _plane_array(plane: Any, width: int, height: int) -> NDArray[np.uint8]:
-    """One 8-bit plane as a contiguous ``(height, width)`` array (line padding removed)."""
+def _plane_array(plane: Any, width: int, height: int, *, copy: bool = True) -> NDArray[np.uint8]:
+    """One 8-bit plane as a ``(height, width)`` array: contiguous (a copy, line padding
+    removed), or with ``copy=False`` a read-only view of the decoder's buffer (rows
+    ``line_size`` apart; the view holds the PyAV plane, and the plane its frame, so the
+    buffer is not reused while the view lives)."""
     rows = np.frombuffer(plane, dtype=np.uint8).reshape(-1, plane.line_size)[:height, :width]
+    if not copy:
+        rows.flags.writeable = False
+        return rows
     return np.ascontiguousarray(rows)
 
 
 def _to_planes(
-    frame: Any, matrix: str, full_range: bool
+    frame: Any, matrix: str, full_range: bool, *, copy: bool = True
 ) -> tuple[tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8]], str, str, bool]:
     """(Y, U, V) uint8 planes, their layout, matrix and range.
 
     4:2:0 sources (any bit depth, NV12 from hardware decoders) give ``yuv420p``; every
     other layout gives ``yuv444p`` (RGB sources are converted with BT.709, full range).
+    ``copy=False``: read-only views of the (decoded or converted) frame's buffers, no copy.
     """
     name = frame.format.name
     chroma_420 = name in ("yuv420p", "yuvj420p", "nv12", "nv21") or name.startswith(
@@ -659,14 +707,17 @@ def _to_planes(
         )
     w, h = converted.width, converted.height
     cw, ch = ((w + 1) // 2, (h + 1) // 2) if target == "yuv420p" else (w, h)
-    y = _plane_array(converted.planes[0], w, h)
-    u = _plane_array(converted.planes[1], cw, ch)
-    v = _plane_array(converted.planes[2], cw, ch)
+    y = _plane_array(converted.planes[0], w, h, copy=copy)
+    u = _plane_array(converted.planes[1], cw, ch, copy=copy)
+    v = _plane_array(converted.planes[2], cw, ch, copy=copy)
     return (y, u, v), target, matrix, full_range
 
 
-def _make_frame(decoded: _Decoded, index: int, output: Output) -> VideoFrame:
-    """A :class:`VideoFrame` of the requested kind from a decoded PyAV frame."""
+def _make_frame(
+    decoded: _Decoded, index: int, output: Output, *, copy_planes: bool = True
+) -> VideoFrame:
+    """A :class:`VideoFrame` of the requested kind from a decoded PyAV frame (planes as
+    read-only views of the decoder's buffers with ``copy_planes=False``)."""
     frame = decoded.frame
     matrix = _matrix_of(frame)
     full_range = _full_range_of(frame)
@@ -681,7 +732,7 @@ def _make_frame(decoded: _Decoded, index: int, output: Output) -> VideoFrame:
             full_range=True if matrix == "rgb" else full_range,
             rotation=rotation,
         )
-    planes, layout, matrix, full_range = _to_planes(frame, matrix, full_range)
+    planes, layout, matrix, full_range = _to_planes(frame, matrix, full_range, copy=copy_planes)
     return VideoFrame(
         index=index,
         pts_s=decoded.pts_s,
@@ -874,11 +925,26 @@ class ThreadedVideoReader:
         Start again at the end, by seeking the open file back to its first frame (a file
         that cannot seek is reopened). Timestamps keep increasing across loops (each loop
         adds the end of the pass's last frame: its pts plus its duration), ``index`` too.
+    fast_decode
+        Decode for sampling, not for 1:1 viewing: FFmpeg skips the deblocking (loop)
+        filter of every frame (``skip_loop_filter=all``). Blocking artefacts stay, and
+        they accumulate along each group of pictures since the encoder's references were
+        deblocked: see docs/playback.md for its measured cost and gain.
+    decode_threads
+        FFmpeg decoder threads (frame threads where the codec has them); None: FFmpeg's
+        choice (one more than the cores).
 
     Attributes
     ----------
     frames_decoded, frames_dropped : int
         Counters, updated by the decoding thread.
+    skip_nonref : bool
+        Set by the consumer while it is behind: from the next packet on, FFmpeg skips the
+        frames no other frame refers to (their decoding costs nothing); clear it to decode
+        every frame again. Timestamps of the frames that come are exact either way.
+    packets_read : int
+        Non-empty packets sent to the decoder; at the end of the stream
+        ``packets_read - frames_decoded`` frames were skipped (or lost to corruption).
     error : str | None
         None while healthy and after a clean end; a one-line reason naming the file and
         the last good frame and time when the stream broke.
@@ -905,8 +971,12 @@ class ThreadedVideoReader:
         drop: DropPolicy = "oldest",
         hwaccel: str = "auto",
         loop: bool = False,
+        fast_decode: bool = False,
+        decode_threads: int | None = None,
     ) -> None:
         _check_output(output)
+        if decode_threads is not None and not 1 <= decode_threads <= 64:
+            raise ValueError(f"decode_threads must be 1 to 64, not {decode_threads}")
         if drop not in ("oldest", "none"):
             raise ValueError(f"drop must be 'oldest' or 'none', not {drop!r}")
         if queue_frames < 1:
@@ -919,6 +989,9 @@ class ThreadedVideoReader:
         self.frames_decoded = 0
         self.frames_dropped = 0
         self.error: str | None = None
+        self.fast_decode = fast_decode
+        self.decode_threads = decode_threads
+        self._control = _DecodeControl()
         self._capacity = queue_frames
         self._queue: deque[VideoFrame] = deque()
         self._lock = threading.Condition()
@@ -994,6 +1067,29 @@ class ThreadedVideoReader:
         """``"hardware (<type>)"`` or ``"software"``."""
         return self._decoder
 
+    @property
+    def skip_nonref(self) -> bool:
+        """Whether non-reference frames are skipped from the next packet on (see the class)."""
+        return self._control.skip_nonref
+
+    @skip_nonref.setter
+    def skip_nonref(self, value: bool) -> None:
+        self._control.skip_nonref = bool(value)  # one attribute store: read per packet
+
+    @property
+    def packets_read(self) -> int:
+        """Non-empty packets sent to the decoder so far (every pass of a loop)."""
+        return self._control.packets
+
+    def _tune(self, stream: Any) -> None:
+        """Apply ``fast_decode`` and ``decode_threads`` before the decoder opens."""
+        if self.fast_decode:
+            # AVOption of AVCodecContext (libavcodec/options_table.h); h264, hevc, vp9, ...
+            # read it per frame; decoders without a loop filter ignore it.
+            stream.codec_context.options = {"skip_loop_filter": "all"}
+        if self.decode_threads is not None:
+            stream.codec_context.thread_count = self.decode_threads
+
     # -- the decoding thread
 
     def _run(self) -> None:
@@ -1004,13 +1100,16 @@ class ThreadedVideoReader:
             while not self._stopping:
                 if container is None:
                     container, stream = _open_input(self.path, **self._options)
+                    self._tune(stream)
                 count = 0
                 end = offset
-                for decoded in _decode_timed(container, stream, self.path, None):
+                for decoded in _decode_timed(container, stream, self.path, None, self._control):
                     if self._stopping:
                         return
                     decoded.pts_s += offset
-                    frame = _make_frame(decoded, index, self.output)
+                    # Planes are views of the decoder's buffers: a frame the consumer drops
+                    # was never copied (17 MB a 3360x3360 4:2:0 frame).
+                    frame = _make_frame(decoded, index, self.output, copy_planes=False)
                     index += 1
                     count += 1
                     end = decoded.pts_s + decoded.duration_s

@@ -28,7 +28,11 @@ interval 1). A frame already late by more than one frame interval is dropped and
 only when a newer decoded frame is already waiting (:meth:`MediaSource.take_ready`); else
 it is shown at once. So the screen never waits for the decoder because of a drop, and a
 source slower than real time plays as fast as it decodes and draws. The decoder thread's
-own drops (its queue was full) are counted too.
+own drops (its queue was full) are counted too. While frames arrive late by more than an
+interval, the decoder is told to skip non-reference frames (FFmpeg's ``skip_frame``
+``NONREF``: they would be dropped, and now cost no decoding), until a frame arrives before
+its time again; the frames that come keep their exact timestamps. A video's YUV planes are
+views of the decoder's buffers, so a dropped frame was never copied or converted.
 
 A crossfade (``transition=seconds``) blends the previous item's last panel image into the new
 item's first one, ``(1 − m)·A + m·B`` per subpixel (rounded), ``m`` rising linearly over the
@@ -43,11 +47,13 @@ the panel's monitor is unplugged the player raises :class:`~lfd.output.window.Wi
 Public API
 ----------
 - :class:`Player` ``(window, profile, *, interlacer="auto"|"gpu"|"cpu", filter="nearest",
-  tone=True, rgbd_renderer="auto"|"gpu"|"cpu", audio=True)``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
+  tone=True, rgbd_renderer="auto"|"gpu"|"cpu", audio=True, skip_nonref=True,
+  fast_decode=False)``: :meth:`Player.play` ``(source, *, seconds=None, frames=None, loop=False,
   stop=None, transition=None) -> ItemResult``; :meth:`Player.capture` ``-> (H, W, 3) uint8``;
   :attr:`Player.stats` (:class:`~lfd.playback.stats.PlaybackStats`); :attr:`Player.notes`;
   :meth:`Player.release`.
-- :class:`ItemResult`: ``frames_presented, frames_dropped, stop, error, shown_s, last_pts_s``.
+- :class:`ItemResult`: ``frames_presented, frames_dropped, stop, error, shown_s, last_pts_s,
+  frames_decoded, frames_skipped``.
 - :func:`gl_version` ``(version_string) -> (major, minor)``; :data:`STOP_REASONS`.
 
 Example (the kiosk's use)::
@@ -139,6 +145,9 @@ class ItemResult:
         Seconds from the first presentation to the end.
     last_pts_s : float | None
         Timestamp of the last frame presented (videos), seconds.
+    frames_decoded, frames_skipped : int
+        A video's frames the decoder delivered, and those it skipped (non-reference frames
+        while behind; :class:`~lfd.playback.stats.PlaybackStats`); 0 for a still.
     """
 
     frames_presented: int
@@ -147,6 +156,8 @@ class ItemResult:
     error: str | None = None
     shown_s: float = 0.0
     last_pts_s: float | None = None
+    frames_decoded: int = 0
+    frames_skipped: int = 0
 
 
 _WINDOW_STOPS = {
@@ -189,6 +200,15 @@ class Player:
         then shown by the sound's clock (what the DAC plays now), so pictures follow the
         sound. Without ``sounddevice``, PortAudio or a sound device: one line in
         :attr:`notes` and silent playback paced by :func:`time.monotonic`.
+    skip_nonref
+        While the player is behind (frames arrive late by more than a frame interval),
+        the decoder skips the frames no other frame refers to
+        (:meth:`MediaSource.skip_nonref`), which would be dropped; once a frame waits for
+        its time again, every frame is decoded. False decodes every frame always.
+    fast_decode
+        Decode videos without the deblocking filter (FFmpeg ``skip_loop_filter=all``):
+        less decoding per frame, blocking artefacts in the picture (docs/playback.md:
+        measured gain and PSNR cost).
 
     Raises
     ------
@@ -208,6 +228,8 @@ class Player:
         tone: bool = True,
         rgbd_renderer: Literal["auto", "gpu", "cpu"] = "auto",
         audio: bool = True,
+        skip_nonref: bool = True,
+        fast_decode: bool = False,
     ) -> None:
         from conversion.interlace import FILTERS
         from lfd.profiles import render_parameters
@@ -254,6 +276,10 @@ class Player:
         self._shown_anything = False
         #: Play a video's sound (:mod:`lfd.playback.audio`) and pace its frames by it.
         self.audio = audio
+        #: Let the decoder skip non-reference frames while the player is behind.
+        self.skip_nonref = skip_nonref
+        #: Decode videos without the deblocking filter (``--fast-decode``).
+        self.fast_decode = fast_decode
         self._audio_noted = False
         #: The sound of the item playing now (None: silent, paced by the monotonic clock).
         self._sound: Any = None
@@ -561,6 +587,7 @@ class Player:
         self._on_tick = on_tick
         self._item_error: str | None = None
         presented_before, dropped_before = self.stats.frames_presented, self.stats.frames_dropped
+        decoded_before, skipped_before = self.stats.frames_decoded, self.stats.frames_skipped
         with self.window.signals_caught():
             if source.is_video:
                 stop_reason, last_pts, shown_from = self._play_video(
@@ -577,6 +604,8 @@ class Player:
             reader_drops = source.frames_dropped
             self.stats.dropped(reader_drops)
             self.stats.decoder = source.decoder
+            self.stats.frames_decoded += source.frames_decoded
+            self.stats.frames_skipped += max(0, source.packets_read - source.frames_decoded)
         if error is not None:
             stop_reason = "error"
         self.stats.last_pts_s = last_pts
@@ -587,6 +616,8 @@ class Player:
             error=error,
             shown_s=0.0 if shown_from is None else time.monotonic() - shown_from,
             last_pts_s=last_pts,
+            frames_decoded=self.stats.frames_decoded - decoded_before,
+            frames_skipped=self.stats.frames_skipped - skipped_before,
         )
 
     def _begin(
@@ -663,7 +694,10 @@ class Player:
         pts_offset, previous_pts = 0.0, -1.0
         last_pts: float | None = None
         count = 0
-        frames_iter = source.frames(output="planes" if wants_planes else "rgb", loop=loop)
+        frames_iter = source.frames(
+            output="planes" if wants_planes else "rgb", loop=loop, fast_decode=self.fast_decode
+        )
+        behind = False  # whether the decoder is told to skip non-reference frames
         sound = self._start_sound(source, loop)
         try:
             for frame in frames_iter:
@@ -683,6 +717,17 @@ class Player:
                 pts, pts_offset, previous_pts = _timeline(frame, pts_offset, previous_pts, interval)
                 if sound is not None and origin is not None:
                     origin = self._follow_sound(sound, origin)
+                if self.skip_nonref and origin is not None:
+                    # Behind (a frame arrives late by more than an interval: it or the next
+                    # ones are dropped): the decoder skips the frames no other frame refers
+                    # to. Caught up (a frame arrives before its time): it decodes all again.
+                    lateness = time.monotonic() - (origin + pts)
+                    if lateness > interval and not behind:
+                        behind = True
+                        source.skip_nonref(True)
+                    elif lateness < 0 and behind:
+                        behind = False
+                        source.skip_nonref(False)
                 # A frame late by more than an interval is dropped only for a newer one that
                 # is already decoded, never to wait for the decoder: dropping every late frame
                 # for up to 0.25 s after each shown one (session 3) held a video that fell

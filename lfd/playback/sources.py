@@ -30,7 +30,8 @@ Public API
 - :func:`open_media` ``(path, *, quilt=None, rgbd_side=None, panel_size) -> MediaSource``
 - :class:`MediaSource`: ``path, kind, layout, is_video, duration_s, frame_size,
   rgbd_side, rgbd_near, frame_rate``; :meth:`MediaSource.frames`,
-  :meth:`MediaSource.take_ready`, :meth:`MediaSource.close`, ``frames_dropped``, ``decoder``, ``error``, ``has_audio``.
+  :meth:`MediaSource.take_ready`, :meth:`MediaSource.skip_nonref`, :meth:`MediaSource.close`,
+  ``frames_dropped``, ``frames_decoded``, ``packets_read``, ``decoder``, ``error``, ``has_audio``.
 - :class:`MediaFrame`: ``pts_s``, ``rgb`` and (for YUV uploads) ``video``.
 - :func:`media_items` ``(path) -> list[Path]``; :func:`parse_quilt_option` ``("8x6a0.75")``.
 - :data:`MEDIA_KINDS`, :data:`VIDEO_EXTENSIONS`.
@@ -310,6 +311,8 @@ class MediaSource:
         self._probe = probe
         self._reader: Any = None
         self._dropped_before = 0
+        self._decoded_before = 0
+        self._packets_before = 0
         self._hwaccel = (
             _HWACCEL_CHOICES.get(self._file_key(), "auto") if probe is not None else "auto"
         )
@@ -346,6 +349,7 @@ class MediaSource:
         loop: bool = False,
         queue_frames: int = 4,
         wait_s: float = 0.05,
+        fast_decode: bool = False,
     ) -> Iterator[MediaFrame | None]:
         """The item's frames in presentation order.
 
@@ -362,6 +366,9 @@ class MediaSource:
         wait_s
             How long to wait for the decoder before yielding None (so the consumer can
             handle window events and stop requests while a frame is late), seconds.
+        fast_decode
+            Decode without the deblocking filter
+            (:class:`conversion.video_io.ThreadedVideoReader`'s ``fast_decode``).
 
         Yields
         ------
@@ -385,6 +392,7 @@ class MediaSource:
             drop="none",
             loop=loop,
             hwaccel=self._hwaccel,
+            fast_decode=fast_decode,
         )
         # Trying every hardware decoder costs an open and a decode each (0.5 s at Portrait
         # quilt size, measured): once per file, remembered while the file is unchanged.
@@ -419,6 +427,27 @@ class MediaSource:
             return None
         return None if frame is None else MediaFrame(float(frame.pts_s), frame.rgb, frame)
 
+    def skip_nonref(self, behind: bool) -> None:
+        """Tell the decoder whether the consumer is behind: while it is, FFmpeg skips the
+        frames no other frame refers to (they would be dropped anyway), from the next packet
+        on (:attr:`conversion.video_io.ThreadedVideoReader.skip_nonref`). No-op for a still."""
+        reader = self._reader
+        if reader is not None:
+            reader.skip_nonref = behind
+
+    @property
+    def frames_decoded(self) -> int:
+        """Frames the decoder delivered to the queue so far (this item, every loop)."""
+        live = getattr(self._reader, "frames_decoded", 0) or 0
+        return self._decoded_before + int(live)
+
+    @property
+    def packets_read(self) -> int:
+        """Video packets sent to the decoder so far; ``packets_read - frames_decoded`` were
+        skipped (non-reference frames while behind) or are still inside the decoder."""
+        live = getattr(self._reader, "packets_read", 0) or 0
+        return self._packets_before + int(live)
+
     @property
     def frames_dropped(self) -> int:
         """Frames the decoder thread dropped from its full queue (0 for files: it waits)."""
@@ -444,6 +473,8 @@ class MediaSource:
         if reader is not None:
             reader.close()
             self._dropped_before += int(reader.frames_dropped or 0)
+            self._decoded_before += int(reader.frames_decoded or 0)
+            self._packets_before += int(reader.packets_read or 0)
             self._decoder = str(reader.decoder)
             self._error = reader.error or self._error
 

@@ -11,7 +11,7 @@ days is 155 million intervals); the counts are totals.
 Public API
 ----------
 - :class:`PlaybackStats`: the running totals (``frames_presented``, ``frames_dropped``,
-  ``fps``, ``frame_ms_p50``, ``frame_ms_p99``, ``frame_ms_max``, ``decoder``, ``interlacer``,
+  ``frames_decoded``, ``frames_skipped``, ``fps``, ``frame_ms_p50``, ``frame_ms_p99``, ``frame_ms_max``, ``decoder``, ``interlacer``,
   ``audio``, ``av_offset_ms_p50``, ``av_offset_ms_max``), with
   :meth:`PlaybackStats.to_json` / :meth:`PlaybackStats.as_dict`.
 """
@@ -43,6 +43,13 @@ class PlaybackStats:
     frames_dropped : int
         Decoded frames not shown: late by more than a frame interval at presentation
         time, plus those the decoder thread dropped from its full queue.
+    frames_decoded : int
+        Video frames the decoder delivered (shown, dropped, or still queued at a stop).
+    frames_skipped : int
+        Video packets the decoder gave no picture for: non-reference frames skipped while
+        the player was behind (at a stop mid-stream, also the few still inside the decoder).
+        So a video's frames read = decoded + skipped, and decoded = presented + dropped
+        (+ queued at a stop).
     decoder : str
         ``"software"``, the hardware decoder's name, or ``"image"`` when only stills played.
     interlacer : str
@@ -60,6 +67,8 @@ class PlaybackStats:
 
     frames_presented: int = 0
     frames_dropped: int = 0
+    frames_decoded: int = 0
+    frames_skipped: int = 0
     decoder: str = "image"
     interlacer: str = "cpu"
     renderer: str = ""
@@ -143,6 +152,8 @@ class PlaybackStats:
         return {
             "frames_presented": self.frames_presented,
             "frames_dropped": self.frames_dropped,
+            "frames_decoded": self.frames_decoded,
+            "frames_skipped": self.frames_skipped,
             "fps": round(self.fps, 2),
             "frame_ms_p50": round(self.frame_ms_p50, 2),
             "frame_ms_p99": round(self.frame_ms_p99, 2),

@@ -39,6 +39,11 @@ def write_small_profile(folder: Path) -> Path:
     return path
 
 
+#: libx264 options for a fixed I/P B B B P pattern whose B frames no frame refers to (no
+#: B pyramid, no adaptive B decision): 3 of every 4 frames after the first are skippable.
+NONREF_B_FRAMES = {"x264-params": "bframes=3:b-adapt=0:b-pyramid=none:keyint=1000:scenecut=0"}
+
+
 def noise(width: int, height: int, seed: int, block: int = 1) -> NDArray[np.uint8]:
     """Uniform RGB noise in ``block``-pixel squares (blocks survive video compression)."""
     rng = np.random.default_rng(seed)
@@ -62,11 +67,13 @@ def write_video(
     fps: int = 25,
     codec: str = "libx264",
     audio: bool = False,
+    options: dict[str, str] | None = None,
 ) -> Path:
-    """Encode RGB frames with PyAV (yuv420p; ``audio``: a second of silence in AAC too)."""
+    """Encode RGB frames with PyAV (yuv420p; ``audio``: a second of silence in AAC too;
+    ``options``: the encoder's, e.g. :data:`NONREF_B_FRAMES`)."""
     height, width = frames[0].shape[:2]
     with av.open(str(path), "w") as container:
-        stream = container.add_stream(codec, rate=fps)
+        stream = container.add_stream(codec, rate=fps, options=options)
         stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
         sound = container.add_stream("aac", rate=48000) if audio else None
         for frame in frames:

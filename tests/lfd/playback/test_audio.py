@@ -365,7 +365,9 @@ def test_a_sound_server_that_dies_mid_item_does_not_freeze_the_pictures(
     finally:
         killer.cancel()
     assert result.stop == "end" and result.error is None  # type: ignore[attr-defined]
-    assert result.frames_presented + result.frames_dropped >= 45  # type: ignore[attr-defined]
+    # Every frame shown, dropped or (behind) skipped by the decoder: the item went to its end.
+    counted = result.frames_presented + result.frames_dropped + result.frames_skipped  # type: ignore[attr-defined]
+    assert counted >= 45
     assert time.monotonic() - started < 8  # went on by the monotonic clock, no hang
 
 

@@ -8,6 +8,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from lfd.playback import Player, open_media
 from lfd.profiles import render_parameters
 from tests.lfd.playback.media import (
     LAYOUT,
+    NONREF_B_FRAMES,
     PANEL_SIZE,
     noise,
     rgbd_frame,
@@ -126,8 +128,10 @@ def test_video_is_paced_by_timestamps(server: XvfbServer, tmp_path: Path) -> Non
     # Ten frames at 25 fps: 0.36 s from the first to the last, none dropped on a quiet
     # machine; all of them accounted for either way.
     assert result.stop == "end" and result.error is None
-    assert result.frames_presented + result.frames_dropped == 10
-    assert result.frames_dropped <= 2
+    # (A loaded machine may fall behind: then frames are skipped by the decoder, or dropped.)
+    assert result.frames_presented + result.frames_dropped == result.frames_decoded
+    assert result.frames_decoded + result.frames_skipped == 10
+    assert result.frames_dropped + result.frames_skipped <= 2
     assert 0.3 <= elapsed < 10
     assert result.last_pts_s == pytest.approx(0.36)
     stats = player.stats.as_dict()
@@ -145,16 +149,76 @@ def test_a_loop_slower_than_the_video_shows_the_newest_frame_never_waiting_on_a_
         time.sleep(0.12)
 
     with open_window() as window:
-        player = Player(window, small_profile(), interlacer="cpu")
+        player = Player(window, small_profile(), interlacer="cpu", skip_nonref=False)
         result = player.play(open_media(clip, panel_size=PANEL_SIZE), on_tick=slow_tick)
         player.release()
     assert result.stop == "end" and result.error is None
-    assert result.frames_presented + result.frames_dropped == 30
+    assert result.frames_presented + result.frames_dropped == result.frames_decoded == 30
     assert result.frames_dropped >= 10  # late frames gave way to newer ones ...
     assert result.last_pts_s == pytest.approx(29 / 25)  # ... and the last one was shown
     # A drop never waits for the decoder: the loop goes from frame to frame at its own pace
     # (dropping every late frame for 0.25 s after each shown one made it 0.37 s here).
     assert player.stats.frame_ms_p50 < 250
+
+
+def play_slowly(
+    clip: Path, *, skip_nonref: bool, loop: bool = False, seconds: float | None = None
+) -> tuple[Any, list[float]]:
+    """Play with a frame loop that manages ~8 frames a second; the pts of each frame shown."""
+    shown: list[float] = []
+    with open_window() as window:
+        player = Player(window, small_profile(), interlacer="cpu", skip_nonref=skip_nonref)
+        prepare = player._prepare
+
+        def recording_prepare(source: Any, frame: Any, **options: Any) -> Any:
+            shown.append(frame.pts_s)
+            return prepare(source, frame, **options)
+
+        player._prepare = recording_prepare  # type: ignore[method-assign]
+        result = player.play(
+            open_media(clip, panel_size=PANEL_SIZE),
+            on_tick=lambda: time.sleep(0.12),
+            loop=loop,
+            seconds=seconds,
+        )
+        player.release()
+    return result, shown
+
+
+def test_behind_the_decoder_skips_non_reference_frames_instead_of_decoding_them(
+    server: XvfbServer, tmp_path: Path
+) -> None:
+    frames = [noise(64, 48, seed, block=4) for seed in range(29)]
+    clip = write_video(tmp_path / "b_qs4x3a0.75.mp4", frames, fps=25, options=NONREF_B_FRAMES)
+    skipping, shown = play_slowly(clip, skip_nonref=True)
+    decoding_all, _ = play_slowly(clip, skip_nonref=False)
+    for result in (skipping, decoding_all):
+        assert result.stop == "end" and result.error is None
+        assert result.frames_presented + result.frames_dropped == result.frames_decoded
+        assert result.frames_decoded + result.frames_skipped == 29  # every frame accounted
+        assert result.last_pts_s == pytest.approx(28 / 25)  # the last one (a P) was shown
+    assert decoding_all.frames_decoded == 29 and decoding_all.frames_skipped == 0
+    # Behind from the second frame on: most B frames (3 of 4) are never decoded.
+    assert skipping.frames_skipped >= 12
+    assert skipping.frames_decoded <= 29 - 12
+    # What was shown came in presentation order, each frame at its own exact time.
+    assert shown == sorted(shown) and len(set(shown)) == len(shown)
+    assert all(abs(t * 25 - round(t * 25)) < 1e-6 for t in shown)
+    assert shown[-1] == pytest.approx(28 / 25)
+
+
+def test_a_looping_slow_player_skipping_frames_goes_on_and_stops_in_time(
+    server: XvfbServer, tmp_path: Path
+) -> None:
+    frames = [noise(64, 48, seed, block=4) for seed in range(9)]
+    clip = write_video(tmp_path / "b_qs4x3a0.75.mp4", frames, fps=25, options=NONREF_B_FRAMES)
+    started = time.monotonic()
+    result, shown = play_slowly(clip, skip_nonref=True, loop=True, seconds=2.0)
+    assert time.monotonic() - started < 15  # no hang at the loop point
+    assert result.stop == "seconds" and result.error is None
+    assert result.frames_skipped > 0
+    assert shown == sorted(shown) and len(set(shown)) == len(shown)  # across the loops
+    assert shown[-1] > 9 / 25  # past the first pass
 
 
 @pytest.mark.parametrize("interlacer", ["gpu", "cpu"])
