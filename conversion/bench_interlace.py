@@ -37,7 +37,10 @@ Public API
 ----------
 - :class:`BenchCase`, :data:`CASES`
 - :class:`BenchResult` (``as_json() -> dict``)
-- :func:`run_interlace_bench` ``(cases=None, *, repeat=10, ...) -> list[BenchResult]``
+- :func:`run_interlace_bench` ``(cases=None, *, repeat=10, threads=None, ...) -> list[BenchResult]``
+- :class:`KernelVariant`, :data:`KERNEL_VARIANTS`, :func:`measure_kernel_variants`
+  ``(cases=None, *, rounds=5, frames=3, threads=None) -> list[KernelVariant]``
+- :func:`cpu_model` ``() -> str``, :func:`set_threads` ``(threads) -> int``
 - :func:`write_chart` ``(results, path) -> Path`` (needs matplotlib)
 """
 
@@ -61,6 +64,7 @@ from conversion.interlace.fast import (
     index_table,
     interlace_fast,
     numba_available,
+    pattern_tables,
     plan_for,
 )
 from conversion.interlace.reference import interlace_reference
@@ -79,8 +83,12 @@ __all__ = [
     "METHODS",
     "BenchCase",
     "BenchResult",
+    "KernelVariant",
+    "cpu_model",
     "lens_parameters",
+    "measure_kernel_variants",
     "run_interlace_bench",
+    "set_threads",
     "write_chart",
 ]
 
@@ -178,10 +186,52 @@ class BenchResult:
     quilt: str
     threads: int
     load_average: float
+    cpu: str
 
     def as_json(self) -> dict[str, Any]:
         """The result as a JSON-ready dict (keys as the attribute names)."""
         return asdict(self)
+
+
+@functools.cache
+def cpu_model() -> str:
+    """``model name`` and ``model`` of the first CPU in ``/proc/cpuinfo`` (speed ratios
+    differ between CPU models, issue 12 §6), e.g. ``"AMD EPYC, model 1"``; ``"unknown"``
+    where there is no such file."""
+    fields: dict[str, str] = {}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as cpuinfo:
+            for line in cpuinfo:
+                key, _, value = line.partition(":")
+                key = key.strip()
+                if key in ("model name", "model") and key not in fields:
+                    fields[key] = value.strip()
+                if not line.strip() and fields:
+                    break
+    except OSError:
+        return "unknown"
+    if not fields:
+        return "unknown"
+    return f"{fields.get('model name', '?')}, model {fields.get('model', '?')}"
+
+
+def set_threads(threads: int | None) -> int:
+    """Use ``threads`` numba threads from now on (None: leave as is); returns the count.
+
+    Raises
+    ------
+    ValueError
+        ``threads`` is below 1 or above numba's maximum (the CPU count).
+    """
+    if not numba_available():
+        return 1
+    import numba
+
+    if threads is not None:
+        if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"threads must be 1..{numba.config.NUMBA_NUM_THREADS}, not {threads}")
+        numba.set_num_threads(threads)
+    return int(numba.get_num_threads())
 
 
 def _median_ms(function: Callable[[], object], repeat: int) -> float:
@@ -199,7 +249,7 @@ def _significant(value: float, digits: int = 5) -> float:
     return float(f"{value:.{digits}g}")
 
 
-def _floor_ms(out: NDArray[Any], repeat: int) -> tuple[float, int]:
+def _floor_ms(out: NDArray[Any], repeat: int, max_threads: int = 2) -> tuple[float, int]:
     """Median time to copy the output's bytes between two pre-faulted buffers, and threads.
 
     The least any interlacer must spend: it writes every byte of the image once, and a
@@ -229,9 +279,12 @@ def _floor_ms(out: NDArray[Any], repeat: int) -> tuple[float, int]:
         helper.join()
 
     copy()
-    copy_two_threads()
     samples = max(repeat, 5)
-    one, two = _median_ms(copy, samples), _median_ms(copy_two_threads, samples)
+    one = _median_ms(copy, samples)
+    if max_threads < 2:  # a one-thread run is held to a one-thread copy
+        return one, 1
+    copy_two_threads()
+    two = _median_ms(copy_two_threads, samples)
     return (one, 1) if one <= two else (two, 2)
 
 
@@ -244,7 +297,7 @@ def _single_frame_ms(
     through the plan's index table (``ms_per_frame``); a single picture only ever runs
     this path. None for other methods and filters (both paths are the same).
     """
-    if plan.backend != "numba" or plan.filter != "nearest":
+    if plan.backend != "numba" or plan.filter != "nearest" or plan.views is None:
         return None
     from conversion.interlace import _kernels
 
@@ -270,6 +323,7 @@ def run_interlace_bench(
     reference_repeat: int = 1,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    threads: int | None = None,
 ) -> list[BenchResult]:
     """Measure the interlacer.
 
@@ -292,6 +346,9 @@ def run_interlace_bench(
         Seed of the random uint8 quilt content.
     progress
         Called with a short label before each measurement (for a progress display).
+    threads
+        numba threads (:func:`set_threads`; None: numba's default, one per CPU). With 1
+        the floor is the one-thread copy.
 
     Returns
     -------
@@ -305,6 +362,7 @@ def run_interlace_bench(
     """
     if repeat < 1:
         raise ValueError(f"repeat must be at least 1, not {repeat}")
+    set_threads(threads)
     rng = np.random.default_rng(seed)
     results = []
     for item in list(cases) if cases is not None else list(CASES):
@@ -329,7 +387,7 @@ def _measure_case(
 ) -> list[BenchResult]:
     params, layout = case.params, case.layout
     out = np.empty((params.height, params.width, 3), dtype=np.uint8)
-    floor, floor_threads = _floor_ms(out, repeat)
+    floor, floor_threads = _floor_ms(out, repeat, _threads())
     results = []
     for filter in filters:
         progress(f"{case.name} reference {filter}")
@@ -353,9 +411,16 @@ def _measure_case(
                 progress(f"{case.name} {method} {filter}")
                 plan_for.cache_clear()
                 index_table.cache_clear()
+                pattern_tables.cache_clear()
                 start = time.perf_counter()
-                plan = plan_for(params, layout, filter, method)
-                index_table(plan)  # built by a plan's second frame (numba nearest only)
+                pattern = None
+                if method == "numba" and filter == "nearest":
+                    pattern = pattern_tables(params, layout)
+                if pattern is None:
+                    plan = plan_for(params, layout, filter, method)
+                    index_table(plan)  # built by a plan's second frame (numba nearest only)
+                else:  # every frame through the pattern: no plan tables at all
+                    plan = InterlacePlan(backend=method, filter=filter)
                 precompute_ms = (time.perf_counter() - start) * 1e3
                 frame = functools.partial(
                     interlace_fast, quilt, params, layout, filter=filter, out=out, backend=method
@@ -390,9 +455,156 @@ def _measure_case(
                     quilt=f"{layout.width}x{layout.height} {layout.columns}x{layout.rows}",
                     threads=_threads() if method == "numba" else 1,
                     load_average=round(os.getloadavg()[0], 2),
+                    cpu=cpu_model(),
                 )
             )
     return results
+
+
+@dataclass(frozen=True)
+class KernelVariant:
+    """One nearest gather kernel (or the floor) of :func:`measure_kernel_variants`."""
+
+    case: str
+    variant: str
+    cpu_ms: float
+    wall_ms: float
+    floor_cpu_ms: float
+    floor_wall_ms: float
+    cpu_ratio: float
+    wall_ratio: float
+    exact: bool
+    threads: int
+    rounds: int
+    load_average: float
+    cpu: str
+
+    def as_json(self) -> dict[str, Any]:
+        """The result as a JSON-ready dict (keys as the attribute names)."""
+        return asdict(self)
+
+
+#: The nearest kernels :func:`measure_kernel_variants` compares (name -> what it is).
+KERNEL_VARIANTS: dict[str, str] = {
+    "pattern": "table-free: per-row fixed-point phase, vector addresses, prefetch (shipped)",
+    "pattern-no-prefetch": "the same without the quilt prefetch",
+    "view-table": "uint8 view per subpixel + offset tables (gather_nearest; Gen3 cells)",
+    "index-table": "uint32 flat index per subpixel (gather_indexed; Gen3 cells, frame 2 on)",
+}
+
+
+def _variant_runs(
+    flat: NDArray[np.uint8],
+    out: NDArray[np.uint8],
+    plan: InterlacePlan,
+    index: NDArray[np.uint32] | None,
+    tables: Any,
+) -> dict[str, Callable[[], object]]:
+    """One frame of the floor and of each kernel variant that applies, as callables."""
+    from conversion.interlace import _kernels
+    from conversion.interlace.fast import _pattern_kernels
+
+    source, target = np.ones_like(out), np.zeros_like(out)
+    runs: dict[str, Callable[[], object]] = {"floor": functools.partial(np.copyto, target, source)}
+    pattern = _pattern_kernels()
+    if tables is not None and pattern is not None:
+        arguments = tables.kernel_arguments()
+        without = (*arguments[:-1], 0)  # prefetch_rows = 0
+        runs["pattern"] = functools.partial(pattern.gather_pattern, flat, *arguments, out)
+        runs["pattern-no-prefetch"] = functools.partial(pattern.gather_pattern, flat, *without, out)
+    offsets = (plan.views, plan.row_offsets, plan.column_offsets, plan.view_offsets)
+    runs["view-table"] = functools.partial(_kernels.gather_nearest, flat, *offsets, out)
+    if index is not None:
+        runs["index-table"] = functools.partial(
+            _kernels.gather_indexed, flat, index, out.reshape(index.shape)
+        )
+    return runs
+
+
+def measure_kernel_variants(
+    cases: Iterable[str | BenchCase] | None = None,
+    *,
+    rounds: int = 5,
+    frames: int = 3,
+    threads: int | None = None,
+    seed: int = 0,
+) -> list[KernelVariant]:
+    """CPU time of each nearest numba kernel against the output-copy floor, same process.
+
+    Each round runs ``frames`` frames of every variant in turn (interleaved, so a busy
+    spell of the machine hits all of them) and keeps each variant's fastest frame, by
+    CPU time (``time.process_time``, all threads summed) and by wall time; the minima
+    over ``rounds`` are reported. With ``threads=1`` (``numba.set_num_threads(1)``) the
+    CPU figures compare the kernels' work on one core, which other jobs on the machine
+    disturb least (docs/benchmarks.md).
+
+    Returns
+    -------
+    list[KernelVariant]
+        Per case: the floor, then :data:`KERNEL_VARIANTS` in order. Empty without numba.
+
+    Raises
+    ------
+    KeyError
+        An unknown case name.
+    ValueError
+        ``rounds`` or ``frames`` below 1, or a bad thread count.
+    """
+    if rounds < 1 or frames < 1:
+        raise ValueError(f"rounds and frames must be at least 1, not {rounds}, {frames}")
+    if not numba_available():
+        return []
+    count = set_threads(threads)
+    rng = np.random.default_rng(seed)
+    found: list[KernelVariant] = []
+    for item in list(cases) if cases is not None else list(CASES):
+        case = item if isinstance(item, BenchCase) else CASES[item]
+        params, layout = case.params, case.layout
+        quilt = rng.integers(0, 256, (layout.height, layout.width, 3), dtype=np.uint8)
+        flat = quilt.reshape(-1)
+        out = np.empty((params.height, params.width, 3), dtype=np.uint8)
+        reference = interlace_reference(quilt, params, layout)
+        plan = plan_for(params, layout, "nearest", "numba")
+        index = index_table(plan)
+        tables = pattern_tables(params, layout)
+        runs = _variant_runs(flat, out, plan, index, tables)
+        exact: dict[str, bool] = {}
+        for name, run in runs.items():  # warm-up (numba loads its cache), and exactness
+            out.fill(0)
+            run()
+            exact[name] = name == "floor" or bool(np.array_equal(out, reference))
+        best = {name: [float("inf"), float("inf")] for name in runs}
+        for _ in range(rounds):
+            for name, run in runs.items():
+                for _ in range(frames):
+                    cpu, wall = time.process_time(), time.perf_counter()
+                    run()
+                    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+                    best[name][0] = min(best[name][0], cpu * 1e3)
+                    best[name][1] = min(best[name][1], wall * 1e3)
+        floor_cpu, floor_wall = best["floor"]
+        for name, (cpu_ms, wall_ms) in best.items():
+            found.append(
+                KernelVariant(
+                    case=case.name,
+                    variant=name,
+                    cpu_ms=_significant(cpu_ms),
+                    wall_ms=_significant(wall_ms),
+                    floor_cpu_ms=_significant(floor_cpu),
+                    floor_wall_ms=_significant(floor_wall),
+                    cpu_ratio=_significant(cpu_ms / max(floor_cpu, 1e-9)),
+                    wall_ratio=_significant(wall_ms / floor_wall),
+                    exact=exact[name],
+                    threads=count,
+                    rounds=rounds,
+                    load_average=round(os.getloadavg()[0], 2),
+                    cpu=cpu_model(),
+                )
+            )
+        plan_for.cache_clear()
+        index_table.cache_clear()
+        pattern_tables.cache_clear()
+    return found
 
 
 def write_chart(results: Sequence[BenchResult], path: str | os.PathLike[str]) -> Path:

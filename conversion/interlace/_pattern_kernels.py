@@ -49,6 +49,7 @@ __all__ = [
     "pattern_patch_counts",
     "pattern_patches",
     "pattern_view",
+    "prefetch",
     "reference_view",
 ]
 
@@ -104,6 +105,27 @@ def addresses8(  # type: ignore[no-untyped-def]
     return signature, codegen
 
 
+@intrinsic
+def prefetch(typingctx, array, index):  # type: ignore[no-untyped-def]
+    """Ask for the cache line of ``array[index]`` (``llvm.prefetch``: read, keep in all
+    levels; a hint that never faults)."""
+    signature = types.void(array, index)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        data = context.make_array(sig.args[0])(context, builder, args[0]).data
+        byte_pointer = ir.IntType(8).as_pointer()
+        pointer = builder.bitcast(builder.gep(data, [args[1]]), byte_pointer)
+        function_type = ir.FunctionType(ir.VoidType(), [byte_pointer, _I32, _I32, _I32])
+        function = builder.module.globals.get("llvm.prefetch.p0")
+        if function is None:
+            function = ir.Function(builder.module, function_type, "llvm.prefetch.p0")
+        read, all_levels, data_cache = (ir.Constant(_I32, n) for n in (0, 3, 1))
+        builder.call(function, [pointer, read, all_levels, data_cache])
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
 @numba.njit(cache=True, inline="always")
 def pattern_view(phase: int, inv: int, n_views: int) -> int:
     """The pattern's view for fixed-point phase ``phase``: ``((P xor inv) >> 8)·N >> 24``."""
@@ -143,6 +165,9 @@ def gather_pattern(
     patch_starts: NDArray[np.int64],
     patch_positions: NDArray[np.int64],
     patch_addresses: NDArray[np.int64],
+    tile_offsets: NDArray[np.int64],
+    tile_span: int,
+    prefetch_rows: int,
     out: NDArray[np.generic],
 ) -> None:
     """Nearest interlace without a per-subpixel table (see the module docstring).
@@ -150,7 +175,13 @@ def gather_pattern(
     Shapes: ``flat (Hq·Wq·3,)``, ``row_bases (H,)``, ``row_phases (H, 3)`` (``P0``),
     ``columns (3, W)`` int32 (texel column offset plus ``o``), ``patch_starts (H + 1,)``
     and, per patched subpixel, ``patch_positions`` (``3·x + o`` in its row) and
-    ``patch_addresses`` (the reference's address), ``out (H, W, 3)``.
+    ``patch_addresses`` (the reference's address), ``tile_offsets (N,)`` (each view's
+    texel row from ``row_bases``' view 0), ``out (H, W, 3)``.
+
+    Each row also prefetches a quarter of the quilt lines that row ``y + prefetch_rows``
+    reads (``tile_span`` samples of each view's texel row; 0: none): one output row
+    reads 45 texel rows at 4K, too many streams for the hardware prefetcher (1 thread,
+    CPU: 22.3–23.3 against 24.4–27.2 ms without, docs/benchmarks.md).
     """
     height, width, _ = out.shape
     body = width - width % 8
@@ -159,6 +190,12 @@ def gather_pattern(
         buffer = np.empty((3, width), dtype=np.int32)
         for y in range(task * ROWS_PER_TASK, min((task + 1) * ROWS_PER_TASK, height)):
             base = row_bases[y]
+            if prefetch_rows > 0 and y + prefetch_rows < height:
+                ahead = row_bases[y + prefetch_rows]
+                for tile in range(tile_offsets.shape[0]):
+                    line = ahead + tile_offsets[tile]
+                    for offset in range((y % 4) * 64, tile_span, 256):
+                        prefetch(flat, line + offset)
             for o in range(3):
                 start = row_phases[y, o]
                 row_buffer, row_columns = buffer[o], columns[o]

@@ -370,6 +370,9 @@ def index_table(plan: InterlacePlan) -> NDArray[np.uint32] | None:
     return index
 
 
+#: The pattern gather prefetches the quilt lines of the row this many rows ahead.
+PREFETCH_ROWS = 6
+
 #: A pattern plan is kept only while its patch list stays below this share of subpixels.
 PATTERN_PATCH_LIMIT = 0.01
 
@@ -381,8 +384,9 @@ class PatternTables:
     ``conversion.interlace._pattern_kernels`` documents the arithmetic. Attributes:
     ``row_bases (H,)`` (texel row and view 0's tile origin, flat samples),
     ``row_phases (H, 3)`` (``P0``, 2**-32 lenticule), ``columns (3, W)`` int32, ``dx``,
-    ``inv``, ``n_views``, ``magic``, ``view_step``, ``row_step``, and the patches:
-    ``patch_starts (H + 1,)``, ``patch_positions``, ``patch_addresses``.
+    ``inv``, ``n_views``, ``magic``, ``view_step``, ``row_step``, the patches:
+    ``patch_starts (H + 1,)``, ``patch_positions``, ``patch_addresses``, and for the
+    prefetch ``tile_offsets (N,)``, ``tile_span``, ``prefetch_rows`` (0: none).
     """
 
     row_bases: NDArray[np.int64]
@@ -397,6 +401,9 @@ class PatternTables:
     patch_starts: NDArray[np.int64]
     patch_positions: NDArray[np.int64]
     patch_addresses: NDArray[np.int64]
+    tile_offsets: NDArray[np.int64]
+    tile_span: int
+    prefetch_rows: int = PREFETCH_ROWS
 
     @property
     def nbytes(self) -> int:
@@ -408,6 +415,7 @@ class PatternTables:
             self.patch_starts,
             self.patch_positions,
             self.patch_addresses,
+            self.tile_offsets,
         )
         return sum(a.nbytes for a in arrays)
 
@@ -426,6 +434,9 @@ class PatternTables:
             self.patch_starts,
             self.patch_positions,
             self.patch_addresses,
+            self.tile_offsets,
+            self.tile_span,
+            self.prefetch_rows,
         )
 
 
@@ -540,10 +551,12 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
         patch_starts=starts,
         patch_positions=positions,
         patch_addresses=addresses.astype(np.int64),
+        tile_offsets=(view_offsets - origin).astype(np.int64),
+        tile_span=view_step,
     )
-    for array in (row_phases, columns, starts, positions, tables.patch_addresses):
+    arrays = (row_phases, columns, starts, positions, tables.patch_addresses, tables.row_bases)
+    for array in (*arrays, tables.tile_offsets):
         array.setflags(write=False)
-    tables.row_bases.setflags(write=False)
     return tables
 
 

@@ -3,7 +3,7 @@
 ::
 
     lfd bench interlace [--json] [--repeat N] [--case NAME]... [--method M]...
-                        [--filter F]... [--chart PATH]
+                        [--filter F]... [--chart PATH] [--threads N] [--kernels]
 
 See :mod:`conversion.bench_interlace` for what is measured.
 """
@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import click
 
 if TYPE_CHECKING:
-    from conversion.bench_interlace import BenchResult
+    from conversion.bench_interlace import BenchResult, KernelVariant
 
 __all__ = ["bench", "bench_interlace"]
 
@@ -62,6 +62,24 @@ def bench() -> None:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Also write a speed-vs-accuracy chart PNG here (needs matplotlib).",
 )
+@click.option(
+    "--threads",
+    type=click.IntRange(min=1, max=os.cpu_count() or 1),
+    help="numba threads (default: one per CPU); 1 also holds the floor to one thread.",
+)
+@click.option(
+    "--kernels",
+    is_flag=True,
+    help="Instead: CPU and wall time of each nearest kernel variant against the floor "
+    "(minima over interleaved rounds; with --threads 1 the one-core comparison).",
+)
+@click.option(
+    "--rounds",
+    type=click.IntRange(min=1, max=1000),
+    default=5,
+    show_default=True,
+    help="With --kernels: interleaved rounds (each runs every variant --repeat times).",
+)
 def bench_interlace(
     as_json: bool,
     repeat: int,
@@ -70,13 +88,31 @@ def bench_interlace(
     methods: tuple[str, ...],
     filters: tuple[str, ...],
     chart: Path | None,
+    threads: int | None,
+    kernels: bool,
+    rounds: int,
 ) -> None:
     """Interlacer speed (ms per frame) against a memory-copy floor and the reference."""
     from rich.console import Console
 
-    from conversion.bench_interlace import run_interlace_bench, write_chart
+    from conversion.bench_interlace import (
+        measure_kernel_variants,
+        run_interlace_bench,
+        write_chart,
+    )
 
     errors = Console(stderr=True)
+    if kernels:
+        with errors.status("timing the nearest kernels"):
+            variants = measure_kernel_variants(
+                cases or None, rounds=rounds, frames=min(repeat, 20), threads=threads
+            )
+        if as_json:
+            for variant in variants:
+                click.echo(json.dumps(variant.as_json()))
+        else:
+            _print_variants(variants)
+        return
     with errors.status("benchmarking the interlacer") as status:
         results = run_interlace_bench(
             cases or None,
@@ -85,6 +121,7 @@ def bench_interlace(
             filters=filters or FILTER_NAMES,
             reference_repeat=reference_repeat,
             progress=lambda label: status.update(f"benchmarking: {label}"),
+            threads=threads,
         )
     if as_json:
         for result in results:
@@ -96,11 +133,38 @@ def bench_interlace(
         click.echo(f"chart: {written}", err=as_json)
 
 
+def _print_variants(variants: Sequence[KernelVariant]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    first = variants[0] if variants else None
+    title = "Nearest kernels" + (f" ({first.cpu}, {first.threads} threads)" if first else "")
+    table = Table(title=title)
+    for header in ("case", "variant", "CPU ms", "× floor", "wall ms", "× floor", "exact", "load"):
+        table.add_column(header, justify="left" if header in ("case", "variant") else "right")
+    for v in variants:
+        table.add_row(
+            v.case,
+            v.variant,
+            f"{v.cpu_ms:.2f}",
+            f"{v.cpu_ratio:.2f}",
+            f"{v.wall_ms:.2f}",
+            f"{v.wall_ratio:.2f}",
+            "yes" if v.exact else "NO",
+            f"{v.load_average:.1f}",
+        )
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=160)
+    console.print(table)
+
+
 def _print_table(results: Sequence[BenchResult]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"Interlacer benchmark ({os.cpu_count()} CPUs)")
+    cpu = results[0].cpu if results else "?"
+    table = Table(title=f"Interlacer benchmark ({cpu}, {os.cpu_count()} CPUs)")
     for header in (
         "case", "size", "method", "filter", "ms/frame", "floor ms", "ratio",
         "precompute ms", "first call ms", "max err", "differing",
