@@ -304,13 +304,25 @@ def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
         quilt = noise_png(tmp_path / name, 64, 48, seed=10 + seed)
         panels.append(interlace_reference(quilt, params, layout).astype(np.int16))
     first, second = panels
+    # The test sees the screen through screenshots (xwd), one every `shot` seconds: on a
+    # quiet machine 0.02-0.05 s, on a loaded one up to a second. The first item must stay
+    # up for several of them and the fade last for many (a timer's coincidence otherwise:
+    # the first item came and went between two screenshots), so both scale with the
+    # screenshot time measured here, the quiet values as their floors.
+    timings = []
+    for _ in range(3):
+        started = time.monotonic()
+        panel_pixels(server)
+        timings.append(time.monotonic() - started)
+    shot = statistics.median(timings) + 0.05  # + the polling loop's sleep
+    hold, fade = max(1.0, 8 * shot), max(4.0, 16 * shot)
     playlist = tmp_path / "playlist.json"
     items = [
-        {"source": "a_qs4x3a0.75.png", "duration": 1.0},
+        {"source": "a_qs4x3a0.75.png", "duration": round(hold, 2)},
         {
             "source": "b_qs4x3a0.75.png",
             "duration": 60,
-            "transition": {"kind": "crossfade", "seconds": 4.0},
+            "transition": {"kind": "crossfade", "seconds": round(fade, 2)},
         },
     ]
     write_json_atomically(playlist, {"version": 1, "items": items})
@@ -321,7 +333,7 @@ def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
     process = kiosk(playlist, profile, server, flag)
     try:
         process.wait_for(r"showing on monitor 1 PANEL 160x120\+200\+0")
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 30 + 2 * (hold + fade)
         while np.mean(panel_pixels(server).astype(np.int16) != first) > tolerance:
             assert time.monotonic() < deadline, "the first item never showed"
             time.sleep(0.02)
@@ -337,7 +349,7 @@ def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
             time.sleep(0.05)
         else:
             raise AssertionError("the second item never showed")
-        assert blends >= 3  # several blended frames were on screen during the 4 s fade
+        assert blends >= 3, (blends, shot)  # several blended frames were on screen in the fade
         assert process.terminate() == 0
     finally:
         process.kill()

@@ -3,6 +3,7 @@ crossfades, stop requests, idling, and a monitor that goes away."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import threading
 import time
@@ -221,10 +222,34 @@ def test_a_looping_slow_player_skipping_frames_goes_on_and_stops_in_time(
     assert shown[-1] > 9 / 25  # past the first pass
 
 
+class FrameClock:
+    """The player's clock, driven by its frame loop: each tick (``on_tick``, called once
+    per crossfade frame) moves it one frame of :data:`~lfd.playback.player.FADE_FPS`, so a
+    fade's blend weights follow the frames shown, not how fast a loaded machine shows
+    them. Only ``lfd.playback.player`` reads it (its module global ``time``)."""
+
+    def __init__(self, fps: float) -> None:
+        self.now, self.step, self.ticks = time.monotonic(), 1.0 / fps, 0
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def tick(self) -> None:
+        self.ticks += 1
+        self.now += self.step
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(time, name)
+
+
 @pytest.mark.parametrize("interlacer", ["gpu", "cpu"])
 def test_crossfade_blends_into_the_next_item(
-    server: XvfbServer, tmp_path: Path, interlacer: str
+    server: XvfbServer, tmp_path: Path, interlacer: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    import lfd.playback.player as player_module
+
+    clock = FrameClock(player_module.FADE_FPS)
+    monkeypatch.setattr(player_module, "time", clock)
     profile = small_profile()
     params = render_parameters(profile)
     first, second = noise(64, 48, 21), noise(64, 48, 22)
@@ -232,23 +257,41 @@ def test_crossfade_blends_into_the_next_item(
     a = interlace(first, params, LAYOUT).astype(int)
     b = interlace(second, params, LAYOUT).astype(int)
     stop = threading.Event()
+    half = round(player_module.FADE_FPS)  # frames in 1 s, half of the 2 s fade
+
+    def halfway_stop() -> None:
+        clock.tick()
+        if clock.ticks >= half:
+            stop.set()
+
     with open_window() as window:
         player = Player(window, profile, interlacer=interlacer)
         player.play(open_media(paths[0], panel_size=PANEL_SIZE), frames=1)
-        # Stopped half-way through a 2 s crossfade: what is shown is a blend.
-        threading.Timer(1.0, stop.set).start()
+        # Stopped half-way through a 2 s crossfade (by its own frames): a blend is shown.
         halfway = player.play(
-            open_media(paths[1], panel_size=PANEL_SIZE), transition=2.0, stop=stop
+            open_media(paths[1], panel_size=PANEL_SIZE),
+            transition=2.0,
+            stop=stop,
+            on_tick=halfway_stop,
         )
         middle = player.capture().astype(int)
-        result = player.play(open_media(paths[1], panel_size=PANEL_SIZE), frames=1, transition=0.2)
+        clock.ticks = 0
+        result = player.play(
+            open_media(paths[1], panel_size=PANEL_SIZE),
+            frames=1,
+            transition=0.21,  # 12.6 frames at 60 fps: no weight lands on 1.0 by rounding
+            on_tick=clock.tick,
+        )
         final = player.capture()
         player.release()
-    assert halfway.stop == "stop" and halfway.frames_presented > 2
-    low, high = np.minimum(a, b) - 1, np.maximum(a, b) + 1
-    assert np.mean((middle >= low) & (middle <= high)) > 0.999
+    assert halfway.stop == "stop" and halfway.frames_presented == half
+    # The last frame shown was frame half - 1 of the fade: weight (half - 1) / 120 of b,
+    # each subpixel within a code of that blend (rounding; the shader's own arithmetic).
+    weight = (half - 1) / (2.0 * player_module.FADE_FPS)
+    assert np.mean(np.abs(middle - (a + (b - a) * weight)) <= 1.0) > 0.999
     assert np.mean(middle != b) > 0.2 and np.mean(middle != a) > 0.2
-    assert result.frames_presented > 2  # blended frames, then the item itself
+    # 0.21 s at FADE_FPS: 13 blended frames (weights 0 .. 12/12.6), then the item itself.
+    assert result.frames_presented == math.ceil(0.21 * player_module.FADE_FPS) + 1
     assert share_differing(final, b.astype(np.uint8)) <= GPU_TOLERANCE
 
 
