@@ -269,12 +269,14 @@ def _to_rgb(
             rgb = np.repeat(decoded[:, :, :1], 3, axis=2)
             image = np.concatenate([rgb, decoded[:, :, 1:]], axis=2) if alpha == "keep" else rgb
         return np.ascontiguousarray(image)
+    # OpenCV's channel swaps give the same samples as numpy's reversed-stride copies in a
+    # tenth of the CPU (4 against 40 ms for a 1536x2048 picture, issue 12 §6).
     if channels == 3:
-        return np.ascontiguousarray(decoded[:, :, ::-1])
+        return cv2.cvtColor(np.ascontiguousarray(decoded), cv2.COLOR_BGR2RGB)
     # 4 channels: BGRA -> RGB(A).
     if alpha == "keep":
-        return np.ascontiguousarray(decoded[:, :, [2, 1, 0, 3]])
-    return np.ascontiguousarray(decoded[:, :, 2::-1])
+        return cv2.cvtColor(np.ascontiguousarray(decoded), cv2.COLOR_BGRA2RGBA)
+    return cv2.cvtColor(np.ascontiguousarray(decoded), cv2.COLOR_BGRA2RGB)
 
 
 def write_image(

@@ -245,7 +245,7 @@ def depth_from_array(
     _check_size(values.shape[0], values.shape[1], source)
     if not (np.issubdtype(values.dtype, np.number) or values.dtype == np.bool_):
         raise InputError(f"depth values must be numbers, not {values.dtype}", path=source)
-    floats = values.astype(np.float32)
+    floats = values.astype(np.float32)  # a copy: the caller's array stays as it is
     valid = np.isfinite(floats)
     if invalid is not None:
         valid &= floats != np.float32(invalid)
@@ -253,7 +253,7 @@ def depth_from_array(
         valid &= floats > 0
     if not valid.any():
         raise InputError("the depth map has no known value", path=source)
-    floats = np.where(valid, floats, np.float32(np.nan)).astype(np.float32)
+    np.copyto(floats, np.float32(np.nan), where=~valid)  # in place: no third full-size copy
     return DepthMap(values=floats, kind=depth_kind, valid=valid, source=source)
 
 

@@ -74,6 +74,25 @@ def test_alpha_is_dropped_or_kept(tmp_path: Path) -> None:
     np.testing.assert_array_equal(read_image(path, alpha="keep"), rgba)
 
 
+@pytest.mark.parametrize("channels", [3, 4])
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+def test_channel_swaps_equal_numpy_reversal_on_random_files(
+    tmp_path: Path, channels: int, dtype: type[np.generic]
+) -> None:
+    # OpenCV's swaps (the fast path) against the plain numpy reversal, odd sizes included.
+    rng = np.random.default_rng(channels * 100 + np.dtype(dtype).itemsize)
+    for index in range(4):
+        height, width = (int(side) for side in rng.integers(1, 97, size=2))
+        stored = rng.integers(0, np.iinfo(dtype).max, (height, width, channels), dtype=dtype)
+        path = tmp_path / f"random{index}.png"
+        assert cv2.imwrite(str(path), stored)  # OpenCV stores BGR(A)
+        np.testing.assert_array_equal(read_image(path), stored[:, :, 2::-1])
+        if channels == 4:
+            np.testing.assert_array_equal(
+                read_image(path, alpha="keep"), stored[:, :, [2, 1, 0, 3]]
+            )
+
+
 def test_missing_file_names_the_path_in_one_line(tmp_path: Path) -> None:
     missing = tmp_path / "nope.png"
     with pytest.raises(InputError) as caught:
