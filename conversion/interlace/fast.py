@@ -373,8 +373,12 @@ def index_table(plan: InterlacePlan) -> NDArray[np.uint32] | None:
 #: The pattern gather prefetches the quilt lines of the row this many rows ahead.
 PREFETCH_ROWS = 6
 
-#: A pattern plan is kept only while its patch list stays below this share of subpixels.
+#: A pattern plan is kept only while its patches stay within this share of the subpixels
+#: (or :data:`PATTERN_PATCH_MINIMUM`, for small panels): each is a scalar store per frame.
 PATTERN_PATCH_LIMIT = 0.01
+
+#: Patches always allowed (a 7-px panel with a tie on its diagonal has a few in 147).
+PATTERN_PATCH_MINIMUM = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -487,9 +491,10 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     -------
     PatternTables or None
         None where the pattern does not apply (numba missing, Gen3 cells, more than 256
-        views or quilt columns, a quilt of 2**31 samples or more) or needs more than
-        :data:`PATTERN_PATCH_LIMIT` of the subpixels patched; the caller then gathers
-        through the plan's view table.
+        views or quilt columns, a quilt of 2**31 samples or more) or needs more patches
+        than :data:`PATTERN_PATCH_LIMIT` of the subpixels (and
+        :data:`PATTERN_PATCH_MINIMUM`); the caller then gathers through the plan's view
+        table.
     """
     kernels = _pattern_kernels()
     n_views, columns_count = layout.view_count, layout.columns
@@ -524,7 +529,7 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     counts = np.empty(height, dtype=np.int64)
     kernels.pattern_patch_counts(*check, counts)
     total = int(counts.sum())
-    if total > PATTERN_PATCH_LIMIT * height * width * 3:
+    if total > max(PATTERN_PATCH_LIMIT * height * width * 3, PATTERN_PATCH_MINIMUM):
         return None
     starts = np.zeros(height + 1, dtype=np.int64)
     np.cumsum(counts, out=starts[1:])

@@ -441,8 +441,9 @@ def test_plan_is_built_once_per_panel_and_layout() -> None:
     layout = QuiltLayout(4, 3, 16, 12)
     quilt = view_number_quilt(layout)
     plan_for.cache_clear()
-    interlace_fast(quilt, params, layout)
-    interlace_fast(quilt, params, layout)
+    # linear: numba nearest needs no plan (the pattern tables, tests/conversion/interlace).
+    interlace_fast(quilt, params, layout, filter="linear")
+    interlace_fast(quilt, params, layout, filter="linear")
     info = plan_for.cache_info()
     assert (info.misses, info.hits) == (1, 1)
     plan = plan_for(params, layout, "nearest", BACKENDS[-1])

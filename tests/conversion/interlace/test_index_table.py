@@ -1,4 +1,8 @@
-"""The index-table path of the fast interlacer (a plan's second frame on) against the reference."""
+"""The index-table path of the fast interlacer (a plan's second frame on) against the reference.
+
+Panels without Gen3 cells take the table-free pattern path on every frame
+(tests/conversion/interlace/test_pattern.py); the index table serves the others.
+"""
 
 from __future__ import annotations
 
@@ -74,8 +78,9 @@ def test_every_frame_of_a_plan_equals_the_reference(case) -> None:
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(kernels, "gather_indexed", indexed)
         frames = [interlace_fast_numba(quilt, params, layout) for _ in range(3)]
-    # Frame 1 through the offset tables, frames 2 and 3 through the plan's index table.
-    assert indexed.calls == 2
+    # Frame 1 through the offset tables, frames 2 and 3 through the plan's index table,
+    # unless the panel takes the pattern path (no table at all).
+    assert indexed.calls == (0 if fast.pattern_tables(params, layout) is not None else 2)
     for frame in frames:
         np.testing.assert_array_equal(frame, reference)
 
@@ -89,16 +94,18 @@ def test_plans_that_take_turns_build_no_index_table() -> None:
     layout = QuiltLayout(4, 3, 40, 33)
     quilt = np.random.default_rng(7).integers(0, 256, (33, 40, 3), dtype=np.uint8)
     units = [
-        lens_parameters(
-            pitch=47.0 + unit,
-            slope=-6.5,
-            center=0.1 * unit,
-            dpi=300.0,
-            width=24,
-            height=18,
-            inv_view=True,
-            flip_image_x=False,
-            flip_subp=False,
+        with_cells(
+            lens_parameters(
+                pitch=47.0 + unit,
+                slope=-6.5,
+                center=0.1 * unit,
+                dpi=300.0,
+                width=24,
+                height=18,
+                inv_view=True,
+                flip_image_x=False,
+                flip_subp=False,
+            )
         )
         for unit in range(3)
     ]
@@ -117,6 +124,13 @@ def test_plans_that_take_turns_build_no_index_table() -> None:
         for _ in range(3):  # one unit's frames in a row (a video): the table from frame 2
             interlace_fast_numba(quilt, units[0], layout)
         assert indexed.calls == 2
+
+
+def with_cells(params: RenderParameters) -> RenderParameters:
+    """The same lens with Gen3 subpixel cells (checkerboard): the pattern path does not
+    apply, so frames go through the plan's tables."""
+    cells = ((0.0, 0.1, 0.33, 0.1, 0.66, 0.1), (0.0, -0.1, 0.33, -0.1, 0.66, -0.1))
+    return dataclasses.replace(params, cell_pattern_mode=1, cells=cells)
 
 
 def interlace_fast_numba(quilt: np.ndarray, params: RenderParameters, layout: QuiltLayout):
@@ -142,8 +156,10 @@ def test_the_index_table_is_the_plans_address_of_every_subpixel(case) -> None:
 def test_an_index_past_uint32_keeps_the_offset_tables(monkeypatch: pytest.MonkeyPatch) -> None:
     # A quilt with more samples than uint32 indexes (here: a limit made small) never gets
     # an index table; every frame is still the reference's.
-    params = lens_parameters(
-        pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
+    params = with_cells(
+        lens_parameters(
+            pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
+        )
     )
     layout = QuiltLayout(4, 3, 40, 33)
     quilt = np.random.default_rng(3).integers(0, 256, (33, 40, 3), dtype=np.uint8)
