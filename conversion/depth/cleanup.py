@@ -20,6 +20,8 @@ Public API
 - :func:`smooth_depth` ``(disparity, *, size=3) -> NDArray``
 - :func:`resize_depth` ``(values, shape, *, nearer="larger") -> NDArray``
 - :func:`grow_foreground` ``(disparity, image, threshold, *, radius=2, mixing=0.25)``
+  (numba, :mod:`conversion.depth._grow_kernel`); :func:`grow_foreground_numpy`, the same
+  in plain numpy (its reference)
 
 References
 ----------
@@ -38,7 +40,13 @@ from numpy.typing import NDArray
 
 from lfd.errors import InputError
 
-__all__ = ["fill_unknown_depth", "grow_foreground", "resize_depth", "smooth_depth"]
+__all__ = [
+    "fill_unknown_depth",
+    "grow_foreground",
+    "grow_foreground_numpy",
+    "resize_depth",
+    "smooth_depth",
+]
 
 
 def _fill_rows(values: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -206,6 +214,24 @@ def grow_foreground(
     InputError
         Shapes differ, or a non-positive threshold or out-of-range mixing.
     """
+    values, colours = _grow_inputs(disparity, image, threshold, mixing)
+    if values.shape[1] < 3:
+        return values
+    from conversion.depth._grow_kernel import grow_step
+
+    colours = np.ascontiguousarray(colours)
+    grown = np.empty_like(values)
+    for _ in range(max(0, int(radius))):
+        if not grow_step(values, colours, np.float32(threshold), np.float32(mixing), grown):
+            break
+        values, grown = grown, values
+    return values
+
+
+def _grow_inputs(
+    disparity: NDArray[np.floating], image: NDArray[np.generic], threshold: float, mixing: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Checked float32 copies of the depth and the colours (``(H, W, C)``)."""
     values = np.array(disparity, dtype=np.float32)
     colours = np.asarray(image, dtype=np.float32)
     if colours.shape[:2] != values.shape:
@@ -216,9 +242,43 @@ def grow_foreground(
         raise InputError(f"mixing must be in (0, 1], not {mixing!r}")
     if colours.ndim == 2:
         colours = colours[:, :, None]
+    return values, colours
+
+
+def grow_foreground_numpy(
+    disparity: NDArray[np.floating],
+    image: NDArray[np.uint8],
+    threshold: float,
+    *,
+    radius: int = 2,
+    mixing: float = 0.25,
+) -> NDArray[np.float32]:
+    """:func:`grow_foreground` in plain numpy (the reference its numba kernel must equal)."""
+    values, colours = _grow_inputs(disparity, image, threshold, mixing)
     width = values.shape[1]
     if width < 3:
         return values
+    for _ in range(max(0, int(radius))):
+        grown = values.copy()
+        for step in (1, -1):
+            # x in [1, W-2]; foreground neighbour at x + step, background beside at x - step.
+            centre = values[:, 1:-1]
+            fg = values[:, 1 + step : width - 1 + step]
+            edge = fg - centre >= threshold
+            if not edge.any():
+                continue
+            c = colours[:, 1:-1]
+            c_fg = colours[:, 1 + step : width - 1 + step]
+            c_bg = colours[:, 1 - step : width - 1 - step]
+            moved = np.linalg.norm(c - c_bg, axis=2)
+            contrast = np.linalg.norm(c_fg - c_bg, axis=2)
+            mixed = edge & (moved >= mixing * contrast) & (contrast > 0)
+            target = grown[:, 1:-1]
+            target[mixed] = np.maximum(target[mixed], fg[mixed])
+        if np.array_equal(grown, values):
+            break
+        values = grown
+    return values
     for _ in range(max(0, int(radius))):
         grown = values.copy()
         for step in (1, -1):

@@ -77,15 +77,22 @@ def _splat_row(
     integer: bool,
     zbuf: NDArray[np.float64],
     target: NDArray[np.generic],
+    start: int,
+    stop: int,
 ) -> None:
-    """Splat one source row into ``target`` (``(Wo, C)``) under the z-buffer ``zbuf``."""
+    """Splat source pixels ``start ≤ x < stop`` of a row into ``target`` (``(Wo, C)``).
+
+    Each pixel is drawn exactly as in a pass over the whole row (its joins to ``x − 1``
+    and ``x + 1`` are read from the row), so a span writes what the whole row would write
+    with those pixels, in the same order, under the z-buffer ``zbuf``.
+    """
     width = row.shape[0]
     channels = row.shape[1]
     out_width = target.shape[0]
-    previous_connected = False
-    d1 = np.float64(row_d[0])
-    t1 = -offset - p * d1
-    for x in range(width):
+    d1 = np.float64(row_d[start])
+    t1 = start - offset - p * d1
+    previous_connected = start > 0 and abs(p * (d1 - np.float64(row_d[start - 1]))) < gap
+    for x in range(start, stop):
         d0 = d1
         t0 = t1
         connected = False
@@ -134,7 +141,7 @@ def splat_rows(
     ``out (N, H, Wo, C)``, ``holes (N, H, Wo)``, ``depth (N, H, Wo)`` (or ``(1, 1, 1)``
     when ``write_depth`` is False).
     """
-    height = image.shape[0]
+    height, width = image.shape[:2]
     count = positions.shape[0]
     out_width = out.shape[2]
     chunks = (height + ROWS_PER_TASK - 1) // ROWS_PER_TASK
@@ -151,7 +158,7 @@ def splat_rows(
             for c in range(out_width):
                 zbuf[c] = -np.inf
             target[:] = 0
-            _splat_row(image[y], disparity[y], p, offset, gap, integer, zbuf, target)
+            _splat_row(image[y], disparity[y], p, offset, gap, integer, zbuf, target, 0, width)
             for c in range(out_width):
                 hole_row[c] = zbuf[c] == -np.inf
             if write_depth:
@@ -179,13 +186,32 @@ def splat_two_layers(
     pixels neither covers take the nearest covered pixel of the row on the side with
     the smaller rendered disparity (the background). ``holes`` are the front layer's.
 
+    The back layer is drawn only where it can show: for each run of front holes
+    ``[c0, c1)``, the source pixels whose footprint can reach it. A pixel ``x`` covers
+    centres in ``[t − ½, t + 1 + gap)`` with ``t = x − offset − p·d``, and ``p·d`` lies
+    within the row's range ``[lo, hi]`` (computed once per frame), so ``x`` is in
+    ``(c0 − 1 − gap + offset + lo, c1 − ½ + offset + hi]`` (one pixel of margin each side).
+    Every back pixel that can reach a hole is drawn, in the row's order, so the result is
+    the whole row's (most rows of most views have no hole at all).
+
     Shapes: ``image (H, W, C)``, ``back_image (H, W + 2·back_offset, C)``,
     ``out (N, H, W, C)``, ``holes (N, H, W)``.
     """
-    height = image.shape[0]
-    channels = image.shape[2]
+    height, width, channels = image.shape
+    back_width = back_image.shape[1]
     count = positions.shape[0]
     out_width = out.shape[2]
+    back_low = np.empty(height)
+    back_high = np.empty(height)
+    for y in numba.prange(height):
+        low = np.inf
+        high = -np.inf
+        for x in range(back_width):
+            value = np.float64(back_disparity[y, x])
+            low = min(low, value)
+            high = max(high, value)
+        back_low[y] = low
+        back_high[y] = high
     chunks = (height + ROWS_PER_TASK - 1) // ROWS_PER_TASK
     for task in numba.prange(count * chunks):
         view = task // chunks
@@ -198,17 +224,44 @@ def splat_two_layers(
         for y in range(start, min(start + ROWS_PER_TASK, height)):
             for c in range(out_width):
                 zbuf[c] = -np.inf
-                zback[c] = -np.inf
             target = out[view, y]
-            _splat_row(image[y], disparity[y], p, 0.0, gap, integer, zbuf, target)
-            _splat_row(back_image[y], back_disparity[y], p, back_offset, gap, integer, zback, back)
+            _splat_row(image[y], disparity[y], p, 0.0, gap, integer, zbuf, target, 0, width)
             hole_row = holes[view, y]
+            low = min(p * back_low[y], p * back_high[y])
+            high = max(p * back_low[y], p * back_high[y])
+            window_start = -1
+            window_stop = -1
+            c = 0
+            while c < out_width:
+                if zbuf[c] > -np.inf:
+                    hole_row[c] = False
+                    c += 1
+                    continue
+                run = c
+                while c < out_width and zbuf[c] == -np.inf:
+                    hole_row[c] = True
+                    zback[c] = -np.inf
+                    c += 1
+                first = max(math.floor(run - 2.0 - gap + back_offset + low), 0)
+                stop = min(_ceil(c + 1.0 + back_offset + high), back_width)
+                if window_start < 0:
+                    window_start, window_stop = first, stop
+                elif first <= window_stop:
+                    window_stop = max(window_stop, stop)
+                else:
+                    if window_start < window_stop:
+                        _splat_row(back_image[y], back_disparity[y], p, back_offset, gap,
+                                   integer, zback, back, window_start, window_stop)  # fmt: skip
+                    window_start, window_stop = first, stop
+            if window_start < 0:
+                continue  # no hole in this row
+            if window_start < window_stop:
+                _splat_row(back_image[y], back_disparity[y], p, back_offset, gap,
+                           integer, zback, back, window_start, window_stop)  # fmt: skip
             any_missing = False
             for c in range(out_width):
-                hole = zbuf[c] == -np.inf
-                hole_row[c] = hole
                 missing[c] = False
-                if hole:
+                if hole_row[c]:
                     if zback[c] > -np.inf:
                         zbuf[c] = zback[c]
                         for k in range(channels):

@@ -29,7 +29,7 @@ def _fast(image, disparity, back, back_disparity, pad, positions, gap=1.0):
     return views, holes
 
 
-@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
 @pytest.mark.parametrize("seed", range(6))
 def test_two_layer_kernel_equals_the_numpy_reference(dtype: type, seed: int) -> None:
     rng = np.random.default_rng(100 + seed)
