@@ -15,7 +15,11 @@ from numpy.typing import NDArray
 
 from conversion._numba_loading import numba
 
-__all__ = ["gather_nearest_yuv"]
+__all__ = ["TERM_ROWS", "gather_nearest_yuv"]
+
+#: Rows of the ``terms`` table: the float64 products of
+#: :func:`conversion.interlace.gpu.yuv_to_rgb_reference`, one per code 0-255.
+TERM_ROWS = ("red_luma", "green_luma", "blue_luma", "red_v", "blue_u", "green_u", "green_v")
 
 
 @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
@@ -29,29 +33,32 @@ def gather_nearest_yuv(
     texel_columns: NDArray[np.int64],
     tile_tops: NDArray[np.int64],
     tile_lefts: NDArray[np.int64],
-    red_codes: NDArray[np.uint8],
-    blue_codes: NDArray[np.uint8],
-    green_luma: NDArray[np.float64],
-    green_chroma: NDArray[np.float64],
+    terms: NDArray[np.float64],
     out: NDArray[np.uint8],
 ) -> None:
     """``out[y, x, o]`` = channel ``o`` of the YUV texel that subpixel shows, as RGB codes.
 
     The texel is ``(texel_rows[y] + tile_tops[v], texel_columns[x] + tile_lefts[v])`` of
     the quilt with ``v = views[y, x, o]``; chroma is read at that texel shifted right by
-    ``chroma_shift`` (1: 4:2:0, 0: 4:4:4). Red is ``red_codes[Y, V]``, blue
-    ``blue_codes[Y, U]`` (256x256 tables: red has no U term, blue no V term), green
-    ``clip(floor(green_luma[Y] + green_chroma[U, V] + 0.5), 0, 255)``: the tables hold the
-    float64 terms of :func:`conversion.interlace.gpu.yuv_to_rgb_reference`, added in its
-    order, so the codes are its codes.
+    ``chroma_shift`` (1: 4:2:0, 0: 4:4:4). Each channel is
+    ``clip(floor(luma_term[Y] + chroma_terms + 0.5), 0, 255)`` with the rows of ``terms``
+    (:data:`TERM_ROWS`): red ``red_luma[Y] + red_v[V]``, blue ``blue_luma[Y] + blue_u[U]``,
+    green ``green_luma[Y] + (green_u[U] + green_v[V])``. Those are the float64 products of
+    :func:`conversion.interlace.gpu.yuv_to_rgb_reference` added in its order (its red has no
+    U term, its blue no V term: a zero product adds nothing), without fastmath, so the
+    codes are its codes. The seven 256-entry rows (14 KB) stay in the L1 cache, where the
+    256x256 tables they replace (64 KB per channel, 512 KB for green) did not: 39 against
+    70 core ms for a Portrait frame of random planes (docs/benchmarks.md, Playback).
 
-    Shapes: ``luma (Hq, Wq)``, ``blue``/``red`` ``(Hq >> s, Wq >> s)`` rounded up,
-    ``views (H, W, 3)``, ``texel_rows (H,)``, ``texel_columns (W,)``,
-    ``tile_tops``/``tile_lefts`` ``(N,)``, ``red_codes``/``blue_codes`` ``(256, 256)``,
-    ``green_luma (256,)``, ``green_chroma (256, 256)``, ``out (H, W, 3)``.
+    Shapes: ``luma (Hq, Wq)``, ``blue``/``red`` ``(Hq >> s, Wq >> s)`` rounded up (any
+    strides: the decoder's buffers), ``views (H, W, 3)``, ``texel_rows (H,)``,
+    ``texel_columns (W,)``, ``tile_tops``/``tile_lefts`` ``(N,)``, ``terms (7, 256)``,
+    ``out (H, W, 3)``.
     """
     height, width, _ = out.shape
     shift = np.uint64(chroma_shift)
+    red_luma, green_luma, blue_luma = terms[0], terms[1], terms[2]
+    red_v, blue_u, green_u, green_v = terms[3], terms[4], terms[5], terms[6]
     for y in numba.prange(height):
         row = texel_rows[y]
         for x in range(width):
@@ -59,14 +66,19 @@ def gather_nearest_yuv(
             view = views[y, x, 0]
             qy = np.uint64(row + tile_tops[view])
             qx = np.uint64(column + tile_lefts[view])
-            out[y, x, 0] = red_codes[luma[qy, qx], red[qy >> shift, qx >> shift]]
+            value = math.floor(red_luma[luma[qy, qx]] + red_v[red[qy >> shift, qx >> shift]] + 0.5)
+            out[y, x, 0] = np.uint8(min(max(value, 0.0), 255.0))
             view = views[y, x, 1]
             qy = np.uint64(row + tile_tops[view])
             qx = np.uint64(column + tile_lefts[view])
-            chroma = green_chroma[blue[qy >> shift, qx >> shift], red[qy >> shift, qx >> shift]]
+            cy, cx = qy >> shift, qx >> shift
+            chroma = green_u[blue[cy, cx]] + green_v[red[cy, cx]]
             value = math.floor(green_luma[luma[qy, qx]] + chroma + 0.5)
             out[y, x, 1] = np.uint8(min(max(value, 0.0), 255.0))
             view = views[y, x, 2]
             qy = np.uint64(row + tile_tops[view])
             qx = np.uint64(column + tile_lefts[view])
-            out[y, x, 2] = blue_codes[luma[qy, qx], blue[qy >> shift, qx >> shift]]
+            value = math.floor(
+                blue_luma[luma[qy, qx]] + blue_u[blue[qy >> shift, qx >> shift]] + 0.5
+            )
+            out[y, x, 2] = np.uint8(min(max(value, 0.0), 255.0))

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from conversion.interlace.fast import _numba_kernels, plan_for
-from conversion.interlace.gpu import yuv_planes, yuv_to_rgb_matrix, yuv_to_rgb_reference
+from conversion.interlace.gpu import yuv_planes, yuv_to_rgb_matrix
 from conversion.quilt import QuiltLayout
 from lfd.errors import BackendUnavailableError, InputError
 from lfd.profiles.render import RenderParameters
@@ -130,7 +130,7 @@ def interlace_yuv_fast(
         tables.columns,
         tables.tops,
         tables.lefts,
-        *colour,
+        colour,
         result,
     )
     return result  # type: ignore[return-value]
@@ -151,32 +151,31 @@ def _checked_output(out: NDArray[np.uint8] | None, params: RenderParameters) -> 
 
 
 @functools.lru_cache(maxsize=4)
-def _colour_tables(
-    matrix: str, range: str
-) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.float64], NDArray[np.float64]]:
-    """``(red[Y, V], blue[Y, U], green_luma[Y], green_chroma[U, V])`` for the kernel.
+def _colour_tables(matrix: str, range: str) -> NDArray[np.float64]:
+    """The kernel's ``(7, 256)`` float64 terms (:data:`_yuv_kernels.TERM_ROWS`), read-only.
 
-    Red and blue come from :func:`conversion.interlace.gpu.yuv_to_rgb_reference` itself
-    over every ``(Y, V)`` / ``(Y, U)`` pair (its red has no U term, its blue no V term);
-    green's two float64 parts are its ``luma`` and ``(chroma terms)`` sums.
+    Each row is one product of :func:`conversion.interlace.gpu.yuv_to_rgb_reference`,
+    ``(code - offset) * coefficient`` for every code 0-255, computed as it computes them
+    (float64, the same operands), so the kernel's sums are its sums.
     """
     conversion, offset = yuv_to_rgb_matrix(matrix, range)
-    codes = np.arange(256, dtype=np.uint8)
-    luma, chroma = np.meshgrid(codes, codes, indexing="ij")  # [Y, C]
     if conversion[0, 1] != 0.0 or conversion[2, 2] != 0.0:  # pragma: no cover - BT.601/709
         raise AssertionError("red must not depend on U, nor blue on V")
-    middle = np.full_like(luma, 128)
-    red = yuv_to_rgb_reference(luma, middle, chroma, matrix=matrix, range=range)[:, :, 0]
-    blue = yuv_to_rgb_reference(luma, chroma, middle, matrix=matrix, range=range)[:, :, 2]
     levels = np.arange(256, dtype=np.float64)
-    green_luma = (levels - offset[0]) * conversion[1, 0]
-    green_chroma = (levels[:, None] - offset[1]) * conversion[1, 1] + (
-        levels[None, :] - offset[2]
-    ) * conversion[1, 2]
-    tables = (np.ascontiguousarray(red), np.ascontiguousarray(blue), green_luma, green_chroma)
-    for table in tables:
-        table.setflags(write=False)
-    return tables
+    luma, blue, red = levels - offset[0], levels - offset[1], levels - offset[2]
+    terms = np.stack(
+        [
+            luma * conversion[0, 0],
+            luma * conversion[1, 0],
+            luma * conversion[2, 0],
+            red * conversion[0, 2],
+            blue * conversion[2, 1],
+            blue * conversion[1, 1],
+            red * conversion[1, 2],
+        ]
+    )
+    terms.setflags(write=False)
+    return terms
 
 
 @functools.cache

@@ -84,3 +84,21 @@ def test_planes_of_another_size_than_the_layout_are_refused() -> None:
         interlace_yuv_fast(y, u[:-1], v, params, layout)
     with pytest.raises(InputError, match="unknown YUV matrix"):
         interlace_yuv_fast(y, u, v, params, layout, matrix="bt2020")
+
+
+def test_read_only_strided_planes_as_the_decoder_hands_them_give_the_same_image() -> None:
+    # The playback reader passes views of FFmpeg's buffers: rows padded to the line size,
+    # not writeable. Same codes as from contiguous copies of them.
+    rng = np.random.default_rng(11)
+    params = make_params(37, 29, pitch=47.6, slope=-5.3, center=0.2, dpi=324.0, inv_view=True)
+    layout = QuiltLayout(3, 2, 3 * 21, 2 * 17, 0.75)
+    padded = [
+        rng.integers(0, 256, (rows, columns + 13), dtype=np.uint8)
+        for rows, columns in ((34, 63), (17, 32), (17, 32))
+    ]
+    views = [plane[:, : plane.shape[1] - 13] for plane in padded]
+    for view in views:
+        view.flags.writeable = False
+    expected = interlace_reference(yuv_to_rgb_reference(*views), params, layout)
+    assert not views[0].flags.c_contiguous
+    assert np.array_equal(interlace_yuv_fast(*views, params, layout), expected)
