@@ -293,8 +293,17 @@ def test_a_loop_replays_the_sound_each_pass_and_stops_with_the_item(
     samples = recording.stop()
     assert result.stop == "seconds"  # type: ignore[attr-defined]
     assert player.stats.audio == "played" and player.notes == []
-    found = bursts(samples)
-    onsets = [recording.start + first / RATE for first, _ in found]
+    # Each pass's 0.2 s tone is one burst; on a loaded machine the sink may insert silence
+    # inside it (a late callback), which splits it: bursts closer than the pass's 0.6 s
+    # of silence allows are one pass, whose tone is their summed length.
+    passes: list[list[tuple[int, int]]] = []
+    for burst in bursts(samples):
+        if passes and burst[0] - passes[-1][-1][1] < 0.3 * RATE:
+            passes[-1].append(burst)
+        else:
+            passes.append([burst])
+    onsets = [recording.start + group[0][0] / RATE for group in passes]
+    tones = [sum(last - first for first, last in group) / RATE for group in passes]
     # Each pass is 0.8 s of samples with the tone in its first 0.2 s. How many passes the
     # sink heard is what the sound handed the device before the stop (its own count, so a
     # loaded machine's late callbacks, which the sink fills with silence, cannot make it a
@@ -304,7 +313,7 @@ def test_a_loop_replays_the_sound_each_pass_and_stops_with_the_item(
     begun = [k * 0.8 for k in range(8) if k * 0.8 < handed_s]
     heard = [start for start in begun if start + 0.1 < handed_s]
     assert len(heard) >= 2 and len(heard) <= len(onsets) <= len(begun), (onsets, handed_s)
-    assert all(abs((last - first) / RATE - 0.2) < 0.03 for first, last in found[:-1]), found
+    assert all(abs(tone - 0.2) < 0.03 for tone in tones[:-1]), tones
     # Passes follow each other every 0.8 s: never early (each pass is padded or trimmed to
     # exactly the video's length), and late only where the sink inserted silence, which
     # on a loaded machine hits one gap, not every one: the shortest gap is the pass.
