@@ -171,3 +171,31 @@ def test_the_told_distance_sigma_matches_solving_at_either_end(
     assert centre.with_told_distance_sigma(0.0, manifest.profile) is centre
     with pytest.raises(ValueError, match="told"):
         solve_lens(manifest, captures).with_told_distance_sigma(1.0, manifest.profile)
+
+
+def test_the_live_path_takes_the_told_distance_sigma_and_does_not_store(  # type: ignore[no-untyped-def]
+    true_file: Path, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    # A simulated camera at the nominal position, told to be there to ±5 % of the
+    # distance: that σ alone misses the pitch's target, so the lens is uncertain (exit 1),
+    # written to --out with the σ in its provenance, and not stored.
+    from lfd.profiles import ProfileStore
+
+    true = load_profile_file(true_file)
+    nominal = nominal_distance_mm(640, 480, true.panel.dpi)
+    store, out = tmp_path / "store", tmp_path / "live.json"
+    monkeypatch.setenv("LFD_PROFILE_DIR", str(store))
+    capsys.readouterr()
+    status = main(["calibrate", "--camera", f"sim:{true_file}", "--profile", str(true_file),
+                   "--no-window", "--passes", "1", "--no-tone", "--out", str(out), "--store",
+                   "--serial", "LKG-SIM-8", "--sim-set", "width=800", "--sim-set", "height=600",
+                   "--camera-offset", "0", "0",
+                   "--camera-distance", f"{nominal:.2f}+-{0.05 * nominal:.2f}"])  # fmt: skip
+    printed = capsys.readouterr()
+    assert status == 1
+    last = printed.err.strip().splitlines()[-1]
+    assert last.startswith("lfd: uncertain: pitch ± ") and "told camera distance" in last, last
+    assert "not stored: the lens is uncertain" in printed.out
+    sigma = load_profile_file(out).provenance.uncertainty
+    assert sigma["pitch"] / TRUE_LENS["pitch"] > 1e-5  # the told σ is in the written profile
+    assert ProfileStore(store).serials() == []
