@@ -56,7 +56,7 @@ if TYPE_CHECKING:
     from conversion.inputs import DepthMap
     from conversion.quilt import QuiltLayout
     from conversion.stereo import OtherEye
-    from lfd.profiles import DisplayProfile
+    from lfd.profiles import ConversionTarget, DisplayProfile
 
 __all__ = [
     "MAX_VIEWS",
@@ -523,16 +523,44 @@ def checked_settings(
     """
     from lfd.profiles import resolve_profile
 
+    _check_fit_and_depthiness(fit, depthiness)
+    display = resolve_profile(profile) if isinstance(profile, str) else profile
+    preset = display.viewing.quilt
+    return display, _view_count(preset.columns * preset.rows, views, min_views)
+
+
+def _check_fit_and_depthiness(fit: str, depthiness: float) -> None:
     if fit not in ("cover", "contain"):
         raise InputError(f"fit must be 'cover' or 'contain', not {fit!r}")
     if not (math.isfinite(depthiness) and depthiness >= 0):
         raise InputError(f"depthiness must be a finite number ≥ 0, not {depthiness!r}")
-    display = resolve_profile(profile) if isinstance(profile, str) else profile
-    preset = display.viewing.quilt
-    count = preset.columns * preset.rows if views is None else int(views)
+
+
+def _view_count(preset_views: int, views: int | None, min_views: int) -> int:
+    count = preset_views if views is None else int(views)
     if not min_views <= count <= MAX_VIEWS:
         raise InputError(f"view count must be {min_views}..{MAX_VIEWS}, not {views!r}")
-    return display, count
+    return count
+
+
+def _checked_target(
+    profile: str | DisplayProfile, views: int | None, fit: str, depthiness: float
+) -> tuple[ConversionTarget, int]:
+    """:func:`checked_settings` for :func:`convert`: the profile's conversion target.
+
+    A shipped template's target comes from its checked record, without pydantic
+    (:func:`lfd.profiles.resolve_conversion_target`; 0.14 s of CPU in a cold
+    ``lfd convert``, issue 12 §6); same checks, same errors, in the same order.
+    """
+    from lfd.profiles import conversion_target, resolve_conversion_target
+
+    _check_fit_and_depthiness(fit, depthiness)
+    if isinstance(profile, str):
+        target = resolve_conversion_target(profile)
+    else:
+        target = conversion_target(profile)
+    columns, rows = target.quilt[:2]
+    return target, _view_count(columns * rows, views, 1)
 
 
 def _quilt_layout(count: int, tile_width: int, tile_height: int, preset: Any) -> QuiltLayout:
@@ -786,7 +814,6 @@ def convert(
     from conversion.geometry import camera_rig, depth_budget, disparity_from_normalised
     from conversion.interlace import interlace
     from conversion.quilt import views_to_quilt
-    from lfd.profiles import render_parameters
 
     timings: dict[str, float] = {}
     clock = time.perf_counter()
@@ -799,8 +826,10 @@ def convert(
         if progress is not None:
             progress(name, fraction)
 
-    display, count = checked_settings(profile, views, fit, depthiness)
-    preset = display.viewing.quilt
+    from conversion.quilt import QuiltLayout
+
+    target, count = _checked_target(profile, views, fit, depthiness)
+    preset = QuiltLayout(*target.quilt)
     tile_width, tile_height = preset.width // preset.columns, preset.height // preset.rows
     layout = _quilt_layout(count, tile_width, tile_height, preset)
 
@@ -836,11 +865,11 @@ def convert(
     normalised, flat = _normalise(
         DepthEstimate(small_values, estimate.kind, np.isfinite(small_values), estimate.backend)
     )
-    panel_width_in = display.panel.width / display.panel.dpi
+    panel_width_in = target.panel_width_in
     budget = depth_budget(
-        display.viewing.view_cone, count, panel_width_in, tile_width, depthiness=depthiness
+        target.view_cone, count, panel_width_in, tile_width, depthiness=depthiness
     )
-    cameras = camera_rig(count, display.viewing.view_cone, tile_width, tile_height)
+    cameras = camera_rig(count, target.view_cone, tile_width, tile_height)
     positions = np.array([camera.x for camera in cameras], dtype=np.float64)
     if flat:
         # Constant depth: put it on the focal plane (the panel), where nothing moves.
@@ -905,8 +934,8 @@ def convert(
         rig = StereoRig(baselines, pair.focal, share if other_eye.fill else 0.0)
     stage("render", 0.8)
     quilt = views_to_quilt(rendered_views, layout)
-    panel = interlace(quilt, render_parameters(display), layout)
-    colour = getattr(display, "colour", None)
+    panel = interlace(quilt, target.render, layout)
+    colour = target.colour
     if tone and colour is not None:
         from conversion.tone import apply_tone_response
 
@@ -925,7 +954,7 @@ def convert(
         positions=positions,
         budget=budget,
         depth=estimate,
-        profile_name=str(getattr(display, "name", profile)),
+        profile_name=target.name,
         timings=timings,
         warnings=tuple(notes),
         stereo=rig,

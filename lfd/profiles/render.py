@@ -20,14 +20,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from lfd.profiles.model import DisplayProfile
 
 __all__ = [
+    "ConversionTarget",
     "RenderParameters",
     "channel_source_indices",
+    "conversion_target",
     "effective_pitch",
     "render_parameters",
     "subpixel_width",
@@ -133,4 +135,47 @@ def render_parameters(profile: DisplayProfile) -> RenderParameters:
         blue_index=blue_index,
         cell_pattern_mode=panel.cell_pattern_mode if cells else 0,
         cells=cells,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class ConversionTarget:
+    """What a converter takes from a profile: derived numbers only (plain values, no pydantic).
+
+    Attributes
+    ----------
+    name
+        The profile's name (:attr:`~lfd.profiles.model.DisplayProfile.name`: serial or model id).
+    panel_width_in
+        Active width of the panel, inches (``panel.width / panel.dpi``).
+    view_cone
+        Total horizontal view cone, degrees.
+    quilt
+        The recommended quilt: ``(columns, rows, width, height, aspect)``; pixels, and
+        the aspect (W/H) of one view.
+    render
+        The interlacer's parameters (:func:`render_parameters`).
+    colour
+        The unit's measured tone response (``DisplayProfile.colour``,
+        :class:`~lfd.profiles.model.ToneResponse`) or None.
+    """
+
+    name: str
+    panel_width_in: float
+    view_cone: float
+    quilt: tuple[int, int, int, int, float]
+    render: RenderParameters
+    colour: Any = None
+
+
+def conversion_target(profile: DisplayProfile) -> ConversionTarget:
+    """Derive a converter's :class:`ConversionTarget` from a profile."""
+    quilt = profile.viewing.quilt
+    return ConversionTarget(
+        name=profile.name,
+        panel_width_in=profile.panel.width / profile.panel.dpi,
+        view_cone=profile.viewing.view_cone,
+        quilt=(quilt.columns, quilt.rows, quilt.width, quilt.height, quilt.aspect),
+        render=render_parameters(profile),
+        colour=profile.colour,
     )

@@ -30,10 +30,15 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lfd.errors import ProfileError, ProfileNotFoundError, StoreError
-from lfd.profiles.io import atomic_write_text, load_profile_file
-from lfd.profiles.model import DisplayProfile
+
+if TYPE_CHECKING:
+    from lfd.profiles.model import DisplayProfile
+
+# lfd.profiles.io (and with it pydantic) loads on the first read or write, so that asking
+# whether a serial is stored (``in``) costs no pydantic import (issue 12 §6).
 
 __all__ = ["HISTORY_LIMIT", "ProfileStore", "default_store_dir", "serial_to_key"]
 
@@ -111,6 +116,8 @@ def _load_keyed(path: Path) -> DisplayProfile:
         Invalid, or its serial's key is not the file name (a file copied or renamed by
         hand under another unit's serial would otherwise be served as that unit).
     """
+    from lfd.profiles.io import load_profile_file
+
     profile = load_profile_file(path)
     serial = profile.identity.serial or ""
     if not serial.strip() or serial_to_key(serial) != path.stem:
@@ -205,6 +212,8 @@ class ProfileStore:
                 "a profile needs a serial to be stored (templates are not units)",
                 field="identity.serial",
             )
+        from lfd.profiles.io import atomic_write_text
+
         path = self.path_for(serial)
         text = profile.to_json()
         with self._lock():
