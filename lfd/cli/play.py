@@ -85,6 +85,12 @@ FOLDER_STILL_S = 5.0
     show_default=True,
 )
 @click.option(
+    "--fast-decode",
+    is_flag=True,
+    help="Decode videos without the deblocking filter: less CPU a frame, blocking artefacts "
+    "(about 40-43 dB PSNR on the panel image; docs/playback.md).",
+)
+@click.option(
     "--quilt",
     "quilt_layout",
     default=None,
@@ -122,6 +128,7 @@ def play(
     cpu: bool,
     gpu: bool,
     filter_name: str,
+    fast_decode: bool,
     quilt_layout: str | None,
     rgbd_side: str | None,
     transition: float,
@@ -184,6 +191,7 @@ def play(
             "transition": transition,
             "interlacer": "cpu" if cpu else "gpu" if gpu else "auto",
             "filter": filter_name,
+            "fast_decode": fast_decode,
             "quilt": quilt_layout,
             "rgbd_side": rgbd_side,
             "is_folder": input_path.is_dir(),
@@ -231,7 +239,13 @@ def _play_items(
     broken: str | None = None
     stop = "end"
     with PanelWindow(monitor, title="lfd play") as window:
-        player = Player(window, profile, interlacer=options["interlacer"], filter=options["filter"])
+        player = Player(
+            window,
+            profile,
+            interlacer=options["interlacer"],
+            filter=options["filter"],
+            fast_decode=options["fast_decode"],
+        )
         noted = 0
 
         def new_notes() -> None:

@@ -376,3 +376,43 @@ def test_without_profile_it_plays_for_the_detected_panel_on_its_monitor(tmp_path
     assert status == 0, stderr
     assert "on monitor 1 PORTRAIT 1536x2048+640+0" in stderr
     assert np.array_equal(read_image(capture), expected)
+
+
+def test_fast_decode_shows_the_frame_decoded_without_the_deblocking_filter(
+    panel_display: XvfbServer, tmp_path: Path, profile_file: Path
+) -> None:
+    import av
+
+    from conversion.interlace.gpu import yuv_to_rgb_reference
+
+    # Coarse quantisation: the deblocking filter has edges to smooth.
+    frames = [noise(64, 48, seed, block=3) for seed in range(4)]
+    clip = write_video(tmp_path / "clip_qs4x3a0.75.mp4", frames, options={"crf": "40"})
+
+    def first_frame_panel(**codec_options: str) -> np.ndarray:
+        with av.open(str(clip)) as container:
+            stream = container.streams.video[0]
+            stream.codec_context.options = codec_options
+            frame = next(container.decode(stream))
+            planes = [
+                np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size)
+                for plane in frame.planes
+            ]
+        y, u, v = planes[0][:48, :64], planes[1][:24, :32], planes[2][:24, :32]
+        tagged = next(read_frames(clip, output="planes"))  # the matrix the player uses
+        rgb = yuv_to_rgb_reference(
+            y, u, v, matrix=tagged.matrix, range="pc" if tagged.full_range else "tv"
+        )
+        return interlace_reference(rgb, PARAMS, LAYOUT)
+
+    shown = {}
+    for fast in (False, True):
+        capture = tmp_path / f"shown_{fast}.png"
+        arguments = [str(clip), "--profile", str(profile_file), "--frames", "1", "--cpu"]
+        arguments += ["--capture", str(capture)] + (["--fast-decode"] if fast else [])
+        status, stderr = run_play(arguments, panel_display)
+        assert status == 0, stderr
+        shown[fast] = read_image(capture)
+    assert np.array_equal(shown[False], first_frame_panel())
+    assert np.array_equal(shown[True], first_frame_panel(skip_loop_filter="all"))
+    assert differing(shown[True], shown[False]) > 0.01  # the filter did change the picture
