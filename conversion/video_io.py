@@ -137,6 +137,9 @@ _MATRIX_CODES: dict[str, int] = {"bt709": 1, "bt601": 6, "bt2020": 9}
 _VFR_PROBE_FRAMES = 30
 # FFmpeg's default channel layout per channel count (libavutil/channel_layout.c).
 _DEFAULT_LAYOUTS = {1: "mono", 2: "stereo", 3: "2.1", 4: "4.0", 5: "5.0", 6: "5.1", 8: "7.1"}
+#: The longest run of frames that skipping non-reference frames can leave out: H.264 and
+#: HEVC reorder at most 16 frames (``max_dec_frame_buffering``, ITU-T H.264 Annex A).
+_MAX_SKIPPED_RUN = 16
 _HWACCEL_ORDER = ("cuda", "vaapi", "qsv", "videotoolbox", "d3d11va", "dxva2", "drm")
 
 #: (device type, codec) -> why that hardware decoder failed, for this process. Probing a
@@ -509,7 +512,8 @@ def _decode_timed(
     take the setting with each packet (FFmpeg ``pthread_frame.c``,
     ``update_context_from_user``), so a change applies from the next packet on. Packets sent
     while skipping are left out of the corrupt-data check (no picture is expected of them),
-    and a pass that ends while skipping is not checked for ending early.
+    and a pass that ends while skipping may end up to :data:`_MAX_SKIPPED_RUN` frames early
+    before it counts as cut short.
     """
     time_base = Fraction(stream.time_base) if stream.time_base else Fraction(1, 90000)
     origin = int(stream.start_time or 0)
@@ -603,9 +607,10 @@ def _decode_timed(
     yield pending
     decoded += 1
     end = pending.pts_s + pending.duration_s
-    if skipping:  # the last frames may have been skipped on purpose
-        expected_end = None
-    if expected_end is not None and end < expected_end - max(1.5 * nominal, 0.1):
+    slack = max(1.5 * nominal, 0.1)
+    if skipping:  # the last frames may have been skipped on purpose: at most a run of B
+        slack += _MAX_SKIPPED_RUN * nominal  # frames, never a cut-off tail longer than that
+    if expected_end is not None and end < expected_end - slack:
         raise _StreamBroken(
             f"stream ends early: last good frame {decoded - 1} at {pending.pts_s:.3f} s, "
             f"the container says {expected_end:.3f} s (truncated file?)",

@@ -4,6 +4,7 @@ stream (or a loop) still ends. Real H.264 files with a fixed I/P B B B P pattern
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -94,3 +95,19 @@ def test_planes_are_read_only_views_that_outlive_the_decoders_next_frames(clip: 
         for plane, reference in zip(frame.planes, expected, strict=True):
             assert not plane.flags.writeable  # the decoder's buffer: nobody writes into it
             assert np.array_equal(plane, reference)  # still this frame's, after 20 more
+
+
+def test_a_cut_file_read_while_skipping_still_says_where_it_broke(tmp_path: Path) -> None:
+    frames = [noise(64, 48, seed, block=4) for seed in range(60)]
+    full = write_video(tmp_path / "full.mkv", frames, fps=FPS, options=NONREF_B_FRAMES)
+    cut = tmp_path / "cut.mkv"
+    data = full.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    started = time.monotonic()
+    with ThreadedVideoReader(cut, output="planes", queue_frames=1, drop="none") as reader:
+        reader.skip_nonref = True
+        times = drain(reader)
+        error = reader.error
+    assert time.monotonic() - started < 20  # no hang
+    assert error is not None and str(cut) in error and "\n" not in error
+    assert 0 < len(times) < 30 and times == sorted(times)
