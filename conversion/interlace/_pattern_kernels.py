@@ -12,22 +12,23 @@ phase (``2**-32`` of a lenticule per unit, wrapping at one lenticule):
 - tile row ``q = (k·magic) >> 16 = k // columns`` (checked exact for every ``k < N``);
 - address ``base[y] + k·view_step − q·row_step + columns[o, x]`` into the flat quilt.
 
-That is an approximation of the reference's float64 choice; :func:`pattern_patch_counts`
+That is an approximation of the reference's float64 choice; :func:`pattern_patches`
 lists where it differs (views within ~1e-5 of a boundary: tens per 4K frame), and the
 gather patches those subpixels after each row, so the image is the reference's.
 
-Per row the gather runs in two passes over a ``(3, W)`` int32 buffer: the addresses, 8
-pixels at a time in ``<8 x i32>`` LLVM vectors (:func:`addresses8`: numba types
-``uint32 · uint32`` as uint64, which LLVM then will not narrow to 32-bit lanes, so the
-vector code is written as LLVM IR; generic vector IR, no x86 intrinsics: any target),
-then a scalar gather. AVX2's ``vpgatherdd`` was tried for the second pass and ran no
-faster on Zen 3 (12.0 against 11.0 ms for 24.6 M gathers from L1, one thread), nor did
-interleaved addresses or 8 bytes packed per store (docs/benchmarks.md, Session 5).
+Per row and output channel the addresses of 8 pixels at a time are computed in
+``<8 x i32>`` LLVM vectors and each lane then loads its sample (:func:`gather8`: numba
+types ``uint32 · uint32`` as uint64, which LLVM then will not narrow to 32-bit lanes, so
+the vector code is written as LLVM IR; generic vector IR, no x86 intrinsics: any
+target). Tried and measured slower or no faster on Zen 3 (docs/benchmarks.md, Session
+5): AVX2's ``vpgatherdd`` (12.0 against 11.0 ms for 24.6 M gathers from L1, one thread),
+the addresses stored to a row buffer and gathered in a second pass, a row processed in
+column blocks, 8 bytes packed per store, the output streamed with non-temporal stores.
 
 Public API
 ----------
 - :func:`gather_pattern` (the kernel), :func:`pattern_address` (one subpixel, scalar)
-- :func:`pattern_patch_counts`, :func:`pattern_patches`, :func:`reference_view` (plan time)
+- :func:`pattern_patches`, :func:`reference_view` (plan time)
 """
 
 from __future__ import annotations
@@ -43,10 +44,9 @@ from numpy.typing import NDArray
 from conversion._numba_loading import numba
 
 __all__ = [
-    "addresses8",
+    "gather8",
     "gather_pattern",
     "pattern_address",
-    "pattern_patch_counts",
     "pattern_patches",
     "pattern_view",
     "prefetch",
@@ -54,6 +54,7 @@ __all__ = [
 ]
 
 _I32 = ir.IntType(32)
+_I64 = ir.IntType(64)
 _V8 = ir.VectorType(_I32, 8)
 
 #: Output rows per parallel work item (balanced: every row costs the same).
@@ -61,20 +62,25 @@ ROWS_PER_TASK = 16
 
 
 @intrinsic
-def addresses8(  # type: ignore[no-untyped-def]
-    typingctx, phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, buffer
-):
-    """``buffer[x + j] = address of pixel x + j`` for ``j < 8`` (see the module docstring).
+def gather8(  # type: ignore[no-untyped-def]
+    typingctx, phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, flat,
+    out_row, at,
+):  # fmt: skip
+    """``out_row[at + 3·j] = flat[address of pixel x + j]`` for ``j < 8``, one channel.
 
-    ``phase`` is ``P`` at pixel ``x`` (any integer: its low 32 bits count); every
-    operation is on 32-bit lanes with wraparound, as :func:`pattern_address` computes it.
+    The addresses as :func:`pattern_address` computes them (``phase`` is ``P`` at pixel
+    ``x``; only its low 32 bits count), on 32-bit lanes with wraparound; each lane then
+    moves to a general register for its load (``vmovd``/``vpextrd``: vector-unit work,
+    which leaves the load ports to the quilt reads; a store to a buffer and a reload
+    measured 25 % slower on the Portrait).
     """
     signature = types.void(
-        phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, buffer
+        phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, flat, out_row, at
     )
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        (phase_v, dx_v, inv_v, n_v, magic_v, view_v, row_v, base_v, col_v, x_v, buf_v) = args
+        (phase_v, dx_v, inv_v, n_v, magic_v, view_v, row_v, base_v, col_v, x_v) = args[:10]
+        flat_v, out_v, at_v = args[10:]
 
         def splat(value: Any) -> Any:
             if value.type.width > 32:
@@ -97,9 +103,15 @@ def addresses8(  # type: ignore[no-untyped-def]
         column_array = context.make_array(sig.args[8])(context, builder, col_v)
         column_pointer = builder.bitcast(builder.gep(column_array.data, [x_v]), _V8.as_pointer())
         offset = builder.add(offset, builder.load(column_pointer, align=4))
-        buffer_array = context.make_array(sig.args[10])(context, builder, buf_v)
-        target = builder.bitcast(builder.gep(buffer_array.data, [x_v]), _V8.as_pointer())
-        builder.store(offset, target, align=4)
+        source = context.make_array(sig.args[10])(context, builder, flat_v).data
+        target = context.make_array(sig.args[11])(context, builder, out_v).data
+        for lane in range(8):
+            # Addresses are never negative (inside the quilt): zero-extended for free.
+            address = builder.zext(builder.extract_element(offset, ir.Constant(_I32, lane)), _I64)
+            value = builder.load(builder.gep(source, [address]))
+            builder.store(
+                value, builder.gep(target, [builder.add(at_v, ir.Constant(at_v.type, 3 * lane))])
+            )
         return context.get_dummy_value()
 
     return signature, codegen
@@ -144,7 +156,7 @@ def pattern_address(
     base: int,
     column: int,
 ) -> int:
-    """One subpixel's address, as :func:`addresses8` computes it (exact in int64)."""
+    """One subpixel's address, as :func:`gather8` computes it (exact in int64)."""
     view = pattern_view(phase, inv, n_views)
     tile_row = (view * magic) >> 16
     return base + view * view_step - tile_row * row_step + column
@@ -186,8 +198,8 @@ def gather_pattern(
     height, width, _ = out.shape
     body = width - width % 8
     tasks = (height + ROWS_PER_TASK - 1) // ROWS_PER_TASK
+    rows = out.reshape(height, width * 3)
     for task in numba.prange(tasks):
-        buffer = np.empty((3, width), dtype=np.int32)
         for y in range(task * ROWS_PER_TASK, min((task + 1) * ROWS_PER_TASK, height)):
             base = row_bases[y]
             if prefetch_rows > 0 and y + prefetch_rows < height:
@@ -196,28 +208,24 @@ def gather_pattern(
                     line = ahead + tile_offsets[tile]
                     for offset in range((y % 4) * 64, tile_span, 256):
                         prefetch(flat, line + offset)
+            row = rows[y]
             for o in range(3):
                 start = row_phases[y, o]
-                row_buffer, row_columns = buffer[o], columns[o]
+                row_columns = columns[o]
                 for x in range(0, body, 8):
-                    addresses8(
+                    gather8(
                         start + x * dx, dx, inv, n_views, magic, view_step, row_step, base,
-                        row_columns, x, row_buffer,
+                        row_columns, x, flat, row, 3 * x + o,
                     )  # fmt: skip
                 for x in range(body, width):
-                    row_buffer[x] = pattern_address(
+                    address = pattern_address(
                         start + x * dx, inv, n_views, magic, view_step, row_step, base,
                         row_columns[x],
                     )  # fmt: skip
-            red, green, blue = buffer[0], buffer[1], buffer[2]
-            for x in range(width):
-                # uint64: numba then skips the negative-index wraparound test.
-                out[y, x, 0] = flat[np.uint64(red[x])]
-                out[y, x, 1] = flat[np.uint64(green[x])]
-                out[y, x, 2] = flat[np.uint64(blue[x])]
+                    # uint64: numba then skips the negative-index wraparound test.
+                    row[3 * x + o] = flat[np.uint64(address)]
             for patch in range(patch_starts[y], patch_starts[y + 1]):
-                position = patch_positions[patch]
-                out[y, position // 3, position % 3] = flat[np.uint64(patch_addresses[patch])]
+                row[patch_positions[patch]] = flat[np.uint64(patch_addresses[patch])]
 
 
 @numba.njit(cache=True, inline="always")
@@ -304,34 +312,6 @@ def _row_patches(
 
 
 @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def pattern_patch_counts(
-    row_phases: NDArray[np.int64],
-    sources: NDArray[np.int64],
-    dx: int,
-    inv: int,
-    n_views: int,
-    margin: int,
-    lens: NDArray[np.float64],
-    width: int,
-    counts: NDArray[np.int64],
-) -> None:
-    """``counts[y]``: subpixels of row ``y`` where the pattern's view is not the reference's.
-
-    Only subpixels within ``margin`` (2**-24 view units) of a view boundary are computed
-    the reference's way; ``margin`` bounds the pattern's error (``pattern_tables``).
-    ``lens`` is ``(subp, tilt, pitch', center)``; ``sources[o]`` the physical channel of
-    output channel ``o``.
-    """
-    height = counts.shape[0]
-    none = np.empty(0, dtype=np.int64)
-    for y in numba.prange(height):
-        counts[y] = _row_patches(
-            y, row_phases, sources, dx, inv, n_views, margin, lens, width, height, none, none,
-            0, False,
-        )  # fmt: skip
-
-
-@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
 def pattern_patches(
     row_phases: NDArray[np.int64],
     sources: NDArray[np.int64],
@@ -341,16 +321,30 @@ def pattern_patches(
     margin: int,
     lens: NDArray[np.float64],
     width: int,
-    starts: NDArray[np.int64],
+    rows: NDArray[np.int64],
     positions: NDArray[np.int64],
     exact_views: NDArray[np.int64],
+    store: bool,
 ) -> None:
-    """Fill the patches :func:`pattern_patch_counts` counted: ``positions`` (``3·x + o``,
-    ascending in each row) and the reference's views, row ``y`` from ``starts[y]``."""
-    height = starts.shape[0] - 1
+    """Find the subpixels where the pattern's view is not the reference's (plan time).
+
+    Only subpixels within ``margin`` (2**-24 view units) of a view boundary are computed
+    the reference's way; ``margin`` bounds the pattern's error (``fast._pattern_margin``).
+    ``lens`` is ``(subp, tilt, pitch', center)``; ``sources[o]`` the physical channel of
+    output channel ``o``. With ``store`` False, ``rows[y]`` gets the count of row ``y``
+    (``rows (H,)``); with ``store`` True, ``rows`` are the starts ``(H + 1,)`` and the
+    patches are written: ``positions`` (``3·x + o``, ascending in each row) and the
+    reference's views. One kernel for both passes: one cached load fewer.
+    """
+    height = rows.shape[0] - 1 if store else rows.shape[0]
     for y in numba.prange(height):
-        if starts[y + 1] > starts[y]:  # most rows have none
+        if not store:
+            rows[y] = _row_patches(
+                y, row_phases, sources, dx, inv, n_views, margin, lens, width, height,
+                positions, exact_views, 0, False,
+            )  # fmt: skip
+        elif rows[y + 1] > rows[y]:  # most rows have none
             _row_patches(
                 y, row_phases, sources, dx, inv, n_views, margin, lens, width, height,
-                positions, exact_views, starts[y], True,
+                positions, exact_views, rows[y], True,
             )  # fmt: skip

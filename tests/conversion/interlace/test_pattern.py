@@ -272,9 +272,9 @@ def test_vector_addresses_equal_the_scalar_ones() -> None:
     numba = pytest.importorskip("numba")
 
     @numba.njit
-    def both(phase, dx, inv, n_views, magic, view_step, row_step, base, columns, vector, scalar):
-        kernels.addresses8(
-            phase, dx, inv, n_views, magic, view_step, row_step, base, columns, 0, vector
+    def both(phase, dx, inv, n_views, magic, view_step, row_step, base, columns, flat, row, scalar):
+        kernels.gather8(
+            phase, dx, inv, n_views, magic, view_step, row_step, base, columns, 0, flat, row, 1
         )
         for lane in range(8):
             scalar[lane] = kernels.pattern_address(
@@ -282,21 +282,21 @@ def test_vector_addresses_equal_the_scalar_ones() -> None:
             )
 
     rng = np.random.default_rng(11)
-    vector, scalar = np.empty(8, np.int32), np.empty(8, np.int64)
-    for _ in range(200):
+    flat = np.arange(400_000, dtype=np.int32)  # each sample is its own address
+    row, scalar = np.full(26, -1, np.int32), np.empty(8, np.int64)
+    for _ in range(300):
         n_views, tile_columns = int(rng.integers(1, 257)), int(rng.integers(1, 257))
         magic = -(-(1 << 16) // tile_columns)
-        columns = rng.integers(0, 30000, 8).astype(np.int32)
         arguments = (
             int(rng.integers(-(2**40), 2**40)),  # any phase: only its low 32 bits count
             int(rng.integers(0, 2**32)),
             int(rng.choice([0, 0xFFFFFFFF])),
             n_views,
             magic,
-            int(rng.integers(1, 3000)),
-            int(rng.integers(0, 10**6)),
-            int(rng.integers(0, 10**8)),
+            int(rng.integers(0, 101)),  # view step
+            int(rng.integers(0, 1001)),  # row step
+            255 * 1000,  # base: every address lands inside flat
         )
-        both(*arguments, columns, vector, scalar)
-        np.testing.assert_array_equal(vector, scalar)
-        assert scalar.min() >= -(2**31) and scalar.max() < 2**31
+        both(*arguments, rng.integers(0, 1000, 8).astype(np.int32), flat, row, scalar)
+        np.testing.assert_array_equal(row[1:25:3], scalar)  # every third sample, from 1
+        assert (row[0], row[25]) == (-1, -1) and (row[2:24:3] == -1).all()
