@@ -7,8 +7,9 @@
   thread; :meth:`KioskProcess.wait_for` waits for a log line, never forever.
 - :func:`set_monitor`, :func:`remove_monitor`: ``xrandr --setmonitor/--delmonitor``.
 - :class:`NotifyListener`: a real unix datagram socket standing in for systemd.
-- :class:`CpuShareProbe`: how much slower than a quiet machine this one runs now (wall
-  over CPU time of a fixed chunk of work, sampled on a thread), to scale wall-clock limits.
+- :class:`RunQueueSampler`: how long a process's main thread waited for a CPU while it
+  was ready to run (``/proc/PID/task/PID/schedstat``), so a wall-clock gap can leave out
+  the time other jobs held the CPUs; :class:`KioskProcess` starts one (``run_queue``).
 """
 
 from __future__ import annotations
@@ -113,6 +114,7 @@ class KioskProcess:
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._reader = threading.Thread(target=self._pump, daemon=True)
         self._reader.start()
+        self.run_queue = RunQueueSampler(self.process.pid)
 
     def _pump(self) -> None:
         assert self.process.stderr is not None
@@ -261,41 +263,39 @@ class NotifyListener:
         self.socket.close()
 
 
-class CpuShareProbe:
-    """Sample how much CPU a process gets here: the wall time of a fixed 20 ms CPU chunk
-    over its CPU time (1.0 on an idle core, about 5 with five runnable processes per core).
+class RunQueueSampler:
+    """Sample a thread's time spent waiting on the run queue (ready, no CPU free), on a
+    daemon thread every :attr:`PERIOD_S`, until the thread is gone.
 
-    Used as a context manager around work whose wall-clock limits assume a quiet machine;
-    :meth:`slowdown` then scales them. The chunk runs every 0.2 s on a daemon thread, so
-    the probe itself costs about a tenth of a core.
+    ``/proc/PID/task/TID/schedstat`` holds three numbers: ns on a CPU, ns waiting on a
+    run queue, time slices (Documentation/scheduler/sched-stats.rst, "/proc/<pid>/schedstat").
+    Waiting on the run queue is the time other jobs took: a loop that does its work but
+    is kept from the CPU, not a loop that stalls (that sleeps or blocks, and waits none).
     """
 
-    CHUNK_CPU_S = 0.02
-    PERIOD_S = 0.2
+    PERIOD_S = 0.05
 
-    def __init__(self) -> None:
-        self.ratios: list[float] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="cpu-share-probe", daemon=True)
+    def __init__(self, pid: int, tid: int | None = None) -> None:
+        self.path = Path(f"/proc/{pid}/task/{tid or pid}/schedstat")
+        self.samples: list[tuple[float, float]] = []  # (monotonic s, run-queue wait s)
+        self._thread = threading.Thread(target=self._run, name="run-queue", daemon=True)
+        self._thread.start()
 
     def _run(self) -> None:
-        while not self._stop.wait(self.PERIOD_S):
-            wall0, cpu0 = time.perf_counter(), time.thread_time()
-            while time.thread_time() - cpu0 < self.CHUNK_CPU_S:
-                sum(range(2000))
-            wall, cpu = time.perf_counter() - wall0, time.thread_time() - cpu0
-            self.ratios.append(wall / max(cpu, 1e-9))
+        while True:
+            try:
+                fields = self.path.read_text().split()
+            except OSError:  # the process ended
+                return
+            self.samples.append((time.monotonic(), int(fields[1]) / 1e9))
+            time.sleep(self.PERIOD_S)
 
-    def __enter__(self) -> CpuShareProbe:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join(5)
-
-    def slowdown(self, quantile: float = 0.9) -> float:
-        """The ``quantile`` of the sampled ratios, at least 1 (1 when nothing was sampled)."""
-        if not self.ratios:
-            return 1.0
-        return max(1.0, float(np.quantile(self.ratios, quantile)))
+    def waited(self, start: float, end: float) -> float:
+        """Seconds the thread waited for a CPU between two monotonic times (interpolated
+        between samples; 0 outside them)."""
+        if len(self.samples) < 2:
+            return 0.0
+        times = np.array([t for t, _ in self.samples])
+        waits = np.array([w for _, w in self.samples])
+        low, high = np.interp([start, end], times, waits)
+        return float(max(0.0, high - low))
