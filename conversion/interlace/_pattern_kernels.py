@@ -2,11 +2,12 @@
 
 Why no per-subpixel table: in one output row the lens phase of output channel ``o`` is
 linear in the column, ``z = z0[y, o] + x·pitch'/W`` (`looking-glass-notes.md` §4.2, the
-reference's step 2 without Gen3 cells), the texel column depends only on ``x`` and the
-texel row only on ``y``. So a row's addresses are computed from a 32-bit fixed-point
-phase (``2**-32`` of a lenticule per unit, wrapping at one lenticule):
+reference's step 2), with Gen3 cells separately for even and odd columns (every cell
+pattern depends on the column only through its parity), the texel column depends only
+on ``x`` and the texel row only on ``y``. So a row's addresses are computed from a 32-bit
+fixed-point phase (``2**-32`` of a lenticule per unit, wrapping at one lenticule):
 
-- ``P(y, x, o) = (P0[y, o] + x·dx) mod 2**32``;
+- ``P(y, x, o) = (Q[y, o, x mod 2] + x·dx) mod 2**32``;
 - ``h = ((P xor inv) >> 8)``, 24 bits of ``f`` (of ``1 − f`` when ``inv`` is all ones);
 - view ``k = (h·N) >> 24`` (``N ≤ 256`` views: the product fits 32 bits);
 - tile row ``q = (k·magic) >> 16 = k // columns`` (checked exact for every ``k < N``);
@@ -63,24 +64,27 @@ ROWS_PER_TASK = 16
 
 @intrinsic
 def gather8(  # type: ignore[no-untyped-def]
-    typingctx, phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, flat,
-    out_row, at,
+    typingctx, even, odd, dx, inv, n_views, magic, view_step, row_step, base, columns, x,
+    flat, out_row, at,
 ):  # fmt: skip
     """``out_row[at + 3·j] = flat[address of pixel x + j]`` for ``j < 8``, one channel.
 
-    The addresses as :func:`pattern_address` computes them (``phase`` is ``P`` at pixel
-    ``x``; only its low 32 bits count), on 32-bit lanes with wraparound; each lane then
+    The addresses as :func:`pattern_address` computes them, on 32-bit lanes with
+    wraparound: lane ``j`` starts from ``even`` or ``odd`` (the row's phase for even or
+    odd columns, ``Q + x·dx``; they differ only with Gen3 cells; ``x`` is even; only the
+    low 32 bits count) plus ``j·dx``; each lane then
     moves to a general register for its load (``vmovd``/``vpextrd``: vector-unit work,
     which leaves the load ports to the quilt reads; a store to a buffer and a reload
     measured 25 % slower on the Portrait).
     """
     signature = types.void(
-        phase, dx, inv, n_views, magic, view_step, row_step, base, columns, x, flat, out_row, at
-    )
+        even, odd, dx, inv, n_views, magic, view_step, row_step, base, columns, x, flat,
+        out_row, at,
+    )  # fmt: skip
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        (phase_v, dx_v, inv_v, n_v, magic_v, view_v, row_v, base_v, col_v, x_v) = args[:10]
-        flat_v, out_v, at_v = args[10:]
+        (even_v, odd_v, dx_v, inv_v, n_v, magic_v, view_v, row_v, base_v) = args[:9]
+        col_v, x_v, flat_v, out_v, at_v = args[9:]
 
         def splat(value: Any) -> Any:
             if value.type.width > 32:
@@ -94,17 +98,19 @@ def gather8(  # type: ignore[no-untyped-def]
             return ir.Constant(_V8, [count] * 8)
 
         lanes = ir.Constant(_V8, list(range(8)))
-        phases = builder.add(splat(phase_v), builder.mul(splat(dx_v), lanes))
+        alternate = ir.Constant(_V8, [lane + 8 * (lane % 2) for lane in range(8)])
+        starts = builder.shuffle_vector(splat(even_v), splat(odd_v), alternate)
+        phases = builder.add(starts, builder.mul(splat(dx_v), lanes))
         high = builder.lshr(builder.xor(phases, splat(inv_v)), shift(8))
         view = builder.lshr(builder.mul(high, splat(n_v)), shift(24))
         tile_row = builder.lshr(builder.mul(view, splat(magic_v)), shift(16))
         offset = builder.sub(builder.mul(view, splat(view_v)), builder.mul(tile_row, splat(row_v)))
         offset = builder.add(offset, splat(base_v))
-        column_array = context.make_array(sig.args[8])(context, builder, col_v)
+        column_array = context.make_array(sig.args[9])(context, builder, col_v)
         column_pointer = builder.bitcast(builder.gep(column_array.data, [x_v]), _V8.as_pointer())
         offset = builder.add(offset, builder.load(column_pointer, align=4))
-        source = context.make_array(sig.args[10])(context, builder, flat_v).data
-        target = context.make_array(sig.args[11])(context, builder, out_v).data
+        source = context.make_array(sig.args[11])(context, builder, flat_v).data
+        target = context.make_array(sig.args[12])(context, builder, out_v).data
         for lane in range(8):
             # Addresses are never negative (inside the quilt): zero-extended for free.
             address = builder.zext(builder.extract_element(offset, ir.Constant(_I32, lane)), _I64)
@@ -184,7 +190,8 @@ def gather_pattern(
 ) -> None:
     """Nearest interlace without a per-subpixel table (see the module docstring).
 
-    Shapes: ``flat (Hq·Wq·3,)``, ``row_bases (H,)``, ``row_phases (H, 3)`` (``P0``),
+    Shapes: ``flat (Hq·Wq·3,)``, ``row_bases (H,)``, ``row_phases (H, 3, 2)`` (``Q`` by
+    output channel and column parity: ``P = Q + x·dx``),
     ``columns (3, W)`` int32 (texel column offset plus ``o``), ``patch_starts (H + 1,)``
     and, per patched subpixel, ``patch_positions`` (``3·x + o`` in its row) and
     ``patch_addresses`` (the reference's address), ``tile_offsets (N,)`` (each view's
@@ -210,17 +217,17 @@ def gather_pattern(
                         prefetch(flat, line + offset)
             row = rows[y]
             for o in range(3):
-                start = row_phases[y, o]
+                even, odd = row_phases[y, o, 0], row_phases[y, o, 1]
                 row_columns = columns[o]
                 for x in range(0, body, 8):
                     gather8(
-                        start + x * dx, dx, inv, n_views, magic, view_step, row_step, base,
-                        row_columns, x, flat, row, 3 * x + o,
+                        even + x * dx, odd + x * dx, dx, inv, n_views, magic, view_step,
+                        row_step, base, row_columns, x, flat, row, 3 * x + o,
                     )  # fmt: skip
                 for x in range(body, width):
                     address = pattern_address(
-                        start + x * dx, inv, n_views, magic, view_step, row_step, base,
-                        row_columns[x],
+                        row_phases[y, o, x & 1] + x * dx, inv, n_views, magic, view_step,
+                        row_step, base, row_columns[x],
                     )  # fmt: skip
                     # uint64: numba then skips the negative-index wraparound test.
                     row[3 * x + o] = flat[np.uint64(address)]
@@ -233,6 +240,8 @@ def reference_view(
     x: int,
     y: int,
     channel: int,
+    cell: int,
+    cells: NDArray[np.float64],
     width: int,
     height: int,
     subp: float,
@@ -242,13 +251,19 @@ def reference_view(
     inv_view: bool,
     n_views: int,
 ) -> int:
-    """The reference's nearest view of one subpixel without Gen3 cells: the float64
-    operations of :func:`~conversion.interlace.reference.lens_phase` and
+    """The reference's nearest view of one subpixel: the float64 operations of
+    :func:`~conversion.interlace.reference.lens_phase` and
     :func:`~conversion.interlace.reference.nearest_views`, in their order (so the same
-    value, ties included)."""
+    value, ties included). ``cell`` < 0: no Gen3 cells, else the pixel's cell, a row of
+    ``cells (n, 6)`` (px offsets)."""
     u = (x + 0.5) / width
     v = 1.0 - (y + 0.5) / height
-    z = ((u + channel * subp) + v * tilt) * pitch - center
+    if cell < 0:
+        z = ((u + channel * subp) + v * tilt) * pitch - center
+    else:
+        u_c = u + cells[cell, 2 * channel] / width
+        v_c = v + cells[cell, 2 * channel + 1] / height
+        z = (u_c + v_c * tilt) * pitch - center
     f = z - np.floor(z)
     if inv_view:
         f = 1.0 - f
@@ -269,6 +284,8 @@ def _row_patches(
     n_views: int,
     margin: int,
     lens: NDArray[np.float64],
+    row_cells: NDArray[np.int64],
+    cells: NDArray[np.float64],
     width: int,
     height: int,
     positions: NDArray[np.int64],
@@ -287,21 +304,23 @@ def _row_patches(
         stop = min(block + SCREEN_BLOCK, width)
         near = False
         for o in range(3):
-            start = row_phases[y, o]
-            for x in range(block, stop):  # branch-free: vectorised
-                scaled = (((((start + x * dx) ^ inv) & 0xFFFFFFFF) >> 8) * views) & 0xFFFFFF
-                near |= (scaled <= margin) | (scaled >= 0x1000000 - margin)
+            for parity in range(2):
+                start = row_phases[y, o, parity]
+                for x in range(block + parity, stop, 2):  # branch-free: vectorised
+                    phase = ((start + x * dx) ^ inv) & 0xFFFFFFFF
+                    scaled = ((phase >> 8) * views) & 0xFFFFFF
+                    near |= (scaled <= margin) | (scaled >= 0x1000000 - margin)
         if not near:
             continue
         for x in range(block, stop):
             for o in range(3):
-                phase = row_phases[y, o] + x * dx
+                phase = row_phases[y, o, x & 1] + x * dx
                 scaled = ((((phase ^ inv) & 0xFFFFFFFF) >> 8) * views) & 0xFFFFFF
                 if margin < scaled < 0x1000000 - margin:
                     continue
                 view = reference_view(
-                    x, y, sources[o], width, height, subp, tilt, pitch, center, inv != 0,
-                    n_views,
+                    x, y, sources[o], row_cells[y, x & 1], cells, width, height, subp, tilt,
+                    pitch, center, inv != 0, n_views,
                 )  # fmt: skip
                 if view != pattern_view(phase, inv, n_views):
                     if store:
@@ -320,6 +339,8 @@ def pattern_patches(
     n_views: int,
     margin: int,
     lens: NDArray[np.float64],
+    row_cells: NDArray[np.int64],
+    cells: NDArray[np.float64],
     width: int,
     rows: NDArray[np.int64],
     positions: NDArray[np.int64],
@@ -331,20 +352,22 @@ def pattern_patches(
     Only subpixels within ``margin`` (2**-24 view units) of a view boundary are computed
     the reference's way; ``margin`` bounds the pattern's error (``fast._pattern_margin``).
     ``lens`` is ``(subp, tilt, pitch', center)``; ``sources[o]`` the physical channel of
-    output channel ``o``. With ``store`` False, ``rows[y]`` gets the count of row ``y``
-    (``rows (H,)``); with ``store`` True, ``rows`` are the starts ``(H + 1,)`` and the
-    patches are written: ``positions`` (``3·x + o``, ascending in each row) and the
-    reference's views. One kernel for both passes: one cached load fewer.
+    output channel ``o``; ``row_cells (H, 2)`` the Gen3 cell of even and odd columns of
+    each row (−1: no cells), ``cells (n, 6)`` their offsets. With ``store`` False,
+    ``rows[y]`` gets the count of row ``y`` (``rows (H,)``); with ``store`` True, ``rows``
+    are the starts ``(H + 1,)`` and the patches are written: ``positions`` (``3·x + o``,
+    ascending in each row) and the reference's views. One kernel for both passes: one
+    cached load fewer.
     """
     height = rows.shape[0] - 1 if store else rows.shape[0]
     for y in numba.prange(height):
         if not store:
             rows[y] = _row_patches(
-                y, row_phases, sources, dx, inv, n_views, margin, lens, width, height,
-                positions, exact_views, 0, False,
+                y, row_phases, sources, dx, inv, n_views, margin, lens, row_cells, cells,
+                width, height, positions, exact_views, 0, False,
             )  # fmt: skip
         elif rows[y + 1] > rows[y]:  # most rows have none
             _row_patches(
-                y, row_phases, sources, dx, inv, n_views, margin, lens, width, height,
-                positions, exact_views, rows[y], True,
+                y, row_phases, sources, dx, inv, n_views, margin, lens, row_cells, cells,
+                width, height, positions, exact_views, rows[y], True,
             )  # fmt: skip

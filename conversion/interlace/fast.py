@@ -54,6 +54,7 @@ Public API
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import weakref
 from dataclasses import dataclass
@@ -79,6 +80,7 @@ from conversion.interlace._common import (
 )
 from conversion.interlace.reference import (
     ROWS_PER_CHUNK,
+    cell_indices,
     lens_phase,
     linear_views,
     nearest_views,
@@ -387,7 +389,8 @@ class PatternTables:
 
     ``conversion.interlace._pattern_kernels`` documents the arithmetic. Attributes:
     ``row_bases (H,)`` (texel row and view 0's tile origin, flat samples),
-    ``row_phases (H, 3)`` (``P0``, 2**-32 lenticule), ``columns (3, W)`` int32, ``dx``,
+    ``row_phases (H, 3, 2)`` (``Q`` by column parity, 2**-32 lenticule), ``columns (3, W)``
+    int32, ``dx``,
     ``inv``, ``n_views``, ``magic``, ``view_step``, ``row_step``, the patches:
     ``patch_starts (H + 1,)``, ``patch_positions``, ``patch_addresses``, and for the
     prefetch ``tile_offsets (N,)``, ``tile_span``, ``prefetch_rows`` (0: none).
@@ -467,14 +470,57 @@ def _pattern_margin(params: RenderParameters, n_views: int) -> int:
     2**-32 (``2**-33·(1 + W)`` after ``W`` columns), 8 bits dropped (2**-24) and ``1 − f``
     taken as the complement (2**-32); plus twice the float64 error of ``z`` (once in the
     row start, once in the reference), taken as 32 roundings of its largest term
-    ``(2 + 3|subp| + |tilt|)·|pitch'| + |center|``, far more than its ~10 operations make;
-    times ``N``, plus the reference's own ``1 − f`` and ``f·N`` roundings.
+    ``(2 + 3|subp| + s + |tilt|·(1 + s))·|pitch'| + |center|`` (``s``: the largest Gen3
+    cell offset, px), far more than its ~10 operations make; times ``N``, plus the
+    reference's own ``1 − f`` and ``f·N`` roundings.
     """
-    largest = (2 + 3 * abs(params.subp) + abs(params.tilt)) * abs(params.pitch)
+    # Gen3 cells move a subpixel by up to ``spread`` px: at most that much in u and v.
+    spread = max((abs(float(value)) for cell in params.cells for value in cell), default=0.0)
+    spread = spread if uses_cells(params) else 0.0
+    largest = (2 + 3 * abs(params.subp) + spread + abs(params.tilt) * (1 + spread)) * abs(
+        params.pitch
+    )
     float_error = 32 * 2.0**-53 * (largest + abs(params.center) + 1)
     phase_error = 2.0**-33 * (1 + params.width) + 2 * float_error + 2.0**-24 + 2.0**-31
     view_error = n_views * phase_error + 2.0**-40
     return int(np.ceil(view_error * 2**24)) + 4
+
+
+def _row_phases(
+    params: RenderParameters, sources: NDArray[np.int64], dx: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """``Q (H, 3, 2)``, the Gen3 cell of even and odd columns per row ``(H, 2)`` (−1: no
+    cells) and the cells ``(n, 6)`` (px offsets; one row of zeros without cells).
+
+    ``Q[y, o, p]``: the reference's float64 ``z`` of pixel ``x = p`` of row ``y`` (the same
+    operations in the same order), its fraction in 2**-32 units, less ``p·dx``, so that
+    ``P = Q[y, o, x mod 2] + x·dx``. Without cells both parities are the ``x = 0`` value.
+    """
+    height, width = params.height, params.width
+    v = pixel_v(params)
+    u = pixel_u(params)
+    row_phases = np.empty((height, 3, 2), dtype=np.int64)
+    if not uses_cells(params):
+        for o, c in enumerate(sources.tolist()):
+            z = ((u[0] + c * params.subp) + v * params.tilt) * params.pitch - params.center
+            fraction = z - np.floor(z)
+            row_phases[:, o, 0] = np.round(fraction * 2.0**32).astype(np.int64) & 0xFFFFFFFF
+        row_phases[:, :, 1] = row_phases[:, :, 0]
+        return row_phases, np.full((height, 2), -1, dtype=np.int64), np.zeros((1, 6))
+    cells = np.asarray(params.cells, dtype=np.float64)
+    # Every cell pattern depends on the column through its parity only: two columns tell.
+    row_cells = cell_indices(dataclasses.replace(params, width=2)).astype(np.int64)
+    for parity in range(2):
+        cell = row_cells[:, parity]
+        u_p = u[min(parity, width - 1)]
+        for o, c in enumerate(sources.tolist()):
+            u_c = u_p + cells[cell, 2 * c] / width
+            v_c = v + cells[cell, 2 * c + 1] / height
+            z = (u_c + v_c * params.tilt) * params.pitch - params.center
+            fraction = z - np.floor(z)
+            phase = np.round(fraction * 2.0**32).astype(np.int64) - parity * dx
+            row_phases[:, o, parity] = phase & 0xFFFFFFFF
+    return row_phases, row_cells, cells
 
 
 @functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
@@ -490,15 +536,15 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     Returns
     -------
     PatternTables or None
-        None where the pattern does not apply (numba missing, Gen3 cells, more than 256
-        views or quilt columns, a quilt of 2**31 samples or more) or needs more patches
+        None where the pattern does not apply (numba missing, more than 256 views or
+        quilt columns, a quilt of 2**31 samples or more) or needs more patches
         than :data:`PATTERN_PATCH_LIMIT` of the subpixels (and
         :data:`PATTERN_PATCH_MINIMUM`); the caller then gathers through the plan's view
         table.
     """
     kernels = _pattern_kernels()
     n_views, columns_count = layout.view_count, layout.columns
-    if kernels is None or uses_cells(params) or n_views > 256 or columns_count > 256:
+    if kernels is None or n_views > 256 or columns_count > 256:
         return None
     if layout.height * layout.width * 3 >= 2**31:
         return None
@@ -511,23 +557,16 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     view_step = 3 * layout.tile_width
     row_step = layout.tile_height * stride + columns_count * view_step
     origin = int(view_offsets[0])  # view 0's tile (left edge 0)
-    # Row start phases: the reference's float64 z at x = 0 (the same operations in the
-    # same order), its fraction in 2**-32 units; the column step pitch'/W exactly.
     sources = np.asarray(output_sources(params), dtype=np.int64)
-    v = pixel_v(params)
-    u0 = pixel_u(params)[0]
-    row_phases = np.empty((height, 3), dtype=np.int64)
-    for o, c in enumerate(sources.tolist()):
-        z = ((u0 + c * params.subp) + v * params.tilt) * params.pitch - params.center
-        fraction = z - np.floor(z)
-        row_phases[:, o] = np.round(fraction * 2.0**32).astype(np.int64) & 0xFFFFFFFF
     dx = _fixed_point_fraction(Fraction(params.pitch) / width)
+    row_phases, row_cells, cells = _row_phases(params, sources, dx)
     inv = 0xFFFFFFFF if params.inv_view else 0
     margin = _pattern_margin(params, n_views)
     lens = np.array([params.subp, params.tilt, params.pitch, params.center], dtype=np.float64)
-    check = (row_phases, sources, dx, inv, n_views, margin, lens, width)
+    check = (row_phases, sources, dx, inv, n_views, margin, lens, row_cells, cells, width)
     counts = np.empty(height, dtype=np.int64)
-    kernels.pattern_patch_counts(*check, counts)
+    none = np.empty(0, dtype=np.int64)
+    kernels.pattern_patches(*check, counts, none, none, False)
     total = int(counts.sum())
     if total > max(PATTERN_PATCH_LIMIT * height * width * 3, PATTERN_PATCH_MINIMUM):
         return None
@@ -535,7 +574,7 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     np.cumsum(counts, out=starts[1:])
     positions = np.empty(total, dtype=np.int64)
     exact_views = np.empty(total, dtype=np.int64)
-    kernels.pattern_patches(*check, starts, positions, exact_views)
+    kernels.pattern_patches(*check, starts, positions, exact_views, True)
     rows = np.repeat(np.arange(height), counts)
     addresses = (
         row_offsets[rows] + column_offsets[positions // 3] + view_offsets[exact_views]

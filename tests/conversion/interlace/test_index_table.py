@@ -1,7 +1,8 @@
 """The index-table path of the fast interlacer (a plan's second frame on) against the reference.
 
-Panels without Gen3 cells take the table-free pattern path on every frame
-(tests/conversion/interlace/test_pattern.py); the index table serves the others.
+Panels of up to 256 views take the table-free pattern path on every frame
+(tests/conversion/interlace/test_pattern.py); the index table serves the others, so the
+tests here that count its uses turn the pattern off.
 """
 
 from __future__ import annotations
@@ -77,15 +78,15 @@ def test_every_frame_of_a_plan_equals_the_reference(case) -> None:
     indexed = _Counting(kernels.gather_indexed)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(kernels, "gather_indexed", indexed)
+        patch.setattr(fast, "pattern_tables", lambda params, layout: None)  # as > 256 views
         frames = [interlace_fast_numba(quilt, params, layout) for _ in range(3)]
-    # Frame 1 through the offset tables, frames 2 and 3 through the plan's index table,
-    # unless the panel takes the pattern path (no table at all).
-    assert indexed.calls == (0 if fast.pattern_tables(params, layout) is not None else 2)
+    # Frame 1 through the offset tables, frames 2 and 3 through the plan's index table.
+    assert indexed.calls == 2
     for frame in frames:
         np.testing.assert_array_equal(frame, reference)
 
 
-def test_plans_that_take_turns_build_no_index_table() -> None:
+def test_plans_that_take_turns_build_no_index_table(no_pattern: None) -> None:
     """Three panel units of one model interlacing one quilt in turn (a batch): no table.
 
     With an "ever used" rule their tables evicted each other from the 2-entry cache, so
@@ -94,18 +95,16 @@ def test_plans_that_take_turns_build_no_index_table() -> None:
     layout = QuiltLayout(4, 3, 40, 33)
     quilt = np.random.default_rng(7).integers(0, 256, (33, 40, 3), dtype=np.uint8)
     units = [
-        with_cells(
-            lens_parameters(
-                pitch=47.0 + unit,
-                slope=-6.5,
-                center=0.1 * unit,
-                dpi=300.0,
-                width=24,
-                height=18,
-                inv_view=True,
-                flip_image_x=False,
-                flip_subp=False,
-            )
+        lens_parameters(
+            pitch=47.0 + unit,
+            slope=-6.5,
+            center=0.1 * unit,
+            dpi=300.0,
+            width=24,
+            height=18,
+            inv_view=True,
+            flip_image_x=False,
+            flip_subp=False,
         )
         for unit in range(3)
     ]
@@ -126,11 +125,10 @@ def test_plans_that_take_turns_build_no_index_table() -> None:
         assert indexed.calls == 2
 
 
-def with_cells(params: RenderParameters) -> RenderParameters:
-    """The same lens with Gen3 subpixel cells (checkerboard): the pattern path does not
-    apply, so frames go through the plan's tables."""
-    cells = ((0.0, 0.1, 0.33, 0.1, 0.66, 0.1), (0.0, -0.1, 0.33, -0.1, 0.66, -0.1))
-    return dataclasses.replace(params, cell_pattern_mode=1, cells=cells)
+@pytest.fixture
+def no_pattern(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Panels the pattern path does not serve (as more than 256 views): the plan's tables."""
+    monkeypatch.setattr(fast, "pattern_tables", lambda params, layout: None)
 
 
 def interlace_fast_numba(quilt: np.ndarray, params: RenderParameters, layout: QuiltLayout):
@@ -153,13 +151,13 @@ def test_the_index_table_is_the_plans_address_of_every_subpixel(case) -> None:
     assert int(index.max()) < layout.height * layout.width * 3
 
 
-def test_an_index_past_uint32_keeps_the_offset_tables(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_index_past_uint32_keeps_the_offset_tables(
+    monkeypatch: pytest.MonkeyPatch, no_pattern: None
+) -> None:
     # A quilt with more samples than uint32 indexes (here: a limit made small) never gets
     # an index table; every frame is still the reference's.
-    params = with_cells(
-        lens_parameters(
-            pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
-        )
+    params = lens_parameters(
+        pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
     )
     layout = QuiltLayout(4, 3, 40, 33)
     quilt = np.random.default_rng(3).integers(0, 256, (33, 40, 3), dtype=np.uint8)

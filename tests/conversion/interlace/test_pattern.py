@@ -1,6 +1,7 @@
 """The table-free nearest gather (``_pattern_kernels``) against the reference and the
-view-table kernel: random lenses, lenses built to put subpixels on view boundaries, every
-real calibration, the vector addresses against the scalar ones, and its limits."""
+view-table kernel: random lenses (Gen3 cells included), lenses built to put subpixels on
+view boundaries, every real calibration, the vector addresses against the scalar ones,
+and its limits."""
 
 from __future__ import annotations
 
@@ -56,7 +57,7 @@ def patches_from_the_view_table(params: RenderParameters, layout: QuiltLayout, t
     x = np.arange(params.width, dtype=np.int64)
     found = []
     for o in range(3):
-        phase = tables.row_phases[:, o, None] + x[None, :] * tables.dx
+        phase = tables.row_phases[:, o, :][:, x % 2] + x[None, :] * tables.dx
         view = ((((phase ^ tables.inv) & 0xFFFFFFFF) >> 8) * tables.n_views) >> 24
         rows, columns = np.nonzero(view != plan.views[:, :, o])
         found += list(zip(rows.tolist(), (3 * columns + o).tolist(), strict=True))
@@ -70,7 +71,8 @@ def patches_of(tables: fast.PatternTables) -> list[tuple[int, int]]:
 
 @st.composite
 def lenses(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout]:
-    """Random lenses without Gen3 cells; panels 7–70 px wide (most not a multiple of 8)."""
+    """Random lenses, Gen3 cells (pattern modes 1–4) or none; panels 7–70 px wide (most
+    not a multiple of 8)."""
     params = lens_parameters(
         pitch=draw(st.floats(0.0, 120.0)),
         slope=draw(st.floats(0.3, 12.0)) * draw(st.sampled_from([-1, 1])),
@@ -82,6 +84,11 @@ def lenses(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout]:
         flip_image_x=draw(st.booleans()),
         flip_subp=draw(st.booleans()),
     )
+    mode = draw(st.integers(0, 4))
+    if mode:
+        offset = st.floats(-0.6, 0.6, allow_subnormal=False)
+        cells = tuple(tuple(draw(offset) for _ in range(6)) for _ in range(draw(st.integers(1, 4))))
+        params = dataclasses.replace(params, cell_pattern_mode=mode, cells=cells)
     columns, rows = draw(st.integers(1, 9)), draw(st.integers(1, 9))
     layout = QuiltLayout(
         columns,
@@ -121,7 +128,7 @@ def boundary_lenses(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout]:
 def test_random_lenses_equal_the_reference_and_the_view_table_kernel(case, dtype, seed) -> None:
     params, layout = case
     tables = fast.pattern_tables(params, layout)
-    assert tables is not None  # <= 256 views, no cells: the pattern applies
+    assert tables is not None  # <= 256 views: the pattern applies
     quilt = random_quilt(layout, dtype, seed)
     image = pattern_image(quilt, tables, (params.height, params.width))
     np.testing.assert_array_equal(image, view_table_image(quilt, params, layout))
@@ -204,10 +211,7 @@ def test_where_the_pattern_does_not_apply() -> None:
     params = lens_parameters(
         pitch=47.6, slope=-5.4, center=0.3, dpi=40.0, width=24, height=16, inv_view=True
     )
-    cells = ((0.0, 0.1, 0.33, 0.1, 0.66, 0.1),)
     assert fast.pattern_tables(params, QuiltLayout(4, 3, 40, 33)) is not None
-    gen3 = dataclasses.replace(params, cell_pattern_mode=2, cells=cells)
-    assert fast.pattern_tables(gen3, QuiltLayout(4, 3, 40, 33)) is None
     assert fast.pattern_tables(params, QuiltLayout(17, 16, 17, 16)) is None  # 272 views
     # 2**31 samples or more: int32 addresses would overflow (no quilt is allocated here).
     assert fast.pattern_tables(params, QuiltLayout(4, 3, 32768, 21846)) is None
@@ -245,6 +249,13 @@ def _real_calibrations(shared_data: Path) -> dict[str, RenderParameters]:
         params = render_parameters(profile_from_visual_json(path.read_bytes(), source=str(path)))
         found.setdefault(path.stem, params)
     assert len(found) >= 5
+    # No real file has a BGR panel or Gen3 pattern modes 1, 3, 4: the real units with that
+    # one field changed.
+    portrait, gen3 = found["LKG-PORT-05935"], found["LKG-J00133"]
+    assert gen3.cell_pattern_mode == 2 and len(gen3.cells) == 2
+    found["portrait-bgr"] = dataclasses.replace(portrait, red_index=2, blue_index=0)
+    for mode in (1, 3, 4):
+        found[f"gen3-mode{mode}"] = dataclasses.replace(gen3, cell_pattern_mode=mode)
     return found
 
 
@@ -254,9 +265,6 @@ def test_every_real_calibration_equals_the_view_table_kernel(shared_data: Path) 
         portrait = params.height > params.width
         layout = QuiltLayout(8, 6, 3360, 3360) if portrait else QuiltLayout(5, 9, 4096, 4096)
         tables = fast.pattern_tables(params, layout)
-        if params.cell_pattern_mode and params.cells:
-            assert tables is None, name  # Gen3 cells: the view table
-            continue
         assert tables is not None, name
         pattern_panels += 1
         quilt = random_quilt(layout, np.uint8, seed)
@@ -264,7 +272,7 @@ def test_every_real_calibration_equals_the_view_table_kernel(shared_data: Path) 
         np.testing.assert_array_equal(image, view_table_image(quilt, params, layout), name)
         fast.plan_for.cache_clear()
         fast.pattern_tables.cache_clear()
-    assert pattern_panels >= 4
+    assert pattern_panels >= 9
 
 
 def test_vector_addresses_equal_the_scalar_ones() -> None:
@@ -272,13 +280,16 @@ def test_vector_addresses_equal_the_scalar_ones() -> None:
     numba = pytest.importorskip("numba")
 
     @numba.njit
-    def both(phase, dx, inv, n_views, magic, view_step, row_step, base, columns, flat, row, scalar):
+    def both(even, odd, dx, inv, n_views, magic, view_step, row_step, base, columns, flat, row,
+             scalar):  # fmt: skip
         kernels.gather8(
-            phase, dx, inv, n_views, magic, view_step, row_step, base, columns, 0, flat, row, 1
-        )
+            even, odd, dx, inv, n_views, magic, view_step, row_step, base, columns, 0, flat,
+            row, 1,
+        )  # fmt: skip
         for lane in range(8):
+            start = even if lane % 2 == 0 else odd
             scalar[lane] = kernels.pattern_address(
-                phase + lane * dx, inv, n_views, magic, view_step, row_step, base, columns[lane]
+                start + lane * dx, inv, n_views, magic, view_step, row_step, base, columns[lane]
             )
 
     rng = np.random.default_rng(11)
@@ -289,6 +300,7 @@ def test_vector_addresses_equal_the_scalar_ones() -> None:
         magic = -(-(1 << 16) // tile_columns)
         arguments = (
             int(rng.integers(-(2**40), 2**40)),  # any phase: only its low 32 bits count
+            int(rng.integers(-(2**40), 2**40)),  # odd columns (Gen3 cells)
             int(rng.integers(0, 2**32)),
             int(rng.choice([0, 0xFFFFFFFF])),
             n_views,
