@@ -17,10 +17,10 @@ What is measured
 For each case, method (``reference``, ``numpy`` gather fallback, ``numba`` kernel) and
 filter (``nearest``, ``linear``): the median time per frame over ``repeat`` frames
 after one warm-up frame, with the one-time plan build (``precompute_ms``) and the first
-call (``first_call_ms``: numba compile or cache load) reported separately (for numba
-nearest the plan's index table, which its second frame builds, is in ``precompute_ms``,
-and ``single_frame_ms`` is the kernel a plan's first frame runs, the one a single
-picture gets); the error
+call (``first_call_ms``: numba compile or cache load) reported separately (numba
+nearest runs the table-free pattern gather on every frame, its tables in
+``precompute_ms``; where a plan's index table serves from the second frame on, it is in
+``precompute_ms`` and ``single_frame_ms`` is the kernel of a plan's first frame); the error
 against the reference (max and mean absolute difference in code values, and the share
 of subpixels that differ); and, in the same process, the **floor**: the median time to
 copy the output's bytes between two pre-faulted buffers (:func:`numpy.copyto`), the
@@ -31,7 +31,15 @@ two-thread copy (``floor_threads`` says which), since the numba kernel uses ever
 parallel kernel first (it waits for its slowest thread).
 
 The reference is timed over ``min(repeat, reference_repeat)`` frames (it is ~100×
-slower and has no precompute).
+slower and has no precompute). ``threads`` sets numba's threads (1: the floor is the
+one-thread copy), and every result names the CPU (``cpu``: ``model name`` and
+``model``; ratios differ between CPU models).
+
+:func:`measure_kernel_variants` (``lfd bench interlace --kernels``) times the nearest
+kernels themselves in one process: the pattern gather with and without its prefetch,
+the view-table kernel and the index-table kernel, against the same floor, by CPU and
+wall time, as minima over interleaved rounds (with ``--threads 1``: the one-core
+comparison that other jobs on a shared machine disturb least).
 
 Public API
 ----------

@@ -1,7 +1,18 @@
-"""The fast interlacer: a cached per-panel plan, then one gather pass per frame.
+"""The fast interlacer: cached per-panel tables, then one gather pass per frame.
 
-Everything that depends only on ``(params, layout, filter)`` is computed once and kept
-in a small LRU cache (:func:`plan_for`), keyed by the frozen
+**Nearest with numba** (the default) reads no per-subpixel table at all
+(:func:`pattern_tables`, :mod:`conversion.interlace._pattern_kernels`): in one output
+row the lens phase is linear in the column (per column parity with Gen3 cells), so a
+32-bit fixed-point phase per row and channel, a texel-column offset per column and a
+texel-row offset per row give every address, 8 pixels at a time in vector registers.
+Where that fixed-point view can differ from the reference's float64 choice (subpixels
+within a proven error margin of a view boundary, checked the reference's way at plan
+time) the reference's address is kept as a patch (57 of 24.9 M subpixels at 4K). The
+tables are a few hundred kB, built in ~17 ms of CPU at 4K; panels of more than 256 views
+(or 256 quilt columns, or quilts of 2**31 samples) use the plan below instead.
+
+Everything else that depends only on ``(params, layout, filter)`` is computed once and
+kept in a small LRU cache (:func:`plan_for`), keyed by the frozen
 :class:`~lfd.profiles.render.RenderParameters` and :class:`~conversion.quilt.QuiltLayout`:
 
 - ``views``: the view feeding every output subpixel, ``(H, W, 3)`` uint8 (uint16 above
@@ -16,20 +27,19 @@ in a small LRU cache (:func:`plan_for`), keyed by the frozen
 - for ``linear``: a quantised weight per subpixel (below).
 
 Per frame, a numba kernel (``@njit(parallel=True, cache=True)``, rows split over
-threads) gathers into a preallocated output. From a plan's second frame on (video,
-playlists, batch: many frames with one profile), nearest uses the plan's
-:func:`index_table` instead: the whole flat quilt index of every subpixel as uint32
-(4 bytes per subpixel: 100 MB at 4K, built once, ~0.1 s), so the kernel does one table
-load and one gathered load per subpixel, without the dependent ``view_offsets`` lookup
-(25–35 % less CPU per frame, measured; the same addresses, so the same image). A single
-frame never pays for that table. Without numba, a numpy fallback uses a
-full flat-index table ``(H, W, 3)`` and :func:`numpy.take` (2–3× slower, and a table of
-8 bytes per subpixel).
+threads) gathers into a preallocated output. For a nearest plan (the pattern not
+applying) used again (video, playlists, batch), its :func:`index_table` serves from
+the second frame on: the whole flat quilt index of every subpixel as uint32 (4 bytes
+per subpixel: 100 MB at 4K, built once, ~0.1 s), one table load and one gathered load
+per subpixel (25–35 % less CPU than the view table). Without numba, a numpy fallback
+uses a full flat-index table ``(H, W, 3)`` and :func:`numpy.take` (2–3× slower, and a
+table of 8 bytes per subpixel).
 
 Exactness
 ---------
 ``nearest``: equal to :func:`~conversion.interlace.reference.interlace_reference`, bit
-for bit (same view table, same texel addresses; tested).
+for bit (the pattern with its patches, or the same view table; the same texel
+addresses; tested on random lenses and every real calibration).
 
 ``linear``: the reference computes ``floor((1 − w)·A + w·B + 0.5)`` in float64 with
 ``w = f·N − k``. Here ``w`` is stored as a uint16 ``q = floor(w·S + 0.5)`` with
@@ -47,6 +57,7 @@ Public API
 - :func:`interlace_fast` ``(quilt, params, layout, *, filter="nearest", out=None,
   backend="auto")``
 - :func:`plan_for` ``(params, layout, filter, backend) -> InterlacePlan`` (cached)
+- :func:`pattern_tables` ``(params, layout) -> PatternTables | None`` (cached)
 - :func:`index_table` ``(plan) -> (H, W·3) uint32 | None`` (cached)
 - :func:`numba_available` ``() -> bool``
 - :data:`BACKENDS` = ``("auto", "numba", "numpy")``
@@ -693,9 +704,10 @@ def interlace_fast(
 
     Notes
     -----
-    The first call for a panel/layout/filter builds the plan (80–400 ms at 4K); later
-    calls reuse it, and nearest builds the plan's :func:`index_table` on the second call
-    (~0.1 s at 4K) and gathers through it from then on. See the module docstring for the linear quantisation.
+    The first call for a panel/layout/filter builds its tables (nearest with numba: the
+    pattern's, ~17 ms of CPU at 4K; otherwise the plan, 80–400 ms); later calls reuse
+    them (a nearest plan without the pattern builds its :func:`index_table` on the
+    second call). See the module docstring for the pattern and the linear quantisation.
     """
     check_inputs(quilt, params, layout)
     filter = check_filter(filter)
