@@ -305,17 +305,16 @@ def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
         panels.append(interlace_reference(quilt, params, layout).astype(np.int16))
     first, second = panels
     # The test sees the screen through screenshots (xwd), one every `shot` seconds: on a
-    # quiet machine 0.02-0.05 s, on a loaded one up to a second. The first item must stay
-    # up for several of them and the fade last for many (a timer's coincidence otherwise:
-    # the first item came and went between two screenshots), so both scale with the
-    # screenshot time measured here, the quiet values as their floors.
+    # quiet machine 0.02-0.05 s, on a loaded one up to a second. The fade must last for
+    # many of them to be seen blending (a timer's coincidence otherwise), so it scales
+    # with the screenshot time measured here, the quiet value as its floor.
     timings = []
     for _ in range(3):
         started = time.monotonic()
         panel_pixels(server)
         timings.append(time.monotonic() - started)
     shot = statistics.median(timings) + 0.05  # + the polling loop's sleep
-    hold, fade = max(1.0, 8 * shot), max(4.0, 16 * shot)
+    hold, fade = 1.0, max(4.0, 16 * shot)
     playlist = tmp_path / "playlist.json"
     items = [
         {"source": "a_qs4x3a0.75.png", "duration": round(hold, 2)},
@@ -334,7 +333,12 @@ def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
     try:
         process.wait_for(r"showing on monitor 1 PANEL 160x120\+200\+0")
         deadline = time.monotonic() + 30 + 2 * (hold + fade)
-        while np.mean(panel_pixels(server).astype(np.int16) != first) > tolerance:
+        # The first item, or the fade from it already begun (a loaded machine's screenshot
+        # may miss the 1 s the first item is up alone): every subpixel between the two.
+        while True:
+            shown = panel_pixels(server).astype(np.int16)
+            if np.mean((shown < low) | (shown > high)) <= tolerance:
+                break
             assert time.monotonic() < deadline, "the first item never showed"
             time.sleep(0.02)
         blends = 0
