@@ -82,6 +82,9 @@ class Case:
     error_max: int | None = None
     cpu_ms_per_frame: float | None = None
     cores_busy: float | None = None
+    decoding: str = "skip non-ref when behind"
+    frames_decoded: int | None = None
+    frames_skipped: int | None = None
 
 
 # --------------------------------------------------------------------------- media
@@ -218,21 +221,171 @@ def yuv_interlace_ms(path: Path, profile) -> tuple[float, float]:  # type: ignor
     return timed_ms(step, 12)
 
 
+#: The decoder settings measured on each quilt video (decoding alone, no display): name ->
+#: (thread type, thread count or 0 for FFmpeg's choice, AVOptions, skip_frame).
+DECODER_SETTINGS: dict[str, tuple[str, int, dict[str, str], str]] = {
+    # FFmpeg's own choice: frame threads, one more than the cores (3 on 2 cores).
+    "default (auto threads)": ("AUTO", 0, {}, "DEFAULT"),
+    "frame threads 1": ("FRAME", 1, {}, "DEFAULT"),
+    "frame threads 2": ("FRAME", 2, {}, "DEFAULT"),
+    "slice threads 2": ("SLICE", 2, {}, "DEFAULT"),
+    "skip_loop_filter noref": ("AUTO", 0, {"skip_loop_filter": "noref"}, "DEFAULT"),
+    "skip_loop_filter all (--fast-decode)": ("AUTO", 0, {"skip_loop_filter": "all"}, "DEFAULT"),
+    "skip_frame nonref (behind)": ("AUTO", 0, {}, "NONREF"),
+}
+#: Rounds of the decoder settings, interleaved; each setting's minimum is kept.
+DECODER_ROUNDS = 2
+#: Frames of each quilt video the decoder settings decode (from the first; the benchmark's
+#: five minutes on a quiet 2-core machine hold no more).
+DECODER_FRAMES = 24
+
+
+def _open_decoder(path: Path, setting: tuple[str, int, dict[str, str], str]):  # type: ignore[no-untyped-def]
+    import av
+
+    thread_type, threads, options, skip_frame = setting
+    container = av.open(str(path))
+    stream = container.streams.video[0]
+    stream.thread_type = thread_type
+    stream.codec_context.thread_count = threads
+    if options:
+        stream.codec_context.options = dict(options)
+    stream.codec_context.skip_frame = skip_frame
+    return container, stream
+
+
+def _panel_of(frame, params, layout, out: NDArray[np.uint8]) -> NDArray[np.uint8]:  # type: ignore[no-untyped-def]
+    """The panel image the CPU path shows for a decoded 4:2:0 quilt frame."""
+    from conversion.interlace.fast_yuv import interlace_yuv_fast
+
+    planes = [
+        np.frombuffer(plane, np.uint8).reshape(-1, plane.line_size) for plane in frame.planes[:3]
+    ]
+    height, width = frame.height, frame.width
+    y = planes[0][:height, :width]
+    u, v = (plane[: (height + 1) // 2, : (width + 1) // 2] for plane in planes[1:])
+    return interlace_yuv_fast(y, u, v, params, layout, out=out)
+
+
+def psnr_db(a: NDArray[np.uint8], b: NDArray[np.uint8]) -> float:
+    """Peak signal-to-noise ratio of ``a`` against ``b``, dB (8-bit peak; 99 if equal)."""
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return 99.0 if mse == 0 else 10.0 * float(np.log10(255.0**2 / mse))
+
+
+def decoder_settings(path: Path, profile) -> dict[str, dict[str, float]]:  # type: ignore[no-untyped-def]
+    """Each :data:`DECODER_SETTINGS` entry decoding the whole file alone: core ms per frame of
+    the file (this process, FFmpeg's threads included; min over :data:`DECODER_ROUNDS`
+    interleaved rounds), wall ms per frame, frames out; and for settings that change the
+    pictures, the PSNR of the interlaced panel image (the CPU path's nearest interlace,
+    what the panel shows) against the default decoding's, mean and worst frame."""
+    from conversion.quilt import QuiltLayout
+    from lfd.profiles import render_parameters
+
+    rows: dict[str, dict[str, float]] = {name: {} for name in DECODER_SETTINGS}
+    for _ in range(DECODER_ROUNDS):
+        for name, setting in DECODER_SETTINGS.items():
+            container, stream = _open_decoder(path, setting)
+            with container:
+                cpu_start, wall_start = time.process_time(), time.perf_counter()
+                packets = out = 0
+                flushed = False
+                for packet in container.demux(stream):
+                    if packets == DECODER_FRAMES:
+                        break
+                    packets += bool(packet.size)
+                    out += len(packet.decode())
+                    flushed = not packet.size  # the demuxer's last, empty packet flushes
+                if not flushed:  # the frames still inside the decoder
+                    out += len(stream.decode(None))
+                cpu, wall = time.process_time() - cpu_start, time.perf_counter() - wall_start
+            row = rows[name]
+            if not row or cpu * 1000.0 / packets < row["cpu_ms_per_file_frame"]:
+                row.update(
+                    cpu_ms_per_file_frame=round(cpu * 1000.0 / packets, 2),
+                    cpu_ms_per_decoded_frame=round(cpu * 1000.0 / max(out, 1), 2),
+                    wall_ms_per_file_frame=round(wall * 1000.0 / packets, 2),
+                    frames_out=out,
+                    frames_in_file=packets,
+                )
+    params = render_parameters(profile)
+    layout = QuiltLayout(8, 6, 3360, 3360, 0.75)
+    shape = (params.height, params.width, 3)
+    for name, setting in DECODER_SETTINGS.items():
+        if not setting[2]:
+            continue  # threads and skip_frame change no picture
+        scores = []
+        reference, candidate = _open_decoder(path, DECODER_SETTINGS["default (auto threads)"])
+        tested, stream = _open_decoder(path, setting)
+        with reference, tested:
+            expected_panel, got_panel = np.empty(shape, np.uint8), np.empty(shape, np.uint8)
+            pairs = zip(reference.decode(candidate), tested.decode(stream), strict=True)
+            for _, (expected, got) in zip(range(DECODER_FRAMES), pairs, strict=False):
+                scores.append(
+                    psnr_db(
+                        _panel_of(got, params, layout, got_panel),
+                        _panel_of(expected, params, layout, expected_panel),
+                    )
+                )
+        rows[name]["panel_psnr_db_mean"] = round(float(np.mean(scores)), 2)
+        rows[name]["panel_psnr_db_min"] = round(float(np.min(scores)), 2)
+    return rows
+
+
+def yuv_interlace_threads(path: Path, profile) -> dict[str, dict[str, float]]:  # type: ignore[no-untyped-def]
+    """The planes' interlace on 1 thread and on every core, interleaved rounds: median wall
+    ms and least core ms of a frame each (how well the kernel's row split uses the cores)."""
+    import numba
+
+    from conversion.interlace.fast_yuv import interlace_yuv_fast
+    from conversion.quilt import QuiltLayout
+    from conversion.video_io import read_frames
+    from lfd.profiles import render_parameters
+
+    params = render_parameters(profile)
+    layout = QuiltLayout(8, 6, 3360, 3360, 0.75)
+    frame = next(iter(read_frames(path, output="planes")))
+    out = np.empty((params.height, params.width, 3), np.uint8)
+    counts = sorted({1, numba.config.NUMBA_NUM_THREADS})
+    walls: dict[int, list[float]] = {count: [] for count in counts}
+    cores: dict[int, list[float]] = {count: [] for count in counts}
+    previous = numba.get_num_threads()
+    try:
+        for _ in range(6):
+            for count in counts:
+                numba.set_num_threads(count)
+                cpu_start, wall_start = time.process_time(), time.perf_counter()
+                interlace_yuv_fast(*frame.planes, params, layout, out=out)  # type: ignore[misc]
+                walls[count].append((time.perf_counter() - wall_start) * 1000.0)
+                cores[count].append((time.process_time() - cpu_start) * 1000.0)
+    finally:
+        numba.set_num_threads(previous)
+    return {
+        f"{count} threads": {
+            "wall_ms_p50": round(float(np.median(walls[count][1:])), 2),
+            "core_ms_min": round(min(cores[count][1:]), 2),
+        }
+        for count in counts
+    }
+
+
 def interlace_error(captured: NDArray[np.uint8], expected: NDArray[np.uint8]) -> tuple[float, int]:
     """Share of subpixels that differ, and the largest difference in code values."""
     difference = np.abs(captured.astype(np.int16) - expected.astype(np.int16))
     return float(np.count_nonzero(difference)) / difference.size, int(difference.max())
 
 
-def play_case(window, profile, source_path: Path, *, interlacer: str, filter: str, seconds: float):  # type: ignore[no-untyped-def]
+def play_case(  # type: ignore[no-untyped-def]
+    window, profile, source_path: Path, *, interlacer: str, filter: str, seconds: float, **options
+):
     from lfd.playback import Player, open_media
 
     # A short play first: the file's decoder choice, the interlace plan and the kernels are
     # then cached, as they are from the second item or loop of a real show on.
-    warm = Player(window, profile, interlacer=interlacer, filter=filter)  # type: ignore[arg-type]
+    warm = Player(window, profile, interlacer=interlacer, filter=filter, **options)  # type: ignore[arg-type]
     warm.play(open_media(source_path, panel_size=PORTRAIT_PANEL), frames=2)
     warm.release()
-    player = Player(window, profile, interlacer=interlacer, filter=filter)  # type: ignore[arg-type]
+    player = Player(window, profile, interlacer=interlacer, filter=filter, **options)  # type: ignore[arg-type]
     source = open_media(source_path, panel_size=PORTRAIT_PANEL)
     first: list[tuple[float, float, int]] = []
 
@@ -289,7 +442,16 @@ def main(argv: list[str] | None = None) -> int:
         write_image(still_path, still)
         print(f"media made in {time.perf_counter() - started:.1f} s", file=sys.stderr)
         decoding = {name: decode_ms(path) for name, path in videos.items()}
+        decoders = {
+            name: decoder_settings(path, profile)
+            for name, path in videos.items()
+            if name.startswith("quilt")
+        }
+        print(
+            f"decoder settings measured at {time.perf_counter() - started:.1f} s", file=sys.stderr
+        )
         yuv_ms, yuv_cpu_ms = yuv_interlace_ms(videos["quilt h264"], profile)
+        yuv_threads = yuv_interlace_threads(videos["quilt h264"], profile)
         reference = interlace_reference(still, params, QuiltLayout(8, 6, 3360, 3360, 0.75))
         reference_linear = interlace_reference(
             still, params, QuiltLayout(8, 6, 3360, 3360, 0.75), filter="linear"
@@ -297,8 +459,10 @@ def main(argv: list[str] | None = None) -> int:
         with x_display(*PORTRAIT_PANEL):
             report = run_cases(args, profile, videos, still_path, reference, reference_linear)
         report["decode_ms_per_frame"] = decoding
+        report["decoder_settings"] = decoders
+        report["yuv_interlace_threads"] = yuv_threads
         report["cpu_path_bound"] = cpu_path_bound(
-            report, decoding["quilt h264"], yuv_ms, yuv_cpu_ms
+            report, decoding["quilt h264"], yuv_ms, yuv_cpu_ms, decoders["quilt h264"]
         )
     print_report(report)
     if args.json is not None:
@@ -315,7 +479,15 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
     from lfd.playback import Player, open_media
 
     monitor = select_monitor(list_monitors(), args.display, image_size=PORTRAIT_PANEL)
-    settings = [("auto", "nearest"), ("gpu", "nearest"), ("gpu", "linear")]
+    # (interlacer, filter, decoding, Player options): the default, then each decoding choice
+    # of this session on the path lfd play picks here (auto: the CPU under llvmpipe).
+    settings: list[tuple[str, str, str, dict[str, bool]]] = [
+        ("auto", "nearest", "skip non-ref when behind", {}),
+        ("auto", "nearest", "every frame", {"skip_nonref": False}),
+        ("auto", "nearest", "--fast-decode", {"fast_decode": True}),
+        ("gpu", "nearest", "skip non-ref when behind", {}),
+        ("gpu", "linear", "skip non-ref when behind", {}),
+    ]
     still_settings = [("gpu", "nearest"), ("gpu", "linear"), ("cpu", "nearest"), ("cpu", "linear")]
     cases: list[Case] = []
     with PanelWindow(monitor, title="lfd play bench") as window:
@@ -333,16 +505,17 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
             errors[interlacer, filter_name] = interlace_error(player.capture(), expected)
             player.release()
         for name, path in videos.items():
-            for interlacer, filter_name in settings:
-                if name.startswith("rgbd") and filter_name == "linear":
+            for interlacer, filter_name, decoding, options in settings:
+                if name.startswith("rgbd") and (filter_name == "linear" or options):
                     continue
-                stats, _, usage = play_case(
+                stats, result, usage = play_case(
                     window,
                     profile,
                     path,
                     interlacer=interlacer,
                     filter=filter_name,
                     seconds=args.seconds,
+                    **options,
                 )
                 share, largest = errors[stats.interlacer, filter_name]
                 cases.append(
@@ -360,6 +533,9 @@ def run_cases(args, profile, videos, still_path, reference, reference_linear) ->
                         error_share=share,
                         error_max=largest,
                         **usage,
+                        decoding=decoding,
+                        frames_decoded=result.frames_decoded,
+                        frames_skipped=result.frames_skipped,
                     )
                 )
                 print(f"  {cases[-1]}", file=sys.stderr)
@@ -391,6 +567,7 @@ def cpu_path_bound(
     decoding: dict[str, float],
     interlace_ms: float,
     interlace_cpu_ms: float,
+    settings: dict[str, dict[str, float]] | None = None,
 ) -> dict[str, float]:
     """What the cores allow the CPU path of the H.264 quilt video, from its measured parts.
 
@@ -404,7 +581,7 @@ def cpu_path_bound(
     wall = decoding["planes"] + interlace_ms + floor["present_ms"]
     core = decoding["planes_cpu"] + interlace_cpu_ms + floor["present_cpu_ms"]
     bound = max(decoding["planes"], interlace_ms + floor["present_ms"], core / cores)
-    return {
+    result = {
         "decode_ms": decoding["planes"],
         "decode_cpu_ms": decoding["planes_cpu"],
         "interlace_ms": round(interlace_ms, 2),
@@ -420,6 +597,20 @@ def cpu_path_bound(
         "blit_swap_fps": round(1000.0 / floor["redraw_ms"], 1),
         "upload_blit_swap_fps": round(1000.0 / floor["present_ms"], 1),
     }
+    if settings:
+        # Core ms a shown frame costs when every decoded frame is shown: the decoding of
+        # that frame (a reference frame when the decoder skips the others: those are the
+        # costly ones) plus its interlace and presentation. Same-run decoder figures.
+        rest = interlace_cpu_ms + floor["present_cpu_ms"]
+        for key, name in (
+            ("every_frame", "default (auto threads)"),
+            ("skipping_nonref", "skip_frame nonref (behind)"),
+            ("fast_decode", "skip_loop_filter all (--fast-decode)"),
+        ):
+            per_frame = settings[name]["cpu_ms_per_decoded_frame"]
+            result[f"core_ms_per_shown_frame_{key}"] = round(per_frame + rest, 1)
+            result[f"core_bound_fps_{key}"] = round(1000.0 * cores / (per_frame + rest), 1)
+    return result
 
 
 def print_report(report: dict) -> None:  # type: ignore[type-arg]
@@ -453,6 +644,38 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
             f"fps); decode alone {bound['decode_only_fps']:.1f} fps, blit + swap alone "
             f"{bound['blit_swap_fps']:.1f} fps"
         )
+    if bound and "core_ms_per_shown_frame_every_frame" in bound:
+        print(
+            "  core ms a shown frame when every decoded frame is shown: decoding all "
+            f"{bound['core_ms_per_shown_frame_every_frame']:.1f} "
+            f"({bound['core_bound_fps_every_frame']:.1f} fps on {report['cores']} cores), "
+            f"reference frames only (skipping) {bound['core_ms_per_shown_frame_skipping_nonref']:.1f}"
+            f" ({bound['core_bound_fps_skipping_nonref']:.1f} fps), --fast-decode "
+            f"{bound['core_ms_per_shown_frame_fast_decode']:.1f} "
+            f"({bound['core_bound_fps_fast_decode']:.1f} fps)"
+        )
+    for threads, row in report.get("yuv_interlace_threads", {}).items():
+        print(
+            f"interlace of the planes on {threads}: {row['wall_ms_p50']:.1f} ms wall (p50), "
+            f"{row['core_ms_min']:.1f} core ms (least)"
+        )
+    for video, rows in report.get("decoder_settings", {}).items():
+        print(
+            f"decoder settings, {video} (decoding alone; core ms min of {DECODER_ROUNDS} rounds):"
+        )
+        for name, row in rows.items():
+            quality = (
+                f"  panel PSNR {row['panel_psnr_db_mean']:.2f} dB mean, "
+                f"{row['panel_psnr_db_min']:.2f} worst"
+                if "panel_psnr_db_mean" in row
+                else ""
+            )
+            print(
+                f"  {name:38} {row['cpu_ms_per_file_frame']:6.1f} core ms a file frame "
+                f"({row['cpu_ms_per_decoded_frame']:6.1f} a decoded one, "
+                f"{row['frames_out']}/{row['frames_in_file']} out), "
+                f"{row['wall_ms_per_file_frame']:6.1f} wall ms{quality}"
+            )
     print("still 3360x3360 8x6 quilt, draw + swap (p50), x blit, subpixels != reference:")
     for name, row in report["still_quilt"].items():
         print(
@@ -465,9 +688,11 @@ def print_report(report: dict) -> None:  # type: ignore[type-arg]
     )
     for case in report["cases"]:
         print(
-            f"  {case['name']:10} {case['interlacer']} {case['filter']:7} {case['fps']:6.1f} fps "
+            f"  {case['name']:10} {case['interlacer']} {case['filter']:7} "
+            f"[{case.get('decoding', '')}] {case['fps']:6.1f} fps "
             f"dropped {case['frames_dropped']:4d} of "
-            f"{case['frames_presented'] + case['frames_dropped']:4d}  "
+            f"{case['frames_presented'] + case['frames_dropped']:4d}, "
+            f"skipped {case.get('frames_skipped') or 0:4d}  "
             f"{case['frame_ms_p50']:7.1f} / {case['frame_ms_p99']:7.1f} ms  "
             f"{case['ratio_to_floor']:5.1f}x  {case['cpu_ms_per_frame']:6.1f} core ms/frame "
             f"({case['cores_busy']:.2f} cores busy)  {case['decoder']}"
@@ -481,7 +706,9 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(7.5, 4.8))
+    figure, (axis, decoders) = plt.subplots(
+        1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1.5, 1]}
+    )
     markers = {"quilt h264": "o", "quilt hevc": "s", "rgbd h264": "^"}
     colours = {
         "gpu nearest": "tab:blue",
@@ -492,13 +719,17 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
     for case in report["cases"]:
         setting = f"{case['interlacer']} {case['filter']}"
         error = 100 * (case["error_share"] or 0.0)
+        hollow = case.get("decoding") == "every frame"
+        colour = colours.get(setting, "black")
         axis.scatter(
-            error,
+            error + (0.004 if case.get("decoding") == "--fast-decode" else 0.0),
             case["fps"],
             marker=markers.get(case["name"], "x"),
-            color=colours.get(setting, "black"),
+            facecolors="none" if hollow else colour,
+            edgecolors=colour,
+            hatch="///" if case.get("decoding") == "--fast-decode" else None,
             s=60,
-            label=f"{case['name']}, {setting}",
+            label=f"{case['name']}, {setting}, {case.get('decoding', '')}",
         )
     axis.axhline(30, color="grey", linestyle="--", linewidth=1)
     axis.text(0.002, 30.5, "target 30 fps", color="grey", fontsize=8)
@@ -526,7 +757,24 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
         f"1-min load {report['load_average_1min']:.1f} on {report['cores']} cores",
         fontsize=8,
     )
-    axis.legend(fontsize=7, loc="best")
+    axis.legend(fontsize=6, loc="best")
+    # Decoding alone: what each decoder setting costs and what it does to the panel image.
+    for (video, rows), marker in zip(
+        report.get("decoder_settings", {}).items(), "os", strict=False
+    ):
+        for name, row in rows.items():
+            quality = row.get("panel_psnr_db_mean", 60.0)  # unchanged pictures drawn at 60
+            decoders.scatter(row["cpu_ms_per_file_frame"], quality, marker=marker, s=40)
+            decoders.annotate(
+                f"{video.split()[-1]}: {name}",
+                (row["cpu_ms_per_file_frame"], quality),
+                fontsize=6,
+                xytext=(3, 3),
+                textcoords="offset points",
+            )
+    decoders.set_xlabel("decoding alone, core ms per frame of the file (FFmpeg threads included)")
+    decoders.set_ylabel("panel image PSNR against full decoding, dB (60 = identical)")
+    decoders.set_title("decoder settings, 3360x3360 quilt videos", fontsize=8)
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.name}.tmp.png")

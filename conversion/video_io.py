@@ -486,12 +486,15 @@ class _DecodeControl:
     HEVC that are not references), so their decoding costs nothing; cleared, it decodes
     every frame again (``AVDISCARD_DEFAULT``). ``packets``: non-empty packets sent to the
     decoder; ``packets_skippable``: those sent while skipping (a skipped frame is one of
-    these that gave no picture).
+    these that gave no picture); ``frames_skipped``: those of them known to have given none
+    (a frame of a later time came out, or the pass ended), so frames still inside the
+    decoder when a reader stops are not counted.
     """
 
     skip_nonref: bool = False
     packets: int = 0
     packets_skippable: int = 0
+    frames_skipped: int = 0
 
 
 def _decode_timed(
@@ -563,8 +566,19 @@ def _decode_timed(
     frame_ticks: set[int] = set()
     corrupt_ticks: set[int] = set()
     skipping = False
+    sent_skipping: set[int] = set()  # pts of packets sent while skipping, not yet out
     if control is not None:  # a rewound stream keeps its context: start from decoding all
         stream.codec_context.skip_frame = "DEFAULT"
+
+    def settle_skipped(ticks: int | None) -> None:
+        # Frames come out in presentation order: a packet sent while skipping whose time is
+        # before a frame that came out (or any, at the end) gave no picture: it was skipped.
+        if control is None or not sent_skipping:
+            return
+        gone = [t for t in sent_skipping if ticks is None or t < ticks]
+        sent_skipping.difference_update(gone)
+        control.frames_skipped += len(gone)
+
     try:
         for packet in container.demux(stream):
             if control is not None and control.skip_nonref != skipping:
@@ -573,6 +587,8 @@ def _decode_timed(
             if packet.size and control is not None:
                 control.packets += 1
                 control.packets_skippable += skipping
+                if skipping and packet.pts is not None:
+                    sent_skipping.add(packet.pts)
             if packet.size and packet.pts is not None and not packet.is_discard and not skipping:
                 packet_ticks.add(packet.pts)
             for frame in packet.decode():
@@ -582,6 +598,8 @@ def _decode_timed(
                 if frame.is_corrupt:  # concealed errors: a damaged picture, not a frame
                     corrupt_ticks.add(last_ticks)  # type: ignore[arg-type]
                 frame_ticks.add(last_ticks)  # type: ignore[arg-type]
+                sent_skipping.discard(last_ticks)  # type: ignore[arg-type]
+                settle_skipped(last_ticks)
                 if pending is not None:
                     pending.duration_s = item.pts_s - pending.pts_s
                     yield pending
@@ -600,6 +618,7 @@ def _decode_timed(
         raise _StreamBroken(
             f"stream broken {describe_last()} ({_ffmpeg_reason(error)})", truncated=True
         ) from error
+    settle_skipped(None)  # the decoder is drained: what did not come was skipped
     if pending is None:
         if start_s is None:
             raise _StreamBroken("has no decodable video frame")
@@ -947,9 +966,9 @@ class ThreadedVideoReader:
         Set by the consumer while it is behind: from the next packet on, FFmpeg skips the
         frames no other frame refers to (their decoding costs nothing); clear it to decode
         every frame again. Timestamps of the frames that come are exact either way.
-    packets_read : int
-        Non-empty packets sent to the decoder; at the end of the stream
-        ``packets_read - frames_decoded`` frames were skipped (or lost to corruption).
+    packets_read, frames_skipped : int
+        Non-empty packets sent to the decoder, and the frames among them FFmpeg skipped
+        while ``skip_nonref`` was set.
     error : str | None
         None while healthy and after a clean end; a one-line reason naming the file and
         the last good frame and time when the stream broke.
@@ -1085,6 +1104,12 @@ class ThreadedVideoReader:
     def packets_read(self) -> int:
         """Non-empty packets sent to the decoder so far (every pass of a loop)."""
         return self._control.packets
+
+    @property
+    def frames_skipped(self) -> int:
+        """Frames FFmpeg skipped while :attr:`skip_nonref` was set (every pass; exact: a
+        frame still inside the decoder is not counted)."""
+        return self._control.frames_skipped
 
     def _tune(self, stream: Any) -> None:
         """Apply ``fast_decode`` and ``decode_threads`` before the decoder opens."""

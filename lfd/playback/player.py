@@ -605,7 +605,7 @@ class Player:
             self.stats.dropped(reader_drops)
             self.stats.decoder = source.decoder
             self.stats.frames_decoded += source.frames_decoded
-            self.stats.frames_skipped += max(0, source.packets_read - source.frames_decoded)
+            self.stats.frames_skipped += source.frames_skipped
         if error is not None:
             stop_reason = "error"
         self.stats.last_pts_s = last_pts

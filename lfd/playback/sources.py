@@ -31,7 +31,7 @@ Public API
 - :class:`MediaSource`: ``path, kind, layout, is_video, duration_s, frame_size,
   rgbd_side, rgbd_near, frame_rate``; :meth:`MediaSource.frames`,
   :meth:`MediaSource.take_ready`, :meth:`MediaSource.skip_nonref`, :meth:`MediaSource.close`,
-  ``frames_dropped``, ``frames_decoded``, ``packets_read``, ``decoder``, ``error``, ``has_audio``.
+  ``frames_dropped``, ``frames_decoded``, ``frames_skipped``, ``packets_read``, ``decoder``, ``error``, ``has_audio``.
 - :class:`MediaFrame`: ``pts_s``, ``rgb`` and (for YUV uploads) ``video``.
 - :func:`media_items` ``(path) -> list[Path]``; :func:`parse_quilt_option` ``("8x6a0.75")``.
 - :data:`MEDIA_KINDS`, :data:`VIDEO_EXTENSIONS`.
@@ -313,6 +313,7 @@ class MediaSource:
         self._dropped_before = 0
         self._decoded_before = 0
         self._packets_before = 0
+        self._skipped_before = 0
         self._hwaccel = (
             _HWACCEL_CHOICES.get(self._file_key(), "auto") if probe is not None else "auto"
         )
@@ -443,10 +444,15 @@ class MediaSource:
 
     @property
     def packets_read(self) -> int:
-        """Video packets sent to the decoder so far; ``packets_read - frames_decoded`` were
-        skipped (non-reference frames while behind) or are still inside the decoder."""
+        """Video packets sent to the decoder so far (this item, every loop)."""
         live = getattr(self._reader, "packets_read", 0) or 0
         return self._packets_before + int(live)
+
+    @property
+    def frames_skipped(self) -> int:
+        """Frames the decoder skipped (non-reference frames while the player was behind)."""
+        live = getattr(self._reader, "frames_skipped", 0) or 0
+        return self._skipped_before + int(live)
 
     @property
     def frames_dropped(self) -> int:
@@ -475,6 +481,7 @@ class MediaSource:
             self._dropped_before += int(reader.frames_dropped or 0)
             self._decoded_before += int(reader.frames_decoded or 0)
             self._packets_before += int(reader.packets_read or 0)
+            self._skipped_before += int(reader.frames_skipped or 0)
             self._decoder = str(reader.decoder)
             self._error = reader.error or self._error
 

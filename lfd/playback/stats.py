@@ -46,10 +46,10 @@ class PlaybackStats:
     frames_decoded : int
         Video frames the decoder delivered (shown, dropped, or still queued at a stop).
     frames_skipped : int
-        Video packets the decoder gave no picture for: non-reference frames skipped while
-        the player was behind (at a stop mid-stream, also the few still inside the decoder).
-        So a video's frames read = decoded + skipped, and decoded = presented + dropped
-        (+ queued at a stop).
+        Video frames the decoder skipped: non-reference frames while the player was behind.
+        So, played to its end, a video's frames = decoded + skipped, and decoded =
+        presented + dropped (at a stop mid-stream, a few more are still queued or inside
+        the decoder).
     decoder : str
         ``"software"``, the hardware decoder's name, or ``"image"`` when only stills played.
     interlacer : str

@@ -41,7 +41,8 @@ def test_skipping_decodes_only_the_reference_frames_with_exact_times(clip: Path)
         times = drain(reader)
         assert reader.error is None  # skipped frames are not "corrupt data", nor an early end
         packets, decoded = reader.packets_read, reader.frames_decoded
-    assert packets == FRAMES
+        skipped = reader.frames_skipped
+    assert packets == FRAMES and skipped == FRAMES - decoded
     # What came is in presentation order, each at its own exact time ...
     assert times == sorted(times) and len(set(times)) == len(times)
     assert all(any(abs(t - k / FPS) < 1e-6 for k in range(FRAMES)) for t in times)
@@ -60,7 +61,8 @@ def test_skipping_off_again_decodes_every_frame_from_there(clip: Path) -> None:
         reader.skip_nonref = False
         rest = drain(reader)
         assert reader.error is None
-        skipped = reader.packets_read - reader.frames_decoded
+        skipped = reader.frames_skipped
+        assert skipped == reader.packets_read - reader.frames_decoded
     times = [frame.pts_s for frame in first if frame is not None] + rest
     assert times == sorted(times)
     indices = [round(t * FPS) for t in times]
@@ -111,3 +113,11 @@ def test_a_cut_file_read_while_skipping_still_says_where_it_broke(tmp_path: Path
     assert time.monotonic() - started < 20  # no hang
     assert error is not None and str(cut) in error and "\n" not in error
     assert 0 < len(times) < 30 and times == sorted(times)
+
+
+def test_frames_inside_the_decoder_at_a_stop_are_not_counted_as_skipped(clip: Path) -> None:
+    with ThreadedVideoReader(clip, output="planes", queue_frames=1, drop="none") as reader:
+        assert reader.get(timeout=20) is not None
+        time.sleep(0.2)  # the decoder has packets in flight and a frame waiting for a slot
+        assert reader.packets_read > reader.frames_decoded
+        assert reader.frames_skipped == 0  # nothing was skipped: skip_nonref never set
