@@ -762,18 +762,18 @@ def draw_chart(report: dict, path: Path) -> None:  # type: ignore[type-arg]
     for (video, rows), marker in zip(
         report.get("decoder_settings", {}).items(), "os", strict=False
     ):
-        for name, row in rows.items():
-            quality = row.get("panel_psnr_db_mean", 60.0)  # unchanged pictures drawn at 60
+        for index, (name, row) in enumerate(rows.items()):
+            quality = row.get("panel_psnr_db_mean", 99.0)  # unchanged pictures: 99, as psnr_db
             decoders.scatter(row["cpu_ms_per_file_frame"], quality, marker=marker, s=40)
             decoders.annotate(
                 f"{video.split()[-1]}: {name}",
                 (row["cpu_ms_per_file_frame"], quality),
                 fontsize=6,
-                xytext=(3, 3),
+                xytext=(3, 3 - 7 * (index % 4)),
                 textcoords="offset points",
             )
     decoders.set_xlabel("decoding alone, core ms per frame of the file (FFmpeg threads included)")
-    decoders.set_ylabel("panel image PSNR against full decoding, dB (60 = identical)")
+    decoders.set_ylabel("panel image PSNR against full decoding, mean dB (99 = identical)")
     decoders.set_title("decoder settings, 3360x3360 quilt videos", fontsize=8)
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
