@@ -4,6 +4,7 @@
 
     python -m bench.batch_bench [--data ../shared/data] [--items 20] [--sets middlebury,12mp]
                                 [--chart docs/batch_throughput.png] [--json OUT]
+    python -m bench.batch_bench --cpu-compare [--items 4] [--rounds 2] [--sets ...]
 
 What it measures (every figure on the same items in the same run)
 -----------------------------------------------------------------
@@ -34,6 +35,12 @@ What it measures (every figure on the same items in the same run)
   these hardly move with other jobs' load, so a run on a shared machine still shows what
   each configuration costs.
 - **Ray's per-call overhead**: the round trip of an empty actor call (median of 200).
+- **How busy two workers are**: each worker's item seconds over the wall time, the gap
+  between its items, and the tail (from the records' ``worker``).
+- ``--cpu-compare`` alone: CPU seconds per item and per stage for 1 against 3 profiles,
+  in this process (1 and 2 threads) and in warm Ray workers (1 and 2 threads, and 2 with
+  ``OMP_WAIT_POLICY=PASSIVE``), interleaved item by item, with the calls to ``convert``
+  and the interlace plans and index tables built per item (:func:`cpu_compare`).
 - **Quality**: the Ray panel and quilt files are byte-compared with the loop's; the
   benchmark stops if one differs.
 
@@ -163,6 +170,161 @@ def single_thread_item_loop(
         cv2.setNumThreads(cv2_threads)
 
 
+#: Where ``--cpu-compare`` converts an item: (label, in this process or a Ray actor, threads,
+#: the actor's extra environment).
+#: The workers as lfd runs them, with glibc's default allocator (``GLIBC_TUNABLES`` empty:
+#: what they were before ``runner.WORKER_MALLOC_TUNABLES``), and with OpenMP's threads
+#: sleeping at once when idle instead of spinning first.
+CPU_PLACES: tuple[tuple[str, str, int, dict[str, str]], ...] = (
+    ("in-process, 1 thread", "here", 1, {}),
+    ("in-process, 2 threads", "here", 2, {}),
+    ("Ray worker, 1 thread", "ray", 1, {}),
+    ("Ray worker, 1 thread, default malloc", "ray", 1, {"GLIBC_TUNABLES": ""}),
+    ("Ray worker, 2 threads", "ray", 2, {}),
+    ("Ray worker, 2 threads, default malloc", "ray", 2, {"GLIBC_TUNABLES": ""}),
+    ("Ray worker, 2 threads, OMP passive", "ray", 2, {"OMP_WAIT_POLICY": "PASSIVE"}),
+)
+
+
+def _call_counter(module: Any, name: str, counts: dict[str, int]) -> Any:
+    """Wrap ``module.name`` to count its calls in ``counts[name]``; returns the original."""
+    original = getattr(module, name)
+
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        counts[name] = counts.get(name, 0) + 1
+        return original(*args, **kwargs)
+
+    setattr(module, name, counted)
+    return original
+
+
+def cpu_compare(items: list[Path], profiles: list[Path], rounds: int) -> dict[str, Any]:
+    """CPU seconds per item and stage, 1 against all ``profiles``, in every :data:`CPU_PLACES`.
+
+    One item at a time everywhere (in this process, or one call to one warm Ray actor while
+    the others wait), interleaved: per round, per item, the places and both profile counts
+    in turn (the order reversed every other item), so a change of the machine's load falls
+    on all of them. CPU time (the process's, every thread) rather than wall time: on a
+    shared machine it moves far less with the load. Also counted in this process: calls to
+    ``convert``, interlace plans built (``plan_for`` misses) and index tables built
+    (``index_table`` misses), i.e. work done more than once.
+
+    Returns
+    -------
+    dict
+        ``places``: label -> profile count -> list of per-item dicts (``cpu``, ``wall``,
+        ``stages`` (CPU seconds per stage), ``faults``); ``counts``: profile count -> the
+        in-process counters per item.
+    """
+    import cv2
+    import numba
+    import ray
+
+    import conversion.pipeline as pipeline
+    from conversion.interlace import fast
+    from lfd.batch import runner
+    from lfd.batch.items import collect_items
+    from lfd.batch.work import convert_item
+    from lfd.profiles import resolve_profile
+
+    resolved = [resolve_profile(str(p)) for p in profiles]
+    batch_items = [
+        replace(item, settings=SETTINGS) for item in collect_items([str(p) for p in items])
+    ]
+    counts = {1: [0, 0, 0, 0], len(resolved): [0, 0, 0, 0]}  # items, convert, plans, tables
+    calls: dict[str, int] = {}
+    original = _call_counter(pipeline, "convert", calls)
+    numba_threads, cv2_threads = numba.get_num_threads(), cv2.getNumThreads()
+    work = Path(tempfile.mkdtemp(prefix="lfd-batch-cpu-"))
+    ray.init(num_cpus=len(CPU_PLACES), include_dashboard=False, log_to_driver=False,
+             logging_level="ERROR")  # fmt: skip
+    actors = {}
+    for label, where, threads, extra in CPU_PLACES:
+        if where == "ray":
+            actor_class, env = runner._actor_class(ray, threads)
+            options = {"runtime_env": {"env_vars": {**env, **extra}}}
+            actors[label] = actor_class.options(**options).remote(threads)
+    places: dict[str, dict[int, list[dict[str, Any]]]] = {
+        label: {1: [], len(resolved): []} for label, *_ in CPU_PLACES
+    }
+    try:
+        for round_index in range(rounds + 1):  # round 0 warms every place up, not kept
+            for index, item in enumerate(batch_items if round_index else batch_items[:1]):
+                order = [1, len(resolved)] if (index + round_index) % 2 == 0 else [len(resolved), 1]
+                for label, where, threads, _ in CPU_PLACES:
+                    for count in order:
+                        out = str(work / f"{round_index}-{index}-{count}")
+                        if where == "here":
+                            numba.set_num_threads(threads)
+                            cv2.setNumThreads(threads)
+                            before = (calls.get("convert", 0), fast.plan_for.cache_info().misses,
+                                      fast.index_table.cache_info().misses)  # fmt: skip
+                            record = convert_item(item, resolved[:count], out, threads=threads)
+                            after = (calls.get("convert", 0), fast.plan_for.cache_info().misses,
+                                     fast.index_table.cache_info().misses)  # fmt: skip
+                            if round_index:
+                                tally = counts[count]
+                                tally[0] += 1
+                                for slot in range(3):
+                                    tally[slot + 1] += after[slot] - before[slot]
+                        else:
+                            call = actors[label].convert.remote(item, resolved[:count], out)
+                            record = ray.get(call)
+                        shutil.rmtree(out, ignore_errors=True)
+                        if record["status"] != "converted":
+                            raise SystemExit(f"cpu-compare: {record}")
+                        if round_index:
+                            places[label][count].append({
+                                "cpu": record["cpu_seconds"], "wall": record["seconds"],
+                                "stages": record["stage_cpu_seconds"],
+                                "faults": record["page_faults"]})  # fmt: skip
+    finally:
+        pipeline.convert = original
+        numba.set_num_threads(numba_threads)
+        cv2.setNumThreads(cv2_threads)
+        ray.shutdown()
+        shutil.rmtree(work, ignore_errors=True)
+    per_item = {
+        count: {"convert_calls": c / n, "plans_built": p / n, "index_tables_built": t / n}
+        for count, (n, c, p, t) in counts.items()
+    }
+    return {"places": places, "counts": per_item}
+
+
+def print_cpu_compare(result: dict[str, Any], set_name: str) -> None:
+    """Medians and minima per place; the ratio of all profiles to one; stage by stage."""
+    counts = sorted(next(iter(result["places"].values())))
+    one, many = counts[0], counts[-1]
+    print(f"\n{set_name}: CPU seconds per item (median / min over the items and rounds)")
+    print(f"  {'where':<36} {f'{one} profile':>15} {f'{many} profiles':>15} {'ratio':>11}")
+    for label, by_count in result["places"].items():
+        cells = []
+        for count in (one, many):
+            cpu = [row["cpu"] for row in by_count[count]]
+            cells.append((statistics.median(cpu), min(cpu)))
+        ratio = cells[1][0] / cells[0][0], cells[1][1] / cells[0][1]
+        print(f"  {label:<36} {cells[0][0]:7.3f} {cells[0][1]:7.3f} {cells[1][0]:7.3f}"
+              f" {cells[1][1]:7.3f} {ratio[0]:5.2f}x {ratio[1]:4.2f}x")  # fmt: skip
+    for label, by_count in result["places"].items():
+        rows = by_count[one] + by_count[many]
+        names = sorted({name for row in rows for name in row["stages"]})
+        stages = {
+            name: [
+                f"{statistics.median(row['stages'].get(name, 0.0) for row in by_count[c]) * 1e3:.0f}"
+                for c in (one, many)
+            ]
+            for name in names
+        }
+        stages["page faults"] = [
+            f"{statistics.median(row['faults'] for row in by_count[c]):.0f}" for c in (one, many)
+        ]
+        text = ", ".join(f"{name} {' / '.join(values)}" for name, values in stages.items())
+        print(f"  {label}: CPU ms per stage ({one} / {many} profiles; median): {text}")
+    for count, tally in result["counts"].items():
+        print(f"  in this process, {count} profile(s), per item: "
+              + ", ".join(f"{k} {v:.2f}" for k, v in tally.items()))  # fmt: skip
+
+
 def cli_loop(items: list[Path], profiles: list[Path], out: Path) -> float:
     started = time.perf_counter()
     for item in items:
@@ -236,6 +398,30 @@ def where_time_goes(records: list[dict[str, Any]], wall_s: float) -> dict[str, f
     worker = sum(float(record["seconds"]) for record in records) / len(records)
     stages["Ray call + driver"] = wall_s / len(records) - worker
     return stages
+
+
+def occupancy(records: list[dict[str, Any]], wall_s: float) -> dict[str, float]:
+    """How busy the workers were: each one's item seconds over the batch's wall time.
+
+    ``busy``: the mean share of the wall time a worker spent inside items; ``spread_s``:
+    the busiest worker's item seconds minus the least busy one's (the tail a batch of few
+    items leaves: one worker still converting while the other has nothing left);
+    ``gap_ms``: each worker's wall time outside items per item it converted, the busiest
+    worker's (Ray's call, the record's way back, the next call's way in).
+    """
+    busy: dict[str, float] = {}
+    done: dict[str, int] = {}
+    for record in records:
+        worker = str(record.get("worker", "?"))
+        busy[worker] = busy.get(worker, 0.0) + float(record["seconds"])
+        done[worker] = done.get(worker, 0) + 1
+    busiest = max(busy, key=lambda name: busy[name])
+    return {
+        "workers": float(len(busy)),
+        "busy": statistics.mean(busy.values()) / wall_s,
+        "spread_s": max(busy.values()) - min(busy.values()),
+        "gap_ms": (wall_s - busy[busiest]) / done[busiest] * 1e3,
+    }
 
 
 def amdahl(loop_s: float, loop_cpu_s: float, single_s: float, ray2_s: float) -> dict[str, float]:
@@ -411,8 +597,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sets", default="middlebury,12mp")
     parser.add_argument("--profiles", default="1,3")
     parser.add_argument("--no-cli", action="store_true", help="skip the CLI loop (slow)")
-    parser.add_argument("--chart", type=Path, default=REPO / "docs" / "batch_throughput.png")
+    parser.add_argument("--chart", type=lambda value: Path(value) if value else None,
+                        default=REPO / "docs" / "batch_throughput.png",
+                        help="the chart's PNG ('' for none)")  # fmt: skip
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--cpu-compare", action="store_true",
+                        help="only the CPU comparison: 1 against 3 profiles, in this process "
+                        "and in Ray workers, stage by stage (a few minutes)")  # fmt: skip
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of --cpu-compare")
     parser.add_argument("--chart-from-log", type=Path, default=None,
                         help="only chart the tables a (stopped) run printed")  # fmt: skip
     args = parser.parse_args(argv)
@@ -425,6 +617,18 @@ def main(argv: list[str] | None = None) -> int:
     cpu = cpu_model()
     # Every Ray started here runs its workers at nice 0, as batch_convert's own local Ray does.
     os.environ.setdefault("RAY_worker_niceness", "0")
+    if args.cpu_compare:
+        print(f"CPU {cpu}; {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} at start")
+        compared = {}
+        for set_name in args.sets.split(","):
+            maker = middlebury_items if set_name == "middlebury" else twelve_mp_items
+            compared[set_name] = cpu_compare(maker(args.data, args.items), fleet_profiles(3),
+                                             args.rounds)  # fmt: skip
+            print_cpu_compare(compared[set_name], set_name)
+            print(f"  load {os.getloadavg()[0]:.2f}")
+        if args.json is not None:
+            args.json.write_text(json.dumps({"cpu": cpu, "cpu_compare": compared}, indent=1))
+        return 0
     print(f"CPU {cpu}; {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} at start")
     overhead = ray_call_overhead()
     print(f"Ray empty actor call: {overhead * 1e3:.2f} ms (median of 200)")
@@ -472,6 +676,15 @@ def main(argv: list[str] | None = None) -> int:
             floor_s = seconds["API loop (floor)"]
             bound = amdahl(floor_s, loop_cpu, seconds[SINGLE], seconds["Ray 2 workers, warm"])
             stages = where_time_goes(records["Ray 1 worker, warm"], seconds["Ray 1 worker, warm"])
+            stage_cpu = where_time_goes(
+                [
+                    {**r, "stage_seconds": r["stage_cpu_seconds"]}
+                    for r in records["Ray 1 worker, warm"]
+                ],
+                0.0,
+            )
+            stage_cpu.pop("Ray call + driver")
+            busy = occupancy(records["Ray 2 workers, warm"], seconds["Ray 2 workers, warm"])
             bound["single_thread_cpu_s_per_item"] = single_cpu
             # CPU seconds per item hardly depend on the load, unlike wall times.
             cpu_per_item = {"API loop (floor)": loop_cpu / len(items), SINGLE: single_cpu}
@@ -481,7 +694,8 @@ def main(argv: list[str] | None = None) -> int:
                 cpu_per_item[f"{label}: driver"] = driver_cpu[label] / len(items)
             results.append({"set": set_name, "profiles": count, "items": len(items),
                             "seconds": seconds, "rates": rates, "amdahl": bound,
-                            "ray1_stages_s": stages, "mb_per_item": sizes,
+                            "ray1_stages_s": stages, "ray1_stages_cpu_s": stage_cpu,
+                            "ray2_occupancy": busy, "mb_per_item": sizes,
                             "cpu_s_per_item": cpu_per_item,
                             "load": os.getloadavg()[0]})  # fmt: skip
             floor = rates["API loop (floor)"]
@@ -505,6 +719,13 @@ def main(argv: list[str] | None = None) -> int:
             overhead = seconds["Ray 1 worker, warm"] / floor_s - 1
             print(f"  Ray 1 worker, warm: {overhead:+.1%} against the loop; per item, ms:")
             print("    " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in stages.items()))
+            print("    CPU ms (every thread): "
+                  + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in stage_cpu.items()))  # fmt: skip
+            print(
+                f"  Ray 2 workers, warm: each worker busy {busy['busy']:.0%} of the wall time;"
+                f" {busy['gap_ms']:.1f} ms outside items per item; the workers' item seconds"
+                f" differ by {busy['spread_s']:.2f} s (the tail)"
+            )
             # Written after every combination, so an interrupted run keeps what it measured.
             save(results, args, cpu, overhead, dispatch)
     by_key = {(r["set"], r["profiles"]): r for r in results}

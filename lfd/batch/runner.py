@@ -112,6 +112,18 @@ class BatchResult:
 #: ``C`` cores run ``C`` threads in all, not ``N * C`` fighting for the cores.
 THREAD_ENV = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
+#: glibc's allocator settings for a worker (``GLIBC_TUNABLES``, read at process start): no
+#: ``mmap`` for large blocks and the heap trimmed only above 1 GiB free, so the arrays one
+#: item frees (a 12 MP picture is 36 MB, its depth 48 MB, a Portrait quilt 34 MB) are
+#: reused by the next item instead of being unmapped and faulted in again page by page.
+#: Measured (``bench/batch_bench.py --cpu-compare``, docs/benchmarks.md): a 12 MP item
+#: for three units took 32 000 minor faults and 0.16 s of system CPU, with this none and
+#: 0.03 s; on a VM that hands freed guest pages back to its host (free page reporting),
+#: faulting them in again costs 2-3x more than on bare metal. The worker's resident size
+#: stays near its largest item's peak (443 against 426 MB for that item). A
+#: ``GLIBC_TUNABLES`` in the driver's environment is passed on instead (the user's wins).
+WORKER_MALLOC_TUNABLES = "glibc.malloc.mmap_max=0:glibc.malloc.trim_threshold=1073741824"
+
 
 class _Worker:
     """A Ray actor: converts items one at a time, for the profiles and folder of each call."""
@@ -130,6 +142,21 @@ class _Worker:
 
         return convert_item(item, profiles, out, threads=self.threads)
 
+    def refault_count(self, megabytes: int) -> int:
+        """Minor page faults of a second ``megabytes`` array after a first one was freed."""
+        import resource
+
+        import numpy as np
+
+        size = megabytes << 20
+        first = np.ones(size, dtype=np.uint8)
+        del first
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        second = np.ones(size, dtype=np.uint8)
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+        del second
+        return int(faults)
+
     def thread_counts(self) -> dict[str, Any]:
         """The threads this worker runs with: numba (used, pool), OpenCV, and THREAD_ENV."""
         import cv2
@@ -140,6 +167,7 @@ class _Worker:
             "numba_pool": numba.config.NUMBA_NUM_THREADS,
             "opencv": cv2.getNumThreads(),
             "env": {name: os.environ.get(name) for name in THREAD_ENV},
+            "glibc_tunables": os.environ.get("GLIBC_TUNABLES"),
         }
 
 
@@ -152,6 +180,7 @@ def _actor_class(ray: Any, threads: int) -> tuple[Any, dict[str, str]]:
     # Object-store settings (endpoint, credentials) reach the workers as the driver has them.
     env = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
     env.update(dict.fromkeys(THREAD_ENV, str(threads)))
+    env["GLIBC_TUNABLES"] = os.environ.get("GLIBC_TUNABLES", WORKER_MALLOC_TUNABLES)
     options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0, "runtime_env": {"env_vars": env}}
     return ray.remote(**options)(_Worker), env
 

@@ -80,6 +80,22 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
+def _page_faults() -> int:
+    """Minor page faults of this process so far (``getrusage``; 0 where it is missing)."""
+    try:
+        import resource
+    except ImportError:  # not on a POSIX system
+        return 0
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_minflt)
+
+
+def _worker_name() -> str:
+    """``host:pid`` of this process: which worker converted an item (per-worker occupancy)."""
+    import socket
+
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
 def _digest(*parts: bytes | str) -> str:
     hasher = hashlib.sha256()
     for part in parts:
@@ -262,23 +278,34 @@ def _local_input(url: str, data: bytes, stack: contextlib.ExitStack) -> str:
 
 
 class _Stages:
-    """The stage an item is in (for a failure's record) and the seconds spent in each."""
+    """The stage an item is in (for a failure's record), and the wall and CPU seconds of each.
+
+    CPU seconds are the process's (every thread's), so with encodes on other threads a
+    stage's CPU may exceed its wall time; they hardly move with other jobs' load, which is
+    what makes them comparable between runs on a shared machine.
+    """
 
     def __init__(self) -> None:
         self.now = "read"
         self.seconds: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
         self._since = time.perf_counter()
+        self._cpu_since = time.process_time()
 
     def enter(self, stage: str) -> None:
         """Close the current stage's interval and start ``stage``."""
-        now = time.perf_counter()
+        now, cpu_now = time.perf_counter(), time.process_time()
         self.seconds[self.now] = self.seconds.get(self.now, 0.0) + now - self._since
-        self.now, self._since = stage, now
+        self.cpu[self.now] = self.cpu.get(self.now, 0.0) + cpu_now - self._cpu_since
+        self.now, self._since, self._cpu_since = stage, now, cpu_now
 
-    def rounded(self) -> dict[str, float]:
-        """Seconds per stage so far (the current one included), to 0.1 ms."""
+    def rounded(self) -> tuple[dict[str, float], dict[str, float]]:
+        """Wall and CPU seconds per stage so far (the current one included), to 0.1 ms."""
         self.enter(self.now)
-        return {name: round(value, 4) for name, value in self.seconds.items()}
+        return (
+            {name: round(value, 4) for name, value in self.seconds.items()},
+            {name: round(value, 4) for name, value in self.cpu.items()},
+        )
 
 
 class _Writer:
@@ -453,12 +480,16 @@ def convert_item(
         ``"failed"``), ``seconds``; when done, ``outputs`` (kind -> path or URL) and
         ``notes``; when converted, ``cpu_seconds`` (the process's CPU time over the item,
         every thread: in a worker, which converts one item at a time, the item's cost in
-        core-seconds) and ``stage_seconds`` (stage -> wall seconds of the
+        core-seconds), ``stage_seconds`` (stage -> wall seconds of the
         worker's main thread: ``read`` covers the read, hash and skip check, ``write``
-        the wait for encodes still running); when failed, ``stage`` (``read``,
-        ``convert``, ``interlace``, ``write``) and ``reason`` (one line).
+        the wait for encodes still running), ``stage_cpu_seconds`` (stage -> the
+        process's CPU seconds while the main thread was in it), ``page_faults`` (minor
+        faults over the item: memory the process had to map afresh) and ``worker``
+        (``host:pid``); when failed, ``stage`` (``read``, ``convert``, ``interlace``,
+        ``write``) and ``reason`` (one line).
     """
     started, cpu_started = time.perf_counter(), time.process_time()
+    faults_started = _page_faults()
     stages = _Stages()
     threads = max(1, threads if threads is not None else usable_cores())
     record: dict[str, Any] = {"source": item.source}
@@ -487,12 +518,16 @@ def convert_item(
             run = _convert_video if item.is_video else _convert_picture
             job = _Job(local, depth_local, item.settings, plan, output, stages, threads)
             written, notes = run(job)
+        stage_wall, stage_cpu = stages.rounded()
         record.update(
             status="converted",
             outputs=written,
             notes=notes,
             cpu_seconds=round(time.process_time() - cpu_started, 4),
-            stage_seconds=stages.rounded(),
+            stage_seconds=stage_wall,
+            stage_cpu_seconds=stage_cpu,
+            page_faults=_page_faults() - faults_started,
+            worker=_worker_name(),
         )
     except (Exception, MemoryError) as error:  # one item's failure never aborts the batch
         record.update(status="failed", stage=stages.now, reason=_one_line(error))

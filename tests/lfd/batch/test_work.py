@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +50,14 @@ def test_encoding_on_several_threads_writes_what_one_thread_writes(
         assert all(value >= 0 for value in stages.values())
         assert sum(stages.values()) <= many["seconds"] + 1e-3
         assert one["cpu_seconds"] > 0 and many["cpu_seconds"] > 0
+        # The same stages in CPU seconds (every thread's), within the item's CPU seconds.
+        for record in (one, many):
+            cpu = record["stage_cpu_seconds"]
+            assert set(cpu) == set(record["stage_seconds"])
+            assert all(value >= 0 for value in cpu.values())
+            assert sum(cpu.values()) <= record["cpu_seconds"] + 1e-3
+            assert record["page_faults"] >= 0
+            assert record["worker"] == f"{socket.gethostname()}:{os.getpid()}"
     assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
 
 
@@ -93,6 +103,47 @@ def test_each_actor_runs_its_share_of_the_cores(ray_session) -> None:
         assert seen["numba"] == seen["numba_pool"] == threads
         assert seen["opencv"] == threads
         assert seen["env"] == dict.fromkeys(THREAD_ENV, str(threads))
+
+
+def test_a_worker_reuses_the_memory_an_item_freed(ray_session) -> None:
+    """glibc's tunables reach the worker: a freed 64 MB array comes back without page faults.
+
+    The worker given glibc's defaults instead (an empty ``GLIBC_TUNABLES``) maps the second
+    array afresh and faults it in, so the check fails if the tunables were not applied.
+    """
+    from lfd.batch import runner
+    from lfd.batch.runner import WORKER_MALLOC_TUNABLES, _actor_class
+
+    for actor in runner._pool.get("actors", []):
+        ray_session.kill(actor)
+    runner._pool.clear()
+    actor_class, env = _actor_class(ray_session, 1)
+    assert env["GLIBC_TUNABLES"] == os.environ.get("GLIBC_TUNABLES", WORKER_MALLOC_TUNABLES)
+    tuned = actor_class.remote(1)
+    plain = actor_class.options(runtime_env={"env_vars": {**env, "GLIBC_TUNABLES": ""}}).remote(1)
+    try:
+        faults = ray_session.get(
+            [tuned.refault_count.remote(64), plain.refault_count.remote(64)], timeout=120
+        )
+        seen = ray_session.get(tuned.thread_counts.remote(), timeout=60)["glibc_tunables"]
+    finally:
+        for actor in (tuned, plain):
+            ray_session.kill(actor)
+    assert seen == env["GLIBC_TUNABLES"]
+    if "GLIBC_TUNABLES" not in os.environ:
+        # 64 MB is 16384 pages of 4 kB, or 32 huge pages where numpy's madvise gets them.
+        assert faults[0] < 8 <= faults[1], faults
+
+
+def test_a_users_glibc_tunables_reach_the_workers_unchanged(
+    ray_session, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from lfd.batch.runner import WORKER_MALLOC_TUNABLES, _actor_class
+
+    monkeypatch.delenv("GLIBC_TUNABLES", raising=False)
+    assert _actor_class(ray_session, 2)[1]["GLIBC_TUNABLES"] == WORKER_MALLOC_TUNABLES
+    monkeypatch.setenv("GLIBC_TUNABLES", "glibc.malloc.arena_max=2")
+    assert _actor_class(ray_session, 2)[1]["GLIBC_TUNABLES"] == "glibc.malloc.arena_max=2"
 
 
 def test_a_slow_report_rewrite_is_spaced_out(
