@@ -7,7 +7,6 @@ tests here that count its uses turn the pattern off.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -20,6 +19,7 @@ from conversion.interlace import fast
 from conversion.interlace.reference import interlace_reference
 from conversion.quilt import QuiltLayout
 from lfd.profiles.render import RenderParameters
+from tests.conversion.interlace.lens_strategies import lenses_and_layouts
 
 pytestmark = pytest.mark.skipif(not fast.numba_available(), reason="numba is not installed")
 
@@ -27,29 +27,7 @@ pytestmark = pytest.mark.skipif(not fast.numba_available(), reason="numba is not
 @st.composite
 def cases(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout, np.ndarray]:
     """Random lenses (Gen3 cells included), panels 7–48 px, any quilt layout, uint8/uint16."""
-    params = lens_parameters(
-        pitch=draw(st.floats(0.0, 120.0)),
-        slope=draw(st.floats(0.3, 12.0)) * draw(st.sampled_from([-1, 1])),
-        center=draw(st.floats(-3.0, 3.0)),
-        dpi=draw(st.floats(5.0, 400.0)),
-        width=draw(st.integers(7, 48)),
-        height=draw(st.integers(7, 48)),
-        inv_view=draw(st.booleans()),
-        flip_image_x=draw(st.booleans()),
-        flip_subp=draw(st.booleans()),
-    )
-    mode = draw(st.integers(0, 4))
-    if mode:
-        offset = st.floats(-0.6, 0.6, allow_subnormal=False)
-        cells = tuple(tuple(draw(offset) for _ in range(6)) for _ in range(draw(st.integers(1, 4))))
-        params = dataclasses.replace(params, cell_pattern_mode=mode, cells=cells)
-    columns, rows = draw(st.integers(1, 8)), draw(st.integers(1, 8))
-    layout = QuiltLayout(
-        columns,
-        rows,
-        draw(st.integers(columns, columns * 12 + 7)),
-        draw(st.integers(rows, rows * 12 + 7)),
-    )
+    params, layout = draw(lenses_and_layouts())
     dtype = draw(st.sampled_from([np.uint8, np.uint16]))
     quilt = np.random.default_rng(draw(st.integers(0, 2**32 - 1))).integers(
         0, np.iinfo(dtype).max + 1, (layout.height, layout.width, 3), dtype=dtype

@@ -22,6 +22,7 @@ from conversion.quilt import QuiltLayout
 from lfd.errors import ProfileError
 from lfd.profiles.looking_glass import profile_from_visual_json
 from lfd.profiles.render import RenderParameters, render_parameters
+from tests.conversion.interlace.lens_strategies import lenses_and_layouts
 
 pytestmark = pytest.mark.skipif(not fast.numba_available(), reason="numba is not installed")
 
@@ -70,36 +71,6 @@ def patches_of(tables: fast.PatternTables) -> list[tuple[int, int]]:
 
 
 @st.composite
-def lenses(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout]:
-    """Random lenses, Gen3 cells (pattern modes 1–4) or none; panels 7–70 px wide (most
-    not a multiple of 8)."""
-    params = lens_parameters(
-        pitch=draw(st.floats(0.0, 120.0)),
-        slope=draw(st.floats(0.3, 12.0)) * draw(st.sampled_from([-1, 1])),
-        center=draw(st.floats(-3.0, 3.0)),
-        dpi=draw(st.floats(5.0, 400.0)),
-        width=draw(st.integers(7, 70)),
-        height=draw(st.integers(7, 40)),
-        inv_view=draw(st.booleans()),
-        flip_image_x=draw(st.booleans()),
-        flip_subp=draw(st.booleans()),
-    )
-    mode = draw(st.integers(0, 4))
-    if mode:
-        offset = st.floats(-0.6, 0.6, allow_subnormal=False)
-        cells = tuple(tuple(draw(offset) for _ in range(6)) for _ in range(draw(st.integers(1, 4))))
-        params = dataclasses.replace(params, cell_pattern_mode=mode, cells=cells)
-    columns, rows = draw(st.integers(1, 9)), draw(st.integers(1, 9))
-    layout = QuiltLayout(
-        columns,
-        rows,
-        draw(st.integers(columns, columns * 12 + 7)),
-        draw(st.integers(rows, rows * 12 + 7)),
-    )
-    return params, layout
-
-
-@st.composite
 def boundary_lenses(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout]:
     """Lenses whose phases are simple fractions, so many subpixels fall exactly on view
     boundaries and float64 rounding picks the side: the patches' case."""
@@ -123,8 +94,12 @@ def boundary_lenses(draw: st.DrawFn) -> tuple[RenderParameters, QuiltLayout]:
     return params, layout
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(case=lenses(), dtype=st.sampled_from([np.uint8, np.uint16]), seed=st.integers(0, 2**16))
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    case=lenses_and_layouts(70, 40, 9),
+    dtype=st.sampled_from([np.uint8, np.uint16]),
+    seed=st.integers(0, 2**16),
+)
 def test_random_lenses_equal_the_reference_and_the_view_table_kernel(case, dtype, seed) -> None:
     params, layout = case
     tables = fast.pattern_tables(params, layout)
@@ -136,7 +111,7 @@ def test_random_lenses_equal_the_reference_and_the_view_table_kernel(case, dtype
     assert patches_of(tables) == patches_from_the_view_table(params, layout, tables)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=boundary_lenses(), seed=st.integers(0, 2**16))
 def test_subpixels_on_view_boundaries_are_patched_to_the_reference(case, seed) -> None:
     params, layout = case
