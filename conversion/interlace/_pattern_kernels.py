@@ -330,7 +330,7 @@ def _row_patches(
     return at
 
 
-@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+@numba.njit(cache=True, nogil=True, boundscheck=False)
 def pattern_patches(
     row_phases: NDArray[np.int64],
     sources: NDArray[np.int64],
@@ -357,10 +357,11 @@ def pattern_patches(
     ``rows[y]`` gets the count of row ``y`` (``rows (H,)``); with ``store`` True, ``rows``
     are the starts ``(H + 1,)`` and the patches are written: ``positions`` (``3·x + o``,
     ascending in each row) and the reference's views. One kernel for both passes: one
-    cached load fewer.
+    cached load fewer; serial: 7 ms of CPU on the Portrait against 20 ms for a
+    ``prange`` over two threads (their spin-waits counted), and a quicker load.
     """
     height = rows.shape[0] - 1 if store else rows.shape[0]
-    for y in numba.prange(height):
+    for y in range(height):
         if not store:
             rows[y] = _row_patches(
                 y, row_phases, sources, dx, inv, n_views, margin, lens, row_cells, cells,
