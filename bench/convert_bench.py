@@ -5,6 +5,7 @@
     python -m bench.convert_bench [--data ../shared/data] [--scenes N] [--chart PNG]
                                   [--json OUT.json] [--skip-speed]
     python -m bench.convert_bench --cold-only [--cold-repeat N] [--baseline CHECKOUT]
+                                  [--cold-stages N]
 
 What it measures
 ----------------
@@ -366,8 +367,15 @@ def cold_convert_speed(
     )
     floor_command = [sys.executable, "-c", floor_script]
     checkouts = [REPO] if baseline is None else [baseline.resolve(), REPO]
-    for checkout in checkouts:
-        _timed_run(command, checkout)  # the first run on a machine writes the kernels' cache
+    outputs = []
+    for index, checkout in enumerate(checkouts):
+        # The first run on a machine writes the kernels' cache; its outputs are kept apart
+        # so that the two checkouts' files can be compared byte for byte.
+        own = folder / f"check{index}"
+        own.mkdir(exist_ok=True)
+        first = [*command[: command.index("-o")], "-o", str(own / "cli.png"), "--quilt", str(own)]
+        _timed_run(first, checkout)
+        outputs.append({path.name: path.read_bytes() for path in sorted(own.glob("*.png"))})
     runs: dict[Path, list[tuple[float, float]]] = {checkout: [] for checkout in checkouts}
     floor: list[tuple[float, float]] = []
     for _ in range(repeat):
@@ -388,12 +396,72 @@ def cold_convert_speed(
         "CLI / I/O floor, CPU (medians)": cli_cpu / floor_cpu,
     }
     if baseline is not None:
+        out["baseline and this checkout write the same bytes (1 = yes)"] = float(
+            outputs[0] == outputs[1] and len(outputs[0]) == 2
+        )
         base_wall, base_cpu = _medians(runs[checkouts[0]])
         out["baseline CLI, new process, median s"] = base_wall
         out["baseline CLI / I/O floor, wall (medians)"] = base_wall / floor_wall
         out["baseline CLI, new process, median CPU s"] = base_cpu
         out["baseline CLI / I/O floor, CPU (medians)"] = base_cpu / floor_cpu
     return out
+
+
+#: One cold conversion in steps, each step's CPU seconds (``time.process_time``, all
+#: threads) printed as ``name=seconds;...``: what a cold ``lfd convert`` pays, in order.
+#: The profile step takes what the checkout's ``convert`` uses (the conversion target from
+#: session 5 on, else the validated profile).
+COLD_STAGES_SCRIPT = """
+import time
+clock = time.process_time
+marks = [("start", clock())]
+def mark(name): marks.append((name, clock()))
+import cv2, numpy; mark("numpy + cv2 (the floor pays them too)")
+import click, lfd.cli, lfd.cli.convert; mark("click + lfd.cli")
+import conversion.pipeline as pipeline; mark("conversion.pipeline + its imports")
+try:
+    from lfd.profiles import resolve_conversion_target as resolve
+except ImportError:
+    from lfd.profiles import resolve_profile as resolve
+resolve("lkg-portrait"); mark("profile (lkg-portrait)")
+import conversion._numba_loading; mark("numba import")
+import numba.np.arrayobj, numba.np.npyimpl; mark("numba modules of the kernels' environments")
+import conversion.inpaint.layered, conversion.render, conversion.interlace.fast
+mark("lfd's kernel modules")
+from pathlib import Path
+folder = Path({folder!r})
+picture, depth = folder / "in.png", folder / "in_z.npy"
+result = pipeline.convert(picture, depth=depth, depth_kind="metric")
+mark("first convert (kernel loads, interlace plan)")
+pipeline.write_conversion(result, folder / "stages.png", quilt_path=folder / "stages")
+mark("write panel + quilt")
+pipeline.convert(picture, depth=depth, depth_kind="metric"); mark("second convert (warm)")
+print(";".join(f"{{n}}={{b - a:.4f}}" for (_, a), (n, b) in zip(marks, marks[1:])))
+"""
+
+
+def cold_stages(folder: Path, repeat: int, baseline: Path | None = None) -> dict[str, float]:
+    """Minimum CPU seconds of each step of :data:`COLD_STAGES_SCRIPT`, rounds interleaved."""
+    (folder / "stages").mkdir(exist_ok=True)
+    script = COLD_STAGES_SCRIPT.format(folder=str(folder))
+    checkouts = [REPO] if baseline is None else [baseline.resolve(), REPO]
+    found: dict[tuple[Path, str], list[float]] = {}
+    for _ in range(repeat):
+        for checkout in checkouts:
+            done = subprocess.run(
+                [sys.executable, "-c", script], check=True, capture_output=True, text=True,
+                cwd=checkout,
+            )  # fmt: skip
+            for pair in done.stdout.strip().splitlines()[-1].split(";"):
+                name, seconds = pair.rsplit("=", 1)
+                found.setdefault((checkout, name), []).append(float(seconds))
+    label = {REPO: "this checkout"} if baseline is None else {
+        checkouts[0]: "baseline", REPO: "this checkout"
+    }  # fmt: skip
+    return {
+        f"{label[checkout]}: {name}, min CPU s": min(values)
+        for (checkout, name), values in found.items()
+    }
 
 
 def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
@@ -513,6 +581,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="with --cold-only: also time this checkout of another revision in each round",
     )
+    parser.add_argument(
+        "--cold-stages",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --cold-only: also N rounds of a cold conversion's CPU per step",
+    )
     parser.add_argument("--quick", action="store_true", help="2 scenes, one synthetic setting")
     parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
     args = parser.parse_args(argv)
@@ -530,6 +605,8 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tempfile.mkdtemp(prefix="lfd-bench-"))
         sample_inputs(folder)
         cold = cold_convert_speed(folder, args.cold_repeat, args.baseline)
+        if args.cold_stages:
+            cold.update(cold_stages(folder, args.cold_stages, args.baseline))
         for key, value in cold.items():
             print(f"- {key}: {value:.3f}")
         print(machine_line())
