@@ -173,16 +173,17 @@ def single_thread_item_loop(
 #: Where ``--cpu-compare`` converts an item: (label, in this process or a Ray actor, threads,
 #: the actor's extra environment).
 #: The workers as lfd runs them, with glibc's default allocator (``GLIBC_TUNABLES`` empty:
-#: what they were before ``runner.WORKER_MALLOC_TUNABLES``), and with OpenMP's threads
-#: sleeping at once when idle instead of spinning first.
-CPU_PLACES: tuple[tuple[str, str, int, dict[str, str]], ...] = (
+#: what they had before ``runner.WORKER_MALLOC_TUNABLES``), and with libgomp's default
+#: wait policy (spin, then sleep: before ``runner.WORKER_OMP_WAIT_POLICY``). None: the
+#: variable is not set in the worker.
+CPU_PLACES: tuple[tuple[str, str, int, dict[str, str | None]], ...] = (
     ("in-process, 1 thread", "here", 1, {}),
     ("in-process, 2 threads", "here", 2, {}),
     ("Ray worker, 1 thread", "ray", 1, {}),
     ("Ray worker, 1 thread, default malloc", "ray", 1, {"GLIBC_TUNABLES": ""}),
     ("Ray worker, 2 threads", "ray", 2, {}),
     ("Ray worker, 2 threads, default malloc", "ray", 2, {"GLIBC_TUNABLES": ""}),
-    ("Ray worker, 2 threads, OMP passive", "ray", 2, {"OMP_WAIT_POLICY": "PASSIVE"}),
+    ("Ray worker, 2 threads, OMP spins", "ray", 2, {"OMP_WAIT_POLICY": None}),
 )
 
 
@@ -242,7 +243,8 @@ def cpu_compare(items: list[Path], profiles: list[Path], rounds: int) -> dict[st
     for label, where, threads, extra in CPU_PLACES:
         if where == "ray":
             actor_class, env = runner._actor_class(ray, threads)
-            options = {"runtime_env": {"env_vars": {**env, **extra}}}
+            env = {k: v for k, v in {**env, **extra}.items() if v is not None}
+            options = {"runtime_env": {"env_vars": env}}
             actors[label] = actor_class.options(**options).remote(threads)
     places: dict[str, dict[int, list[dict[str, Any]]]] = {
         label: {1: [], len(resolved): []} for label, *_ in CPU_PLACES

@@ -124,6 +124,14 @@ THREAD_ENV = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBL
 #: ``GLIBC_TUNABLES`` in the driver's environment is passed on instead (the user's wins).
 WORKER_MALLOC_TUNABLES = "glibc.malloc.mmap_max=0:glibc.malloc.trim_threshold=1073741824"
 
+#: OpenMP's idle threads sleep at once (``OMP_WAIT_POLICY=PASSIVE``) instead of spinning
+#: first (libgomp spins up to 300 000 rounds at the end of a parallel region). A worker of
+#: two threads spent 7-12 % more CPU per item spinning on a shared machine (measured with
+#: ``--cpu-compare``), CPU its PNG encodes and the other workers could use; an item runs
+#: only about 7 parallel kernels (counted), so waking the threads again costs under 1 ms.
+#: numba's ``omp`` threading layer is libgomp. The driver's own ``OMP_WAIT_POLICY`` wins.
+WORKER_OMP_WAIT_POLICY = "PASSIVE"
+
 
 class _Worker:
     """A Ray actor: converts items one at a time, for the profiles and folder of each call."""
@@ -168,6 +176,7 @@ class _Worker:
             "opencv": cv2.getNumThreads(),
             "env": {name: os.environ.get(name) for name in THREAD_ENV},
             "glibc_tunables": os.environ.get("GLIBC_TUNABLES"),
+            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
         }
 
 
@@ -181,6 +190,7 @@ def _actor_class(ray: Any, threads: int) -> tuple[Any, dict[str, str]]:
     env = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
     env.update(dict.fromkeys(THREAD_ENV, str(threads)))
     env["GLIBC_TUNABLES"] = os.environ.get("GLIBC_TUNABLES", WORKER_MALLOC_TUNABLES)
+    env["OMP_WAIT_POLICY"] = os.environ.get("OMP_WAIT_POLICY", WORKER_OMP_WAIT_POLICY)
     options: dict[str, Any] = {"num_cpus": 1, "max_restarts": 0, "runtime_env": {"env_vars": env}}
     return ray.remote(**options)(_Worker), env
 

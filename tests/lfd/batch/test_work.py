@@ -125,25 +125,32 @@ def test_a_worker_reuses_the_memory_an_item_freed(ray_session) -> None:
         faults = ray_session.get(
             [tuned.refault_count.remote(64), plain.refault_count.remote(64)], timeout=120
         )
-        seen = ray_session.get(tuned.thread_counts.remote(), timeout=60)["glibc_tunables"]
+        seen = ray_session.get(tuned.thread_counts.remote(), timeout=60)
     finally:
         for actor in (tuned, plain):
             ray_session.kill(actor)
-    assert seen == env["GLIBC_TUNABLES"]
+    assert seen["glibc_tunables"] == env["GLIBC_TUNABLES"]
+    assert seen["omp_wait_policy"] == os.environ.get("OMP_WAIT_POLICY", "PASSIVE")
     if "GLIBC_TUNABLES" not in os.environ:
         # 64 MB is 16384 pages of 4 kB, or 32 huge pages where numpy's madvise gets them.
         assert faults[0] < 8 <= faults[1], faults
 
 
-def test_a_users_glibc_tunables_reach_the_workers_unchanged(
+def test_a_users_allocator_and_openmp_settings_reach_the_workers_unchanged(
     ray_session, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from lfd.batch.runner import WORKER_MALLOC_TUNABLES, _actor_class
+    from lfd.batch.runner import WORKER_MALLOC_TUNABLES, WORKER_OMP_WAIT_POLICY, _actor_class
 
     monkeypatch.delenv("GLIBC_TUNABLES", raising=False)
-    assert _actor_class(ray_session, 2)[1]["GLIBC_TUNABLES"] == WORKER_MALLOC_TUNABLES
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    env = _actor_class(ray_session, 2)[1]
+    assert env["GLIBC_TUNABLES"] == WORKER_MALLOC_TUNABLES
+    assert env["OMP_WAIT_POLICY"] == WORKER_OMP_WAIT_POLICY == "PASSIVE"
     monkeypatch.setenv("GLIBC_TUNABLES", "glibc.malloc.arena_max=2")
-    assert _actor_class(ray_session, 2)[1]["GLIBC_TUNABLES"] == "glibc.malloc.arena_max=2"
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    env = _actor_class(ray_session, 2)[1]
+    assert env["GLIBC_TUNABLES"] == "glibc.malloc.arena_max=2"
+    assert env["OMP_WAIT_POLICY"] == "ACTIVE"
 
 
 def test_a_slow_report_rewrite_is_spaced_out(
