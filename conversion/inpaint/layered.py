@@ -180,20 +180,92 @@ def background_layer(
     if not band.any():
         return BackgroundLayer(colour=image.copy(), disparity=d.copy(), band=band)
     layer_disparity = np.where(band, background, d).astype(np.float32)
-    # Foreground context: pixels nearer than the background of the nearest band pixel,
-    # within that band's width of it. Masked too, so the fill comes from the background.
-    distance, labels = cv2.distanceTransformWithLabels(
-        (~band).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
-    )
-    nearest = np.flatnonzero(band)[np.clip(labels.ravel() - 1, 0, None)].reshape(d.shape)
-    reach = np.maximum(extent.ravel()[nearest], math.ceil(radius) + 1)
-    level = background.ravel()[nearest]
-    threshold = edge_px / max_position
-    foreground = ~band & (distance <= reach) & (d - level >= 0.5 * threshold)
-    mask = (band | foreground).astype(np.uint8) * 255
-    filled = cv2.inpaint(np.ascontiguousarray(image), mask, float(radius), flag)
-    colour = np.where(band[:, :, None], filled, image).astype(np.uint8)
+    mask = _context_mask(band, background, extent, d, edge_px / max_position, radius)
+    colour = image.copy()
+    colour[band] = _inpaint_cropped(image, mask, radius, flag)[band]
     return BackgroundLayer(colour=colour, disparity=layer_disparity, band=band)
+
+
+#: OpenCV's 3×3 chamfer step for DIST_L2 (its smallest weight per pixel of Chebyshev
+#: distance; the 5×5 mask's are larger): a chamfer distance of ``k`` px lies within
+#: ``k / 0.955`` px of its source in x and in y (OpenCV ``distransform.cpp``).
+_CHAMFER_STEP = 0.955
+
+
+def _box(mask: NDArray[np.bool_], margin: int) -> tuple[slice, slice] | None:
+    """The bounding box of ``mask``, ``margin`` pixels bigger on each side (in the image)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    columns = np.flatnonzero(mask.any(axis=0))
+    height, width = mask.shape
+    return (
+        slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, height)),
+        slice(max(int(columns[0]) - margin, 0), min(int(columns[-1]) + margin + 1, width)),
+    )
+
+
+def _context_mask(
+    band: NDArray[np.bool_],
+    background: NDArray[np.float32],
+    extent: NDArray[np.int32],
+    disparity: NDArray[np.float32],
+    threshold: float,
+    radius: float,
+    *,
+    crop: bool = True,
+) -> NDArray[np.bool_]:
+    """The band and its foreground context: what the inpainting must fill.
+
+    Foreground context: pixels nearer than the background of the nearest band pixel, within
+    that band's width of it. Masked too, so the fill comes from the background.
+
+    With ``crop`` the distance transform runs on the band's bounding box grown by the
+    widest reach (in chamfer steps, :data:`_CHAMFER_STEP`, plus 2 px): no pixel outside it
+    is within reach of a band pixel, and within it every distance up to the reach comes
+    by the same paths as over the whole image, so the mask is the same (tested).
+    """
+    floor_reach = math.ceil(radius) + 1
+    window: tuple[slice, slice] | None = (slice(None), slice(None))
+    if crop:
+        widest = max(int(extent.max()), floor_reach)
+        window = _box(band, math.ceil((widest + 1) / _CHAMFER_STEP) + 2)
+    assert window is not None  # the caller has band pixels
+    band_part = band[window]
+    distance, labels = cv2.distanceTransformWithLabels(
+        (~band_part).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    nearest = np.flatnonzero(band_part)[np.clip(labels.ravel() - 1, 0, None)]
+    nearest = nearest.reshape(band_part.shape)
+    reach = np.maximum(extent[window].ravel()[nearest], floor_reach)
+    level = background[window].ravel()[nearest]
+    foreground = ~band_part & (distance <= reach) & (disparity[window] - level >= 0.5 * threshold)
+    mask = band.copy()
+    mask[window] |= foreground
+    return mask
+
+
+def _inpaint_cropped(
+    image: NDArray[np.uint8], mask: NDArray[np.bool_], radius: float, flag: int
+) -> NDArray[np.uint8]:
+    """``cv2.inpaint`` of ``image`` where ``mask``, run on the mask's bounding box only.
+
+    The box is grown by the inpainting radius plus 3 px: the fast marching and each
+    filled pixel's weighted neighbourhood (``radius`` around it, and the distance
+    gradient one pixel further) stay inside it, so the filled pixels are the whole
+    image's (tested); the rest of the result is the image.
+    """
+    window = _box(mask, math.ceil(radius) + 3)
+    out = image.copy()
+    if window is None:
+        return out
+    out[window] = cv2.inpaint(
+        np.ascontiguousarray(image[window]),
+        mask[window].astype(np.uint8) * 255,
+        float(radius),
+        flag,
+    )
+    return out
 
 
 def render_layered(
