@@ -30,6 +30,14 @@ compiler refreshes the registries itself, ``CompilerBase.__init__``), and functi
 other packages in the process load exactly as numba loads them. The first call of one of
 lfd's kernels also skips numba's scan of the installed packages for numba extensions
 (``entrypoints.init_all``, 0.01 s): the kernels use none, and a compilation still runs it.
+While one of lfd's kernels loads, the environments of numba's own helper functions in its
+cached code (``np.empty``'s, the ufunc loops') are rebuilt without importing the numba
+module each belongs to (``numba.core.environment._rebuild_env`` imports it to take its
+``__dict__`` as the environment's globals: ``numba.np.arrayobj``, ``numba.np.npyimpl``
+and the string support they import, 0.04 s of CPU). Only object-mode code reads an
+environment's globals (numba 0.68 ``numba/core/pylowering.py``); nopython code, all that
+lfd's kernels hold, reads its constants, which are rebuilt as before. Such an environment
+is not kept in numba's table of environments, so a later compilation makes its own.
 
 Public API
 ----------
@@ -42,6 +50,7 @@ Public API
 from __future__ import annotations
 
 import sys
+import threading
 from importlib.util import find_spec
 from typing import Any
 
@@ -88,6 +97,38 @@ def _is_ours(py_func: Any) -> bool:
     return module.split(".", 1)[0] in LEAN_PACKAGES
 
 
+#: Set while one of lfd's kernels loads from the cache (per thread).
+_loading_ours = threading.local()
+
+
+def _lean_rebuild_env(numbas_rebuild: Any) -> Any:
+    """numba's ``_rebuild_env``, but for a numba module not yet imported while ours load."""
+    from numba.core import environment
+
+    def rebuild_env(modname: str, consts: Any, env_name: str) -> Any:
+        known = environment.lookup_environment(env_name)
+        if known is not None:
+            return known
+        if (
+            not getattr(_loading_ours, "active", False)
+            or modname in sys.modules
+            or not (modname or "").startswith("numba.")
+        ):
+            return numbas_rebuild(modname, consts, env_name)
+        env = environment.Environment({"__name__": modname})  # globals: object mode only
+        env.consts[:] = consts
+        env.env_name = env_name
+        return env
+
+    rebuild_env._lfd_lean = True  # type: ignore[attr-defined]
+    # Pickles refer to it by this name (Environment.__reduce__), as to numba's own: the
+    # cache files written stay the same bytes, loadable by a process without lfd.
+    rebuild_env.__module__ = numbas_rebuild.__module__
+    rebuild_env.__qualname__ = numbas_rebuild.__qualname__
+    rebuild_env.__name__ = numbas_rebuild.__name__
+    return rebuild_env
+
+
 def lean_cache_loads() -> bool:
     """Load lfd's cached kernels without numba's registry refresh; idempotent.
 
@@ -108,8 +149,12 @@ def lean_cache_loads() -> bool:
         from numba.core.runtime import nrt
 
         nrt.rtsys.initialize(target_context)  # the NRT symbols cached code links against
-        with self._guard_against_spurious_io_errors():
-            return self._load_overload(sig, target_context)
+        outer, _loading_ours.active = getattr(_loading_ours, "active", False), True
+        try:
+            with self._guard_against_spurious_io_errors():
+                return self._load_overload(sig, target_context)
+        finally:
+            _loading_ours.active = outer
 
     load_overload._lfd_lean = True  # type: ignore[attr-defined]
     load_overload.__doc__ = numbas_load.__doc__
@@ -127,6 +172,12 @@ def lean_cache_loads() -> bool:
             numbas_hook(self)
 
     Dispatcher._compilation_chain_init_hook = chain_init_hook  # type: ignore[method-assign]
+
+    from numba.core import environment
+
+    if not getattr(environment._rebuild_env, "_lfd_lean", False):
+        # Pickles name it (``Environment.__reduce__``), so unpickling finds this one.
+        environment._rebuild_env = _lean_rebuild_env(environment._rebuild_env)
     return True
 
 

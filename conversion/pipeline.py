@@ -78,14 +78,9 @@ MAX_VIEWS = 256
 #: A depth step is an edge when it opens at least this many pixels in the extreme view.
 EDGE_PX = 2.0
 
-#: What :func:`start_numba_import` imports: numba with lfd's loading changes, then the
-#: numba modules that rebuilding the cached kernels' environments imports
-#: (``numba.core.environment._rebuild_env``, numba 0.68); none of lfd's kernel modules.
-NUMBA_IMPORTS: tuple[str, ...] = (
-    "conversion._numba_loading",
-    "numba.np.arrayobj",
-    "numba.np.npyimpl",
-)
+#: What :func:`start_numba_import` imports: numba with lfd's loading changes
+#: (:mod:`conversion._numba_loading`); none of lfd's kernel modules.
+NUMBA_IMPORTS: tuple[str, ...] = ("conversion._numba_loading",)
 
 
 def _import_quietly(names: Sequence[str]) -> None:
@@ -101,9 +96,10 @@ def start_numba_import() -> threading.Thread:
     numba's import (0.2 s of CPU, issue 12 §6) holds the GIL, but a cold
     :func:`convert` first reads and decodes its inputs, and OpenCV's decode, numpy's
     file reads and OpenCV's resizes release it: on a second core the import goes on
-    meanwhile. Only numba's modules are imported there (:data:`NUMBA_IMPORTS`), never
-    one of lfd's, so no import lock is ever held by both threads in turn (numba imports
-    none of lfd's modules). The thread is not a daemon: a process that fails early
+    meanwhile. Only numba and lfd's module that adapts its loading are imported there
+    (:data:`NUMBA_IMPORTS`), never a module that imports other lfd modules, so the thread
+    never waits for an import lock the main thread holds (numba imports none of lfd's
+    modules): no deadlock. The thread is not a daemon: a process that fails early
     still waits for the import to end before it exits. Errors are left for the
     kernels' own import to raise.
 

@@ -131,3 +131,42 @@ print('SCIPY_LINALG_AFTER_DOT:', 'scipy.linalg' in sys.modules)
     stdout = _run(code)
     assert "SCIPY_LINALG_AFTER_COMPILE: False" in stdout
     assert "SCIPY_LINALG_AFTER_DOT: True" in stdout
+
+
+#: A cached function of another package whose machine code holds numba's np.zeros helper.
+FOREIGN_ALLOCATING_KERNEL = """
+from conversion._numba_loading import numba
+import numpy as np
+
+@numba.njit(cache=True)
+def ramp(n):
+    out = np.zeros(n)
+    for i in range(n):
+        out[i] = i
+    return out
+"""
+
+ENVIRONMENTS = """
+import sys
+import numpy as np
+from conversion.pipeline import convert
+result = convert(np.zeros((40, 30, 3), np.uint8), depth=np.ones((40, 30), np.float32),
+                 depth_kind="metric", views=4)
+assert result.panel.shape == (2048, 1536, 3)
+print('ARRAYOBJ_AFTER_OURS:', 'numba.np.arrayobj' in sys.modules)
+import foreign_allocating
+assert foreign_allocating.ramp(4).tolist() == [0.0, 1.0, 2.0, 3.0]
+print('ARRAYOBJ_AFTER_FOREIGN:', 'numba.np.arrayobj' in sys.modules)
+import numba
+# A compilation after the lean loads makes its own environments.
+assert numba.njit(lambda n: np.zeros(n).sum() + n)(3) == 3.0
+"""
+
+
+def test_our_kernels_environments_load_without_numbas_helper_modules(tmp_path: Path) -> None:
+    (tmp_path / "foreign_allocating.py").write_text(FOREIGN_ALLOCATING_KERNEL, encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    _run(ENVIRONMENTS, env)  # the first run may compile (and write the caches)
+    stdout = _run(ENVIRONMENTS, env)
+    assert "ARRAYOBJ_AFTER_OURS: False" in stdout
+    assert "ARRAYOBJ_AFTER_FOREIGN: True" in stdout
