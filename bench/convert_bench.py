@@ -425,7 +425,6 @@ except ImportError:
     from lfd.profiles import resolve_profile as resolve
 resolve("lkg-portrait"); mark("profile (lkg-portrait)")
 import conversion._numba_loading; mark("numba import")
-import numba.np.arrayobj, numba.np.npyimpl; mark("numba modules of the kernels' environments")
 import conversion.inpaint.layered, conversion.render, conversion.interlace.fast
 mark("lfd's kernel modules")
 from pathlib import Path
