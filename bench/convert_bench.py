@@ -463,6 +463,50 @@ def cold_stages(folder: Path, repeat: int, baseline: Path | None = None) -> dict
     }
 
 
+def cold_chart(cold: dict[str, float], path: Path) -> None:
+    """Where a cold command's CPU goes, per step (bars), against the I/O floor's CPU (line).
+
+    ``cold`` holds :func:`cold_convert_speed`'s and :func:`cold_stages`'s figures.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    suffix = ", min CPU s"
+    rows = [label for label in ("baseline", "this checkout") if f"{label}: " in " ".join(cold)]
+    steps = list(dict.fromkeys(
+        key.split(": ", 1)[1][: -len(suffix)] for key in cold if key.endswith(suffix)
+    ))  # fmt: skip
+    steps = [step for step in steps if not step.startswith("second convert")]
+    figure, axis = plt.subplots(figsize=(11, 1.6 + 0.9 * len(rows)))
+    colours = plt.get_cmap("tab20").colors
+    for row, label in enumerate(rows):
+        left = 0.0
+        for index, step in enumerate(steps):
+            width = cold.get(f"{label}: {step}{suffix}", 0.0)
+            axis.barh(row, width, left=left, color=colours[index % 20],
+                      label=step if row == 0 else None)  # fmt: skip
+            left += width
+        total = "CLI, new process, median CPU s" if label == "this checkout" else (
+            "baseline CLI, new process, median CPU s"
+        )  # fmt: skip
+        if total in cold:
+            axis.plot([cold[total]], [row], "k|", markersize=28)
+    floor = cold.get("I/O floor, median CPU s")
+    if floor:
+        for factor, style in ((1, "-"), (2, "--")):
+            axis.axvline(factor * floor, color="grey", linestyle=style)
+            axis.text(factor * floor, len(rows) - 0.45, f"{factor}x I/O floor", ha="center")
+    axis.set_yticks(range(len(rows)), rows)
+    axis.set_xlabel("CPU seconds of a cold lfd convert (steps: minima; | = median of the command)")
+    axis.set_ylim(-0.6, len(rows) - 0.2)
+    axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.35), ncol=3, fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def convert_speed(repeat: int = 3, cold_repeat: int = 9) -> dict[str, float]:
     """``lfd convert`` of a 1536×2048 picture with given depth → Portrait (48 views)."""
     from conversion.pipeline import convert, write_conversion
@@ -587,6 +631,13 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N",
         help="with --cold-only: also N rounds of a cold conversion's CPU per step",
     )
+    parser.add_argument(
+        "--cold-chart",
+        type=Path,
+        default=None,
+        metavar="PNG",
+        help="with --cold-stages: chart the steps against the floor",
+    )
     parser.add_argument("--quick", action="store_true", help="2 scenes, one synthetic setting")
     parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
     args = parser.parse_args(argv)
@@ -609,6 +660,9 @@ def main(argv: list[str] | None = None) -> int:
         for key, value in cold.items():
             print(f"- {key}: {value:.3f}")
         print(machine_line())
+        if args.cold_chart and args.cold_stages:
+            cold_chart(cold, args.cold_chart)
+            print(f"chart: {args.cold_chart}")
         return 0
     if args.speed_only:
         print(machine_line())
