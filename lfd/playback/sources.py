@@ -88,6 +88,9 @@ GREY_FRACTION = 0.98
 #: software), so a kiosk reopening the same video skips the hardware probing.
 _HWACCEL_CHOICES: dict[tuple[str, int, int], str] = {}
 
+#: The reader counters a source sums over its readers.
+_READER_COUNTS = ("frames_decoded", "frames_dropped", "frames_skipped", "packets_read")
+
 #: ``depth_loc`` of a Looking Glass playlist item -> our depth side (§5.5: 2 right, 3 left).
 _DEPTH_LOC_SIDES = {2: "right", 3: "left"}
 
@@ -310,10 +313,8 @@ class MediaSource:
         self._still = still
         self._probe = probe
         self._reader: Any = None
-        self._dropped_before = 0
-        self._decoded_before = 0
-        self._packets_before = 0
-        self._skipped_before = 0
+        #: Counters of the readers already closed (a loop that reopened, an earlier frames()).
+        self._closed_counts: dict[str, int] = {}
         self._hwaccel = (
             _HWACCEL_CHOICES.get(self._file_key(), "auto") if probe is not None else "auto"
         )
@@ -436,29 +437,30 @@ class MediaSource:
         if reader is not None:
             reader.skip_nonref = behind
 
+    def _count(self, name: str) -> int:
+        """A reader counter summed over this item's readers (closed ones and the live one)."""
+        live = getattr(self._reader, name, 0) or 0
+        return self._closed_counts.get(name, 0) + int(live)
+
     @property
     def frames_decoded(self) -> int:
         """Frames the decoder delivered to the queue so far (this item, every loop)."""
-        live = getattr(self._reader, "frames_decoded", 0) or 0
-        return self._decoded_before + int(live)
+        return self._count("frames_decoded")
 
     @property
     def packets_read(self) -> int:
         """Video packets sent to the decoder so far (this item, every loop)."""
-        live = getattr(self._reader, "packets_read", 0) or 0
-        return self._packets_before + int(live)
+        return self._count("packets_read")
 
     @property
     def frames_skipped(self) -> int:
         """Frames the decoder skipped (non-reference frames while the player was behind)."""
-        live = getattr(self._reader, "frames_skipped", 0) or 0
-        return self._skipped_before + int(live)
+        return self._count("frames_skipped")
 
     @property
     def frames_dropped(self) -> int:
         """Frames the decoder thread dropped from its full queue (0 for files: it waits)."""
-        live = getattr(self._reader, "frames_dropped", 0) or 0
-        return self._dropped_before + int(live)
+        return self._count("frames_dropped")
 
     @property
     def decoder(self) -> str:
@@ -478,10 +480,9 @@ class MediaSource:
         reader, self._reader = self._reader, None
         if reader is not None:
             reader.close()
-            self._dropped_before += int(reader.frames_dropped or 0)
-            self._decoded_before += int(reader.frames_decoded or 0)
-            self._packets_before += int(reader.packets_read or 0)
-            self._skipped_before += int(reader.frames_skipped or 0)
+            for name in _READER_COUNTS:
+                done = self._closed_counts.get(name, 0)
+                self._closed_counts[name] = done + int(getattr(reader, name, 0) or 0)
             self._decoder = str(reader.decoder)
             self._error = reader.error or self._error
 
