@@ -463,7 +463,7 @@ def cold_stages(folder: Path, repeat: int, baseline: Path | None = None) -> dict
     }
 
 
-def cold_chart(cold: dict[str, float], path: Path) -> None:
+def cold_chart(cold: dict[str, float], path: Path, title: str = "") -> None:
     """Where a cold command's CPU goes, per step (bars), against the I/O floor's CPU (line).
 
     ``cold`` holds :func:`cold_convert_speed`'s and :func:`cold_stages`'s figures.
@@ -501,6 +501,7 @@ def cold_chart(cold: dict[str, float], path: Path) -> None:
     axis.set_yticks(range(len(rows)), rows)
     axis.set_xlabel("CPU seconds of a cold lfd convert (steps: minima; | = median of the command)")
     axis.set_ylim(-0.6, len(rows) - 0.2)
+    axis.set_title(title, fontsize=9)
     axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.35), ncol=3, fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
@@ -661,7 +662,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"- {key}: {value:.3f}")
         print(machine_line())
         if args.cold_chart and args.cold_stages:
-            cold_chart(cold, args.cold_chart)
+            cold_chart(cold, args.cold_chart, machine_line())
             print(f"chart: {args.cold_chart}")
         return 0
     if args.speed_only:
