@@ -473,7 +473,7 @@ def _fixed_point_fraction(value: Fraction) -> int:
     return round((value - (value.numerator // value.denominator)) * 2**32) % 2**32
 
 
-def _pattern_margin(params: RenderParameters, n_views: int) -> int:
+def _pattern_margin(params: RenderParameters, n_views: int) -> int | None:
     """A bound on how far the pattern's ``h·N`` (2**-24 view units) is from the reference's
     ``f·N``, rounded up: subpixels nearer a view boundary than this are checked.
 
@@ -494,6 +494,8 @@ def _pattern_margin(params: RenderParameters, n_views: int) -> int:
     float_error = 32 * 2.0**-53 * (largest + abs(params.center) + 1)
     phase_error = 2.0**-33 * (1 + params.width) + 2 * float_error + 2.0**-24 + 2.0**-31
     view_error = n_views * phase_error + 2.0**-40
+    if not view_error < 2.0**-4:  # a lens this coarse in float64 (or inf): check it all
+        return None
     return int(np.ceil(view_error * 2**24)) + 4
 
 
@@ -573,6 +575,8 @@ def pattern_tables(params: RenderParameters, layout: QuiltLayout) -> PatternTabl
     row_phases, row_cells, cells = _row_phases(params, sources, dx)
     inv = 0xFFFFFFFF if params.inv_view else 0
     margin = _pattern_margin(params, n_views)
+    if margin is None:
+        return None
     lens = np.array([params.subp, params.tilt, params.pitch, params.center], dtype=np.float64)
     check = (row_phases, sources, dx, inv, n_views, margin, lens, row_cells, cells, width)
     counts = np.empty(height, dtype=np.int64)

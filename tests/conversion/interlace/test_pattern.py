@@ -190,6 +190,11 @@ def test_where_the_pattern_does_not_apply() -> None:
     assert fast.pattern_tables(params, QuiltLayout(17, 16, 17, 16)) is None  # 272 views
     # 2**31 samples or more: int32 addresses would overflow (no quilt is allocated here).
     assert fast.pattern_tables(params, QuiltLayout(4, 3, 32768, 21846)) is None
+    # A pitch' near float64's limits: the error bound covers whole views; no pattern.
+    coarse = dataclasses.replace(params, pitch=1e300)
+    assert fast._pattern_margin(coarse, 12) is None
+    assert fast.pattern_tables(coarse, QuiltLayout(4, 3, 40, 33)) is None
+    assert fast._pattern_margin(dataclasses.replace(params, pitch=1.7e308), 12) is None
     layout = QuiltLayout(17, 16, 34, 32)
     quilt = random_quilt(layout, np.uint8, 3)
     np.testing.assert_array_equal(
