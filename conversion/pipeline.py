@@ -34,10 +34,8 @@ Public API
 from __future__ import annotations
 
 import contextlib
-import importlib
 import math
 import os
-import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -68,7 +66,6 @@ __all__ = [
     "convert",
     "disparity_from_depth",
     "render_views",
-    "start_numba_import",
     "write_conversion",
 ]
 
@@ -77,43 +74,6 @@ MAX_VIEWS = 256
 
 #: A depth step is an edge when it opens at least this many pixels in the extreme view.
 EDGE_PX = 2.0
-
-#: What :func:`start_numba_import` imports: numba with lfd's loading changes
-#: (:mod:`conversion._numba_loading`); none of lfd's kernel modules.
-NUMBA_IMPORTS: tuple[str, ...] = ("conversion._numba_loading",)
-
-
-def _import_quietly(names: Sequence[str]) -> None:
-    # A failure here is met again, and reported, where the kernels are imported for use.
-    with contextlib.suppress(Exception):
-        for name in names:
-            importlib.import_module(name)
-
-
-def start_numba_import() -> threading.Thread:
-    """Import numba on a background thread, so that it overlaps the reading of the inputs.
-
-    numba's import (0.2 s of CPU, issue 12 §6) holds the GIL, but a cold
-    :func:`convert` first reads and decodes its inputs, and OpenCV's decode, numpy's
-    file reads and OpenCV's resizes release it: on a second core the import goes on
-    meanwhile. Only numba and lfd's module that adapts its loading are imported there
-    (:data:`NUMBA_IMPORTS`), never a module that imports other lfd modules, so the thread
-    never waits for an import lock the main thread holds (numba imports none of lfd's
-    modules): no deadlock. The thread is not a daemon: a process that fails early
-    still waits for the import to end before it exits. Errors are left for the
-    kernels' own import to raise.
-
-    Returns
-    -------
-    threading.Thread
-        The started thread (join it to wait for the import).
-    """
-    thread = threading.Thread(
-        target=_import_quietly, args=(NUMBA_IMPORTS,), name="lfd-numba-import"
-    )
-    thread.start()
-    return thread
-
 
 #: ``progress(stage, fraction)``: called as the work goes (fraction in [0, 1]).
 ProgressCallback = Callable[[str, float], None]

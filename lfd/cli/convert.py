@@ -342,12 +342,9 @@ def convert(
         raise InputError('give a picture (INPUT) or a title card text (--text "...")')
     _check_outputs(input_path, depth_path, profile_name, out_path, quilt_path, views_dir,
                    preview_path, rgbd_path)  # fmt: skip
-    # The pipeline (numba kernels) loads only once the arguments are known to be good;
-    # numba's import then overlaps the reading of the inputs (issue 12 §6).
+    # The pipeline (numba kernels) loads only once the arguments are known to be good.
     from conversion.pipeline import convert as run_convert
-    from conversion.pipeline import start_numba_import, write_conversion
-
-    start_numba_import()
+    from conversion.pipeline import write_conversion
 
     started = time.perf_counter()
     image: Any = input_path
