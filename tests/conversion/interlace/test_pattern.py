@@ -6,7 +6,6 @@ and its limits."""
 from __future__ import annotations
 
 import dataclasses
-import json
 from fractions import Fraction
 from pathlib import Path
 
@@ -19,10 +18,9 @@ from conversion.bench_interlace import lens_parameters
 from conversion.interlace import fast
 from conversion.interlace.reference import interlace_reference
 from conversion.quilt import QuiltLayout
-from lfd.errors import ProfileError
-from lfd.profiles.looking_glass import profile_from_visual_json
-from lfd.profiles.render import RenderParameters, render_parameters
+from lfd.profiles.render import RenderParameters
 from tests.conversion.interlace.lens_strategies import lenses_and_layouts
+from tests.conversion.test_interlace_gpu import real_calibrations  # imports no OpenGL
 
 pytestmark = pytest.mark.skipif(not fast.numba_available(), reason="numba is not installed")
 
@@ -215,33 +213,10 @@ def test_the_column_step_is_pitch_over_width_in_fixed_point() -> None:
     assert tables.nbytes < 1_000_000  # no per-subpixel table: 25 MB (views) or 100 MB (index)
 
 
-def _real_calibrations(shared_data: Path) -> dict[str, RenderParameters]:
-    folder = shared_data / CALIBRATIONS
-    entries = json.loads((folder / "collected_calibrations.json").read_text())["entries"]
-    found: dict[str, RenderParameters] = {}
-    for index, entry in enumerate(entries):
-        try:
-            profile = profile_from_visual_json(entry, source="collected_calibrations.json")
-        except ProfileError:
-            continue  # a transcription with only some fields
-        found[entry.get("serial") or f"entry-{index}"] = render_parameters(profile)
-    for path in sorted((folder / "verbatim").glob("*.json")):
-        params = render_parameters(profile_from_visual_json(path.read_bytes(), source=str(path)))
-        found.setdefault(path.stem, params)
-    assert len(found) >= 5
-    # No real file has a BGR panel or Gen3 pattern modes 1, 3, 4: the real units with that
-    # one field changed.
-    portrait, gen3 = found["LKG-PORT-05935"], found["LKG-J00133"]
-    assert gen3.cell_pattern_mode == 2 and len(gen3.cells) == 2
-    found["portrait-bgr"] = dataclasses.replace(portrait, red_index=2, blue_index=0)
-    for mode in (1, 3, 4):
-        found[f"gen3-mode{mode}"] = dataclasses.replace(gen3, cell_pattern_mode=mode)
-    return found
-
-
 def test_every_real_calibration_equals_the_view_table_kernel(shared_data: Path) -> None:
+    # Every real unit, plus a BGR Portrait and the 16" Gen3 unit in pattern modes 1, 3, 4.
     pattern_panels = 0
-    for seed, (name, params) in enumerate(_real_calibrations(shared_data).items()):
+    for seed, (name, params) in enumerate(real_calibrations(shared_data).items()):
         portrait = params.height > params.width
         layout = QuiltLayout(8, 6, 3360, 3360) if portrait else QuiltLayout(5, 9, 4096, 4096)
         tables = fast.pattern_tables(params, layout)
