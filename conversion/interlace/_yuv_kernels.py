@@ -47,8 +47,9 @@ def gather_nearest_yuv(
     :func:`conversion.interlace.gpu.yuv_to_rgb_reference` added in its order (its red has no
     U term, its blue no V term: a zero product adds nothing), without fastmath, so the
     codes are its codes. The seven 256-entry rows (14 KB) stay in the L1 cache, where the
-    256x256 tables they replace (64 KB per channel, 512 KB for green) did not: 39 against
-    70 core ms for a Portrait frame of random planes (docs/benchmarks.md, Playback).
+    256x256 tables they replace (64 KB per channel, 512 KB for green) did not: 45 against
+    68 core ms for a Portrait frame of random planes; on a real video frame, whose code
+    pairs cluster, 47 against 49 (docs/benchmarks.md, Playback, Session 5).
 
     Shapes: ``luma (Hq, Wq)``, ``blue``/``red`` ``(Hq >> s, Wq >> s)`` rounded up (any
     strides: the decoder's buffers), ``views (H, W, 3)``, ``texel_rows (H,)``,
