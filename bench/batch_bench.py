@@ -294,7 +294,12 @@ def cpu_compare(items: list[Path], profiles: list[Path], rounds: int) -> dict[st
 
 
 def print_cpu_compare(result: dict[str, Any], set_name: str) -> None:
-    """Medians and minima per place; the ratio of all profiles to one; stage by stage."""
+    """Medians and minima per place, CPU and wall; the ratio of all profiles to one; stages.
+
+    The wall ratio of "Ray worker, 2 threads" is the 1-warm-worker ratio of the target
+    (3 profiles <= 1.3x one) without Ray's ~1 ms call, measured item by item in turn,
+    so that a drift of the machine between two runs does not enter it.
+    """
     counts = sorted(next(iter(result["places"].values())))
     one, many = counts[0], counts[-1]
     print(f"\n{set_name}: CPU seconds per item (median / min over the items and rounds)")
@@ -307,6 +312,15 @@ def print_cpu_compare(result: dict[str, Any], set_name: str) -> None:
         ratio = cells[1][0] / cells[0][0], cells[1][1] / cells[0][1]
         print(f"  {label:<36} {cells[0][0]:7.3f} {cells[0][1]:7.3f} {cells[1][0]:7.3f}"
               f" {cells[1][1]:7.3f} {ratio[0]:5.2f}x {ratio[1]:4.2f}x")  # fmt: skip
+    print(f"  wall seconds per item (the worker's; median / min), {one} and {many} profiles:")
+    for label, by_count in result["places"].items():
+        cells = [
+            (statistics.median(r["wall"] for r in by_count[c]), min(r["wall"] for r in by_count[c]))
+            for c in (one, many)
+        ]
+        print(f"  {label:<36} {cells[0][0]:7.3f} {cells[0][1]:7.3f} {cells[1][0]:7.3f}"
+              f" {cells[1][1]:7.3f} {cells[1][0] / cells[0][0]:5.2f}x"
+              f" {cells[1][1] / cells[0][1]:4.2f}x")  # fmt: skip
     for label, by_count in result["places"].items():
         rows = by_count[one] + by_count[many]
         names = sorted({name for row in rows for name in row["stages"]})
