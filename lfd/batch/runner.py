@@ -116,12 +116,14 @@ THREAD_ENV = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBL
 #: ``mmap`` for large blocks and the heap trimmed only above 1 GiB free, so the arrays one
 #: item frees (a 12 MP picture is 36 MB, its depth 48 MB, a Portrait quilt 34 MB) are
 #: reused by the next item instead of being unmapped and faulted in again page by page.
-#: Measured (``bench/batch_bench.py --cpu-compare``, docs/benchmarks.md): a 12 MP item
-#: for three units took 32 000 minor faults and 0.16 s of system CPU, with this none and
-#: 0.03 s; on a VM that hands freed guest pages back to its host (free page reporting),
-#: faulting them in again costs 2-3x more than on bare metal. The worker's resident size
-#: stays near its largest item's peak (443 against 426 MB for that item). A
-#: ``GLIBC_TUNABLES`` in the driver's environment is passed on instead (the user's wins).
+#: Measured (docs/benchmarks.md, ``bench/batch_bench.py --cpu-compare``): a 12 MP item for
+#: three units took 28 000-31 000 minor faults and 0.16 s of system CPU in one process,
+#: with this 0 faults and 0.03 s; in a worker 31 000 faults became 10 700 and the item's CPU
+#: fell 14 %. On a VM that hands freed guest pages back to its host (free page reporting)
+#: faulting in memory that stayed free a few seconds cost 2-3x more than right after the
+#: free. The worker's resident size stays near its largest item's peak (443 against 426
+#: MB for that item). A ``GLIBC_TUNABLES`` in the driver's environment is passed on
+#: instead (the user's wins).
 WORKER_MALLOC_TUNABLES = "glibc.malloc.mmap_max=0:glibc.malloc.trim_threshold=1073741824"
 
 #: OpenMP's idle threads sleep at once (``OMP_WAIT_POLICY=PASSIVE``) instead of spinning
