@@ -337,9 +337,14 @@ def test_a_crossfade_between_quilts_blends_on_screen_with_either_interlacer(
         # may miss the 1 s the first item is up alone): every subpixel between the two.
         while True:
             shown = panel_pixels(server).astype(np.int16)
-            if np.mean((shown < low) | (shown > high)) <= tolerance:
+            outside = float(np.mean((shown < low) | (shown > high)))
+            if outside <= tolerance:
                 break
-            assert time.monotonic() < deadline, "the first item never showed"
+            assert time.monotonic() < deadline, (
+                "the first item never showed",
+                outside,
+                process.lines[-4:],
+            )
             time.sleep(0.02)
         blends = 0
         while time.monotonic() < deadline:
