@@ -27,7 +27,9 @@ def _distance(colours: NDArray[np.float32], y: int, a: int, b: int) -> np.float3
     return np.sqrt(total)
 
 
-@numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+# Serial, like the layered band's kernel: a step is ~1 ms a Portrait tile, less than
+# waking numba's threads costs while the other core is busy.
+@numba.njit(cache=True, nogil=True, boundscheck=False)
 def grow_step(
     values: NDArray[np.float32],
     colours: NDArray[np.float32],
@@ -42,7 +44,7 @@ def grow_step(
     """
     height, width = values.shape
     changed = np.zeros(height, dtype=np.bool_)
-    for y in numba.prange(height):
+    for y in range(height):
         grown[y, 0] = values[y, 0]
         grown[y, width - 1] = values[y, width - 1]
         for x in range(1, width - 1):

@@ -68,7 +68,9 @@ MAX_BAND = 256
 DEFAULT_EDGE_PX = 2.0
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
+# Serial: 0.3 ms a Portrait tile on one core; numba's threads cost more than that to
+# wake whenever the other core is busy (7.6 ms wall with 2 threads at load 16, measured).
+@numba.njit(cache=True, nogil=True)
 def _band_kernel(
     disparity: NDArray[np.float32],
     max_position: float,
@@ -81,7 +83,7 @@ def _band_kernel(
     """Mark the background band behind every edge that opens ``≥ edge_px`` in some view."""
     height, width = disparity.shape
     threshold = edge_px / max_position
-    for y in numba.prange(height):
+    for y in range(height):
         row = disparity[y]
         for x in range(width - 1):
             jump = np.float64(row[x + 1]) - np.float64(row[x])

@@ -58,7 +58,7 @@ def test_cropped_inpainting_equals_the_whole_picture_one(flag: int, seed: int) -
     height, width = int(rng.integers(20, 80)), int(rng.integers(20, 80))
     image = rng.integers(0, 256, (height, width, 3)).astype(np.uint8)
     mask = np.zeros((height, width), np.bool_)
-    for _ in range(int(rng.integers(1, 4))):  # blobs, some at the frame's edge
+    for _ in range(int(rng.integers(1, 9))):  # blobs, near each other or apart, at edges
         y, x = int(rng.integers(0, height)), int(rng.integers(0, width))
         mask[max(y - 3, 0) : y + int(rng.integers(1, 9)), max(x - 2, 0) : x + 3] = True
     radius = float(rng.choice([1.0, 3.0, 5.0]))
