@@ -88,7 +88,7 @@ FOLDER_STILL_S = 5.0
     "--fast-decode",
     is_flag=True,
     help="Decode videos without the deblocking filter: less CPU a frame, blocking artefacts "
-    "(about 40-43 dB PSNR on the panel image; docs/playback.md).",
+    "(measured: 12 % less decoding, 44-45 dB PSNR on the panel image; docs/playback.md).",
 )
 @click.option(
     "--quilt",
