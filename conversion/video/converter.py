@@ -56,7 +56,13 @@ if TYPE_CHECKING:
     from conversion.video.temporal_fill import FillStats
     from lfd.profiles import DisplayProfile
 
-__all__ = ["ConvertedFrame", "VideoConverter"]
+__all__ = ["MEMORY_MAX_DISAGREEMENT", "ConvertedFrame", "VideoConverter"]
+
+#: A shot whose consecutive depths disagree by more than this (median, a fraction of the
+#: depth range, :func:`conversion.video.temporal_depth.disagreement`) gets no fill memory.
+#: Measured: exact depth 0.00 %, the heuristic on the clip 0.04–0.99 %, a per-frame
+#: monocular-like estimate (the benchmark's) 3.0–5.0 %.
+MEMORY_MAX_DISAGREEMENT = 0.015
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,6 +136,7 @@ class _Pending:
     static: bool
     motion: NDArray[np.float64] | None
     raw_range: tuple[float, float]
+    shot: int = 0
     notes: list[str] = field(default_factory=list)
 
 
@@ -155,8 +162,9 @@ class VideoConverter:
         Depth is measured: no alignment or blending (the range is still smoothed).
     lookahead, decay
         The range EMA's look-ahead buffer (frames) and decay per frame.
-    blend
-        Weight of the current frame's depth on tracked pixels (1 = no filtering).
+    blend, still_blend
+        Weight of the current frame's depth on tracked and on still pixels (1 = no
+        filtering; :class:`~conversion.video.temporal_depth.DepthAligner`).
     flow_preset
         DIS preset (:class:`~conversion.video.temporal_depth.FlowTracker`).
     fill_window
@@ -184,6 +192,7 @@ class VideoConverter:
         lookahead: int | None = None,
         decay: float | None = None,
         blend: float = 0.5,
+        still_blend: float | None = None,
         flow_preset: str = "fast",
         fill_window: int = 30,
         estimate_every: int | None = None,
@@ -248,9 +257,14 @@ class VideoConverter:
             raise InputError(f"look-ahead must be ≥ 0 frames, not {lookahead!r}")
         self._detector = SceneCutDetector()
         self._tracker = FlowTracker(flow_preset)
-        self._aligner = DepthAligner(exact=exact_depth, blend=blend)
+        self._aligner = DepthAligner(exact=exact_depth, blend=blend, still_blend=still_blend)
         self._smoother = RangeSmoother(EMA_DECAY if decay is None else decay, self.lookahead)
         self._fill = TemporalFill(window=fill_window)
+        #: False once the depth is a guess (the heuristic): no fill memory for the video.
+        self._memory_allowed = True
+        #: Shots whose depth disagreed with itself between frames (no fill memory there).
+        self._inconsistent_shots: set[int] = set()
+        self._shot = -1
         self._pending: deque[_Pending] = deque()
         self._previous_picture: NDArray[np.uint8] | None = None
         self._last: tuple[ConvertedFrame, tuple[float, float]] | None = None
@@ -383,7 +397,7 @@ class VideoConverter:
         if estimate.is_guess:
             # Guessed far/near labels flip between frames: a background memory would keep
             # stale content (conversion.video.temporal_fill.TemporalFill, memory=False).
-            self._fill.memory = False
+            self._memory_allowed = False
         return to_inverse(estimate.values, estimate.kind)
 
     def _settle_next(self) -> None:
@@ -410,10 +424,17 @@ class VideoConverter:
         tracking = arrival.tracking
         static = tracking is not None and tracking.static
         motion = None
+        if arrival.cut:
+            self._shot += 1
         if self.temporal:
             if arrival.cut:
                 self._aligner.reset()
             inverse = self._aligner.align(inverse, tracking)
+            disagreement = self._aligner.last_disagreement
+            if disagreement is not None and disagreement > MEMORY_MAX_DISAGREEMENT:
+                # Per-frame estimation error: the memory would hold background from depth
+                # that the next frames contradict, and it would pop in and out of the band.
+                self._inconsistent_shots.add(self._shot)
             if tracking is not None:
                 motion = background_motion(tracking, inverse)
         raw = depth_range(inverse)
@@ -428,6 +449,7 @@ class VideoConverter:
                 static,
                 motion,
                 raw,
+                self._shot,
             )
         )
 
@@ -519,6 +541,10 @@ class VideoConverter:
         disparity, normalised = self._disparity(item.picture, item.inverse, low, high)
         stats = None
         if self.temporal:
+            # Decided per shot (known for the look-ahead's frames before they are emitted),
+            # so the fill never switches between memory and none in the middle of a shot.
+            self._fill.memory = self._memory_allowed and item.shot not in self._inconsistent_shots
+            self._inconsistent_shots = {s for s in self._inconsistent_shots if s >= item.shot}
             motion = None if item.cut else item.motion
             if motion is None and self._pending:
                 self._prime(item, disparity)

@@ -84,6 +84,16 @@ MANIFEST = "manifest.json"
 #: x264, −0.25 dB PSNR at −10 % bits), while small frames keep the preset's look-ahead.
 LOOKAHEAD_BYTES = 180_000_000
 
+#: Look-ahead cap of each per-view encoder (``--views-dir``: one x264 per view, 48 for a
+#: Portrait). Measured at 420×560: an x264 ``medium`` with its own threads (3 on 2 cores)
+#: and 40 frames of look-ahead holds about 40 MB, with one thread and 4 frames 18 MB; 48 of
+#: the former gave a 3.6 GB peak for 60 frames of the clip.
+VIEW_LOOKAHEAD = 10
+
+#: Encoder threads of each per-view encoder: x264's frame threads each hold frames of their
+#: own, and 48 encoders side by side need no threads of their own to keep 2 cores busy.
+VIEW_THREADS = 1
+
 #: Rate-control look-ahead of each preset, frames (x264 ``common/base.c``
 #: ``x264_param_default_preset``; x265 ``docs/reST/presets.rst``).
 PRESET_LOOKAHEAD: dict[str, dict[str, int]] = {
@@ -139,9 +149,12 @@ def quilt_codec(width: int, height: int) -> str:
 
 
 def encoder_lookahead(
-    codec: str, preset: str | None, width: int, height: int, pix_fmt: str
+    codec: str, preset: str | None, width: int, height: int, pix_fmt: str, *, encoders: int = 1
 ) -> int | None:
     """The rate-control look-ahead for one output: the preset's, capped by :data:`LOOKAHEAD_BYTES`.
+
+    ``encoders`` outputs of this size running side by side (the per-view videos) share
+    the one budget, and each is capped at :data:`VIEW_LOOKAHEAD` frames too.
 
     Parameters
     ----------
@@ -153,6 +166,8 @@ def encoder_lookahead(
         Frame size, pixels.
     pix_fmt
         The coded format (``yuv420p``: 1.5 bytes per pixel; ``yuv444p``/``rgb24``: 3).
+    encoders
+        How many encoders of this size share the budget (1: one output of its own).
 
     Returns
     -------
@@ -164,7 +179,9 @@ def encoder_lookahead(
         return None
     own = table.get(preset or "medium", max(table.values()))
     frame_bytes = width * height * (1.5 if pix_fmt.startswith("yuv420") else 3.0)
-    cap = max(1, int(LOOKAHEAD_BYTES // frame_bytes))
+    cap = max(1, int(LOOKAHEAD_BYTES // (frame_bytes * max(1, encoders))))
+    if encoders > 1:
+        cap = min(cap, VIEW_LOOKAHEAD)
     return cap if cap < own else None
 
 
@@ -639,6 +656,7 @@ def convert_video(
             # check their order; ffv1 (intra only) goes into Matroska.
             suffix = ".mkv" if output.codec == "ffv1" else ".mp4"
             name = f"{number:05d}_{output.kind}{suffix}"
+            per_view = output.kind.startswith("view_")
             writers[output.kind] = VideoWriter(
                 chunks.folder / name,
                 width=output.width,
@@ -649,8 +667,14 @@ def convert_video(
                 pix_fmt=output.pix_fmt,
                 crf=crf,
                 preset=preset,
+                threads=VIEW_THREADS if per_view else 0,
                 lookahead=encoder_lookahead(
-                    output.codec, preset, output.width, output.height, output.pix_fmt
+                    output.codec,
+                    preset,
+                    output.width,
+                    output.height,
+                    output.pix_fmt,
+                    encoders=layout.view_count if per_view else 1,
                 ),
             )
 

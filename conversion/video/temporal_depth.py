@@ -62,6 +62,7 @@ from numpy.typing import NDArray
 from lfd.errors import InputError
 
 __all__ = [
+    "CHANGE_TOLERANCE",
     "EMA_DECAY",
     "FLOW_PRESETS",
     "LOOKAHEAD",
@@ -70,6 +71,7 @@ __all__ = [
     "RangeSmoother",
     "Tracking",
     "depth_range",
+    "disagreement",
     "fit_scale_shift",
     "to_inverse",
     "warp_backward",
@@ -144,6 +146,10 @@ STILL_GREY = 3.0
 #: filter, since a still pixel's depth changes only when the estimate does (the
 #: heuristic's foreground mask moves with the subject and flickers on still background).
 STILL_BLEND = 0.1
+
+#: Change between frames, as a fraction of the depth range, that the guided temporal filter
+#: (:class:`DepthAligner`) treats as estimation noise; twice this is structure.
+CHANGE_TOLERANCE = 0.05
 
 #: DIS presets by name (OpenCV).
 FLOW_PRESETS: dict[str, int] = {
@@ -287,6 +293,16 @@ def fit_scale_shift(
 class DepthAligner:
     """Aligns each frame's inverse depth to the previous aligned one (streaming).
 
+    After the robust scale and shift, the aligned depth is blended with the previous
+    frame's, warped by the flow, as a **guided temporal filter**: only on tracked pixels
+    whose depth changed little (a change up to ``change_tolerance`` of the frame's depth
+    range is estimation noise; twice that is structure, and gets no filtering, with a
+    linear ramp between) and away from depth edges (a pixel whose 3×3 neighbourhood spans
+    more than ``2·change_tolerance`` of the range keeps the current depth). So the
+    filter removes flicker on surfaces but never moves a depth edge away from the
+    picture's edge: a blended edge (bilinearly resampled, recursively) lags and widens,
+    and the outer views, shifted by up to ±49 px, show it as an edge that wobbles.
+
     Parameters
     ----------
     exact
@@ -300,6 +316,12 @@ class DepthAligner:
         depth edges.
     min_inliers
         Below this inlier fraction the fit is not trusted and the frame starts afresh.
+    change_tolerance
+        Fraction of the depth range (its 0.5–99.5 percentiles) below which a change
+        between frames is filtered (None: :data:`CHANGE_TOLERANCE`).
+    guided
+        False: every tracked pixel is filtered, edges and large changes too (the filter
+        of session 4; outer views' own-flow warp error +30 % on exact depth, measured).
     """
 
     def __init__(
@@ -309,17 +331,25 @@ class DepthAligner:
         blend: float = 0.5,
         still_blend: float | None = None,
         min_inliers: float = 0.3,
+        change_tolerance: float | None = None,
+        guided: bool = True,
     ):
         still_blend = STILL_BLEND if still_blend is None else still_blend
         if not 0 < blend <= 1 or not 0 < still_blend <= 1:
             raise InputError(f"blend must be in (0, 1], not {blend!r} / {still_blend!r}")
+        tolerance = CHANGE_TOLERANCE if change_tolerance is None else float(change_tolerance)
+        if not 0 < tolerance < 1:
+            raise InputError(f"change tolerance must be in (0, 1), not {change_tolerance!r}")
         self.exact = bool(exact)
         self.blend = float(blend)
         self.still_blend = float(still_blend)
         self.min_inliers = float(min_inliers)
+        self.change_tolerance = tolerance if guided else None
         self._previous: NDArray[np.float32] | None = None
         #: ``(scale, shift, inliers)`` of the last fit (``None`` after a reset).
         self.last_fit: tuple[float, float, float] | None = None
+        #: :func:`disagreement` of the last fitted frame with the previous one (None: none).
+        self.last_disagreement: float | None = None
 
     @property
     def previous(self) -> NDArray[np.float32] | None:
@@ -330,6 +360,44 @@ class DepthAligner:
         """Forget the previous frame (at a scene cut)."""
         self._previous = None
         self.last_fit = None
+        self.last_disagreement = None
+
+    def blend_weights(
+        self, aligned: NDArray[np.float32], warped: NDArray[np.float32], tracking: Tracking
+    ) -> NDArray[np.float32]:
+        """Weight of the current frame per pixel (1 = the current depth alone).
+
+        Parameters
+        ----------
+        aligned
+            ``(H, W)`` the current depth after the scale and shift.
+        warped
+            ``(H, W)`` the previous aligned depth warped into the current frame.
+        tracking
+            The flow's trusted and still pixels.
+
+        Returns
+        -------
+        NDArray[np.float32]
+            ``(H, W)`` in ``[blend or still_blend, 1]``; 1 off the trusted pixels.
+        """
+        weight = np.full(aligned.shape, self.blend, np.float32)
+        if tracking.still is not None:
+            weight[tracking.still] = self.still_blend
+        if self.change_tolerance is not None:
+            finite = aligned[np.isfinite(aligned)]
+            low, high = np.percentile(finite, [0.5, 99.5]) if finite.size else (0.0, 0.0)
+            step = self.change_tolerance * max(float(high - low), 1e-12)
+            with np.errstate(invalid="ignore"):
+                ramp = np.clip(np.abs(aligned - warped) / step - 1.0, 0.0, 1.0)
+            ramp = np.nan_to_num(ramp, nan=1.0).astype(np.float32)
+            weight += (1.0 - weight) * ramp
+            kernel = np.ones((3, 3), np.uint8)
+            filled = np.nan_to_num(aligned, nan=float(low)).astype(np.float32)
+            spread = cv2.dilate(filled, kernel) - cv2.erode(filled, kernel)
+            weight[spread > 2.0 * step] = 1.0
+        weight[~(tracking.trusted & np.isfinite(warped) & np.isfinite(aligned))] = 1.0
+        return weight
 
     def align(self, inverse: NDArray[np.float32], tracking: Tracking | None) -> NDArray[np.float32]:
         """The current frame's inverse depth in the previous frames' scale.
@@ -366,13 +434,41 @@ class DepthAligner:
             return current
         self.last_fit = (scale, shift, inliers)
         aligned = (scale * current + shift).astype(np.float32)
-        weight = np.full(current.shape, self.blend, np.float32)
-        if tracking.still is not None:
-            weight[tracking.still] = self.still_blend
-        both = tracking.trusted & np.isfinite(warped) & np.isfinite(aligned) & (weight < 1.0)
+        self.last_disagreement = disagreement(aligned, warped, tracking.trusted)
+        weight = self.blend_weights(aligned, warped, tracking)
+        both = weight < 1.0
         aligned[both] = weight[both] * aligned[both] + (1.0 - weight[both]) * warped[both]
         self._previous = aligned
         return aligned
+
+
+def disagreement(
+    current: NDArray[np.float32], warped: NDArray[np.float32], trusted: NDArray[np.bool_]
+) -> float:
+    """How far two frames' depths disagree where the flow tracks: a fraction of the range.
+
+    The median of ``|current − warped|`` over the trusted, finite pixels, divided by the
+    current depth's range (0.5–99.5 percentiles). Exact depth of a rigid scene gives about
+    the resampling error (< 0.5 %); a per-frame monocular estimate a few per cent.
+
+    Parameters
+    ----------
+    current, warped
+        ``(H, W)`` the current depth (aligned) and the previous one warped by the flow.
+    trusted
+        ``(H, W)`` bool: the pixels the flow tracks.
+
+    Returns
+    -------
+    float
+        NaN when fewer than :data:`MIN_TRACKED` pixels are usable.
+    """
+    keep = trusted & np.isfinite(current) & np.isfinite(warped)
+    if int(keep.sum()) < MIN_TRACKED:
+        return float("nan")
+    low, high = np.percentile(current[keep], [0.5, 99.5])
+    spread = max(float(high - low), 1e-12)
+    return float(np.median(np.abs(current[keep] - warped[keep]))) / spread
 
 
 def depth_range(inverse: NDArray[np.float32]) -> tuple[float, float]:

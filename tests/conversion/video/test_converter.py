@@ -166,3 +166,35 @@ def test_guessed_depth_gets_no_fill_memory_and_given_depth_does(
     assert sum(f.fill.from_memory_real for f in given if f.fill) > 0
     assert all(f.fill.from_memory_real == f.fill.from_memory_inpainted == 0 for f in guessed)
     assert all(f.fill.inpainted == f.fill.band for f in guessed)
+
+
+def test_depth_that_disagrees_between_frames_gets_no_fill_memory_in_its_shot(
+    tiny_profile: Path, scene_frames
+) -> None:
+    from conversion.video.converter import MEMORY_MAX_DISAGREEMENT
+
+    rgb, z = scene_frames
+    rng = np.random.default_rng(4)
+    frames = [cv2.resize(f, (48, 64), interpolation=cv2.INTER_AREA) for f in rgb[:8]]
+    exact = [
+        cv2.resize(1.0 / d, (48, 64), interpolation=cv2.INTER_NEAREST).astype(np.float32)
+        for d in z[:8]
+    ]
+    # Shot 1: per-frame estimation error (a smooth field, 8 % of the range); shot 2, after
+    # a cut (the picture mirrored and inverted): the exact depth, mirrored.
+    noisy = [
+        d
+        + (cv2.GaussianBlur(rng.normal(0, 1, d.shape), (0, 0), 6) * 0.08 * np.ptp(d) * 6).astype(
+            np.float32
+        )
+        for d in exact
+    ]
+    pictures = frames + [np.ascontiguousarray(255 - f[:, ::-1]) for f in frames]
+    depths = noisy + [np.ascontiguousarray(d[:, ::-1]) for d in exact]
+    converter = VideoConverter(profile=str(tiny_profile), lookahead=3)
+    out = _run(converter, pictures, depths)
+    assert [f.index for f in out if f.cut] == [0, 8]
+    first, second = out[:8], out[8:]
+    assert all(f.fill.from_memory_real == f.fill.from_memory_inpainted == 0 for f in first)
+    assert sum(f.fill.from_memory_real for f in second) > 0
+    assert 0 < MEMORY_MAX_DISAGREEMENT < 0.05

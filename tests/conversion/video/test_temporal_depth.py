@@ -11,6 +11,7 @@ from conversion.video.temporal_depth import (
     RangeSmoother,
     Tracking,
     depth_range,
+    disagreement,
     fit_scale_shift,
     to_inverse,
     warp_backward,
@@ -179,7 +180,7 @@ def test_still_pixels_are_filtered_harder_than_moving_ones(seed: int) -> None:
     trusted = rng.random(shape) < 0.8
     still = trusted & (rng.random(shape) < 0.5)
     tracking = Tracking(np.zeros((*shape, 2), np.float32), trusted, still=still)
-    aligner = DepthAligner(blend=0.5, still_blend=0.1)
+    aligner = DepthAligner(blend=0.5, still_blend=0.1, guided=False)
     aligner.align(previous, None)
     aligned = aligner.align(current, tracking)
     scale, shift, _ = aligner.last_fit
@@ -190,6 +191,50 @@ def test_still_pixels_are_filtered_harder_than_moving_ones(seed: int) -> None:
             weight = 0.1 if still[y, x] else 0.5
             expected = weight * fitted + (1 - weight) * previous[y, x] if trusted[y, x] else fitted
             assert aligned[y, x] == pytest.approx(expected, rel=1e-5, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_guided_filter_matches_a_plain_reference(seed: int) -> None:
+    """Small changes filtered, large ones and depth edges kept, a ramp in between."""
+    rng = np.random.default_rng(seed)
+    shape = (20, 28)
+    previous = np.where(np.arange(shape[1]) < 14, 0.2, 1.0) * np.ones(shape, np.float32)
+    previous = (previous + rng.normal(0, 0.01, shape)).astype(np.float32)
+    # Noise of up to 12 % of the range: filtered, partly filtered or kept per pixel.
+    current = (previous + rng.uniform(-0.1, 0.1, shape)).astype(np.float32)
+    trusted = rng.random(shape) < 0.9
+    tracking = Tracking(np.zeros((*shape, 2), np.float32), trusted)
+    aligner = DepthAligner(blend=0.5, change_tolerance=0.05)
+    aligner.align(previous, None)
+    aligned = aligner.align(current, tracking)
+    scale, shift, _ = aligner.last_fit
+    fitted = scale * current.astype(np.float64) + shift
+    low, high = np.percentile(fitted, [0.5, 99.5])
+    step = 0.05 * (high - low)
+    padded = np.pad(fitted, 1, mode="edge")
+    for y in range(shape[0]):
+        for x in range(shape[1]):
+            window = padded[y : y + 3, x : x + 3]
+            ramp = min(max(abs(fitted[y, x] - previous[y, x]) / step - 1.0, 0.0), 1.0)
+            weight = 0.5 + 0.5 * ramp
+            if window.max() - window.min() > 2 * step or not trusted[y, x]:
+                weight = 1.0
+            expected = weight * fitted[y, x] + (1 - weight) * previous[y, x]
+            assert aligned[y, x] == pytest.approx(expected, rel=1e-4, abs=1e-5)
+    # The depth edge (columns 13, 14) is the current frame's alone.
+    np.testing.assert_allclose(aligned[:, 13:15], fitted[:, 13:15], rtol=1e-5)
+    assert 0 < aligner.last_disagreement < 0.1
+
+
+def test_disagreement_is_the_median_change_over_the_range() -> None:
+    rng = np.random.default_rng(3)
+    current = rng.uniform(0.0, 1.0, (40, 50)).astype(np.float32)
+    trusted = np.ones(current.shape, bool)
+    assert disagreement(current, current.copy(), trusted) == 0.0
+    moved = current + 0.02
+    low, high = np.percentile(current, [0.5, 99.5])
+    assert disagreement(current, moved, trusted) == pytest.approx(0.02 / (high - low), rel=1e-4)
+    assert np.isnan(disagreement(current, moved, np.zeros(current.shape, bool)))
 
 
 def test_still_pixels_are_the_background_a_moving_square_leaves_alone() -> None:
