@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -139,17 +139,30 @@ def test_path_json_honours_the_override(
     assert (Path(paths["templates"]) / "looking-glass" / "lkg-portrait.json").is_file()
 
 
+def _child_cpu_seconds(*command: str) -> float:
+    """CPU seconds (user + system) of one child process run to its end."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    result = subprocess.run(list(command), capture_output=True, text=True, timeout=60)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    assert result.returncode == 0, result.stderr
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def test_cli_starts_fast_and_stays_light() -> None:
-    # The first run may compile bytecode; time the second.
+    # CPU time against a bare interpreter that imports click, measured in the same test: a
+    # ratio, so a loaded machine (which stretches wall time, not CPU time) cannot fail it.
+    # The first run may compile bytecode; measure the later ones, least of three.
     run_lfd("profiles", "list", "--json")
-    started = time.perf_counter()
-    result = run_lfd("--help")
-    elapsed_help = time.perf_counter() - started
-    started = time.perf_counter()
-    listed = run_lfd("profiles", "list", "--json")
-    elapsed_list = time.perf_counter() - started
-    assert result.returncode == 0 and listed.returncode == 0
-    assert elapsed_help < 1.0 and elapsed_list < 1.5, (elapsed_help, elapsed_list)
+    floor = min(_child_cpu_seconds(sys.executable, "-c", "import click") for _ in range(3))
+    help_cpu = min(_child_cpu_seconds(sys.executable, "-m", "lfd", "--help") for _ in range(3))
+    list_cpu = min(
+        _child_cpu_seconds(sys.executable, "-m", "lfd", "profiles", "list", "--json")
+        for _ in range(3)
+    )
+    # AMD EPYC (model 1), load 5, 2026-12-18: click 0.07 s, --help 0.08 s, list 0.25 s of CPU;
+    # a process importing numba takes 0.42 s, OpenCV 0.21 s: either would fail the first.
+    assert help_cpu < 2 * floor + 0.1, (help_cpu, floor)
+    assert list_cpu < 3 * floor + 0.2, (list_cpu, floor)
     probe = subprocess.run(
         [
             sys.executable,
