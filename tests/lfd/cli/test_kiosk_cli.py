@@ -165,7 +165,7 @@ def test_a_folder_runs_through_the_cli_and_exits_0_after_seconds(
             "--profile",
             str(profile),
             "--seconds",
-            "3",
+            "4",
             "--time-scale",
             "20",
             "--stats",
@@ -183,7 +183,10 @@ def test_a_folder_runs_through_the_cli_and_exits_0_after_seconds(
     assert len(events) < 10  # state changes only, never one per frame or per item
     rows = json.loads(stats.read_text())["items"]
     assert [Path(row["source"]).name for row in rows] == ["0.png", "1.png"]
-    assert all(row["times_shown"] >= 3 and row["error"] is None for row in rows)
+    # Each item lasts 0.5 s at this time scale, so 4 s would show each about 4 times on an idle
+    # machine; a loaded one spends part of it starting up. Twice each is the behaviour: the
+    # playlist went round and came back.
+    assert all(row["times_shown"] >= 2 and row["error"] is None for row in rows), rows
 
 
 def test_profile_from_the_store_by_the_serial_and_panel_unplugged_and_back(
