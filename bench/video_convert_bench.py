@@ -57,6 +57,18 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "temporal, no look-ahead": {"lookahead": 0},
     "temporal, ultrafast flow": {"flow_preset": "ultrafast"},
     "temporal, exact depth": {"exact_depth": True},
+    "temporal, no depth blend": {"blend": 1.0, "still_blend": 1.0},
+}
+
+#: ``--ablate``: one part of the temporal path off at a time (outer views, own flow).
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "per-frame": {"temporal": False},
+    "temporal": {},
+    "unguided depth blend (session 4)": {"guided": False},
+    "no depth blend": {"blend": 1.0, "still_blend": 1.0},
+    "no range EMA": {"decay": 0.0},
+    "no fill memory": {"fill_memory": False},
+    "no alignment (exact depth)": {"exact_depth": True},
 }
 
 
@@ -160,6 +172,20 @@ def consistency(
     return rows
 
 
+def ablate(frames: list[np.ndarray], depths: list[np.ndarray] | None, kind: str) -> dict:
+    """Outer views' own-flow warp error with each part of the temporal path off in turn."""
+    from conversion.metrics import warp_error
+    from conversion.video.converter import VideoConverter
+
+    out: dict[str, float] = {}
+    for name, options in ABLATIONS.items():
+        converter = VideoConverter(depth_model="heuristic", **options)
+        views, _, _, _ = _run_setting(converter, frames, depths, kind)
+        out[name] = float(np.mean([warp_error(views[:, j]).mean for j in (0, 2)]))
+        print(f"  {name}: {1000 * out[name]:.3f}", file=sys.stderr)
+    return out
+
+
 def quality(frames: int = 24, views: int = 9, width: int = 210, height: int = 280) -> list[dict]:
     """PSNR/SSIM against ray-cast truth with exact metric geometry: still fill vs temporal."""
     from bench.convert_bench import _evaluation_masks, _score_views
@@ -211,6 +237,9 @@ from conversion.video_io import VideoWriter, read_frames
 if stage == "convert_video":
     from conversion.video.pipeline import convert_video
     convert_video(clip, quilt_path=out, depth_path=depth, end_s=seconds)
+elif stage == "views_dir":
+    from conversion.video.pipeline import convert_video
+    convert_video(clip, views_dir=out + ".views", depth_path=depth, end_s=seconds)
 elif stage == "decode":
     for frame in read_frames(clip, end_s=seconds):
         pass
@@ -244,6 +273,7 @@ MEMORY_STAGES: dict[str, str] = {
     "encode": "encode 3360x3360 H.264 (medium, look-ahead capped as convert_video does)",
     "encode-preset": "encode 3360x3360 H.264 (medium, its own 40-frame look-ahead)",
     "convert_video": "convert_video end to end (720p + depth video -> Portrait quilt)",
+    "views_dir": "convert_video --views-dir (720p + depth video -> 48 view videos)",
 }
 
 
@@ -309,7 +339,7 @@ def speed(clip: Path, seconds: float) -> dict[str, float]:
             out[f"conversion alone ({label}), frames/s"] = count / (time.perf_counter() - started)
         clip_s = len(frames) / 25.0
         for stage in MEMORY_STAGES:
-            lengths = (seconds, clip_s) if stage == "convert_video" else (seconds,)
+            lengths = (seconds, clip_s) if stage in ("convert_video", "views_dir") else (seconds,)
             for length in lengths:
                 frames_done = min(len(frames), round(length * 25))
                 out[f"peak RSS, {stage}, {frames_done} frames, MB"] = peak_rss_mb(
@@ -331,7 +361,7 @@ def chart(rows: list[dict[str, Any]], path: Path) -> None:
 
     datasets = sorted({r["dataset"] for r in rows})
     figure, axes = plt.subplots(2, len(datasets), figsize=(5.2 * len(datasets), 8), squeeze=False)
-    markers = dict(zip(SETTINGS, "osD^v", strict=True))
+    markers = dict(zip(SETTINGS, "osD^vP", strict=True))
     for column, dataset in enumerate(datasets):
         mine = [r for r in rows if r["dataset"] == dataset]
         base = next((r["outer"] for r in mine if r["setting"] == "per-frame"), math.nan)
@@ -404,7 +434,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer frames")
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--from-json", type=Path, default=None, help="re-print and re-plot a run")
+    parser.add_argument(
+        "--ablate", action="store_true", help="only the ablation of the temporal path (12 frames)"
+    )
+    parser.add_argument(
+        "--memory-only", action="store_true", help="only the peak-memory stages (the clip)"
+    )
     args = parser.parse_args(argv)
+    if args.ablate:
+        return _ablation_main(args.data)
+    if args.memory_only:
+        return _memory_main(args.data)
     if args.from_json is not None:
         saved = json.loads(args.from_json.read_text())
         _print(saved["rows"], saved["quality"], {})
@@ -464,6 +504,64 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         clean = [{k: v for k, v in r.items() if k != "_views"} for r in rows]
         args.json.write_text(json.dumps({"rows": clean, "quality": quality_rows, "speed": speeds}))
+    return 0
+
+
+def _ablation_main(data: Path, count: int = 12) -> int:
+    """``--ablate``: the three cases, outer views by their own flow, one part off at a time."""
+    from conversion.video.synthetic import synthetic_video
+    from conversion.video_io import read_frames
+
+    print(f"CPU: {cpu_model()}; load {os.getloadavg()[0]:.2f}; {time.strftime('%Y-%m-%d')}")
+    rgb, z = synthetic_video(420, 560, count)
+    cases: list[tuple[str, list[np.ndarray], list[np.ndarray] | None, str]] = [
+        ("synthetic, exact depth", list(rgb), list(z), "metric"),
+        ("synthetic, monocular-like depth", list(rgb), monocular_like(z), "inverse"),
+    ]
+    clip = data / "video" / "bigbuckbunny.mp4"
+    if clip.is_file():
+        frames = [f.rgb for f in read_frames(clip, end_s=count / 25)]
+        cases.append(("bigbuckbunny 720p, heuristic depth", frames, None, "inverse"))
+    results = {}
+    for name, frames, depths, kind in cases:
+        print(name, file=sys.stderr)
+        results[name] = ablate(frames, depths, kind)
+    print(f"\nOuter views (0, 47), own flow, warp error ×10⁻³, {count} frames\n")
+    print("| setting | " + " | ".join(results) + " |")
+    print("| --- |" + " ---: |" * len(results))
+    for setting in ABLATIONS:
+        cells = []
+        for values in results.values():
+            change = 100 * (values[setting] / values["per-frame"] - 1)
+            cells.append(f"{1000 * values[setting]:.3f} ({change:+.0f} %)")
+        print(f"| {setting} | " + " | ".join(cells) + " |")
+    return 0
+
+
+def _memory_main(data: Path) -> int:
+    """``--memory-only``: peak RSS of ``--views-dir`` and the quilt on the clip, two lengths."""
+    import cv2
+
+    from conversion.depth import estimate_depth
+    from conversion.video_io import VideoWriter, read_frames
+
+    clip = data / "video" / "bigbuckbunny.mp4"
+    print(f"CPU: {cpu_model()}; load {os.getloadavg()[0]:.2f}; {time.strftime('%Y-%m-%d')}")
+    with tempfile.TemporaryDirectory() as folder:
+        work = Path(folder)
+        depth_video = work / "depth.mp4"
+        frames = [f.rgb for f in read_frames(clip)]
+        with VideoWriter(depth_video, width=1280, height=720, fps=25, pix_fmt="yuv444p") as writer:
+            for frame in frames:
+                small = cv2.resize(frame, (320, 180), interpolation=cv2.INTER_AREA)
+                grey = np.clip(estimate_depth(small, "heuristic").values * 255, 0, 255)
+                grey = cv2.resize(grey.astype(np.uint8), (1280, 720))
+                writer.write(np.repeat(grey[:, :, None], 3, axis=2))
+        for stage in ("views_dir", "convert_video"):
+            for length in (1.0, len(frames) / 25.0):
+                peak = peak_rss_mb(stage, clip, work, depth_video, length)
+                done = min(len(frames), round(length * 25))
+                print(f"- peak RSS, {stage}, {done} frames: {peak:.0f} MB")
     return 0
 
 

@@ -165,6 +165,13 @@ class VideoConverter:
     blend, still_blend
         Weight of the current frame's depth on tracked and on still pixels (1 = no
         filtering; :class:`~conversion.video.temporal_depth.DepthAligner`).
+    guided
+        False: the depth filter blends every tracked pixel, depth edges too (the unguided
+        filter, kept for the benchmark's ablation).
+    fill_memory
+        False: no background memory (every frame's band inpainted on its own). The memory
+        is also off for guessed depth and for a shot whose depth disagrees between frames
+        (:data:`MEMORY_MAX_DISAGREEMENT`).
     flow_preset
         DIS preset (:class:`~conversion.video.temporal_depth.FlowTracker`).
     fill_window
@@ -193,6 +200,8 @@ class VideoConverter:
         decay: float | None = None,
         blend: float = 0.5,
         still_blend: float | None = None,
+        guided: bool = True,
+        fill_memory: bool = True,
         flow_preset: str = "fast",
         fill_window: int = 30,
         estimate_every: int | None = None,
@@ -257,11 +266,13 @@ class VideoConverter:
             raise InputError(f"look-ahead must be ≥ 0 frames, not {lookahead!r}")
         self._detector = SceneCutDetector()
         self._tracker = FlowTracker(flow_preset)
-        self._aligner = DepthAligner(exact=exact_depth, blend=blend, still_blend=still_blend)
+        self._aligner = DepthAligner(
+            exact=exact_depth, blend=blend, still_blend=still_blend, guided=guided
+        )
         self._smoother = RangeSmoother(EMA_DECAY if decay is None else decay, self.lookahead)
         self._fill = TemporalFill(window=fill_window)
         #: False once the depth is a guess (the heuristic): no fill memory for the video.
-        self._memory_allowed = True
+        self._memory_allowed = bool(fill_memory)
         #: Shots whose depth disagreed with itself between frames (no fill memory there).
         self._inconsistent_shots: set[int] = set()
         self._shot = -1
