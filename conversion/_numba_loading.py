@@ -210,5 +210,33 @@ def defer_blas_probe_to_registry_load() -> bool:
     return True
 
 
-defer_blas_probe_to_registry_load()
-lean_cache_loads()
+#: numba releases whose internals the hooks above were read against (checked: 0.68.1). On
+#: any other numba the hooks stay out and numba loads as usual (a slower start, same results).
+KNOWN_NUMBA = ((0, 60), (0, 68))
+
+
+def numba_internals_known() -> bool:
+    """Whether the installed numba has the internals the lean loads replace."""
+    import numba
+    from numba.core import caching, cpu, dispatcher, environment
+
+    try:
+        version = tuple(int(part) for part in numba.__version__.split(".")[:2])
+    except ValueError:
+        return False
+    return (
+        KNOWN_NUMBA[0] <= version <= KNOWN_NUMBA[1]
+        and all(
+            hasattr(caching.Cache, name)
+            for name in ("load_overload", "_load_overload", "_guard_against_spurious_io_errors")
+        )
+        and hasattr(dispatcher.Dispatcher, "_compilation_chain_init_hook")
+        and hasattr(environment, "_rebuild_env")
+        and hasattr(environment, "lookup_environment")
+        and hasattr(cpu.CPUContext, "load_additional_registries")
+    )
+
+
+if numba_internals_known():
+    defer_blas_probe_to_registry_load()
+    lean_cache_loads()

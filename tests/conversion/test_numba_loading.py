@@ -170,3 +170,19 @@ def test_our_kernels_environments_load_without_numbas_helper_modules(tmp_path: P
     stdout = _run(ENVIRONMENTS, env)
     assert "ARRAYOBJ_AFTER_OURS: False" in stdout
     assert "ARRAYOBJ_AFTER_FOREIGN: True" in stdout
+
+
+def test_the_hooks_stay_out_on_a_numba_they_were_not_read_against(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import numba as real_numba
+    from numba.core import environment
+
+    from conversion import _numba_loading
+
+    assert _numba_loading.numba_internals_known()  # the installed numba: the hooks are in
+    monkeypatch.setattr(real_numba, "__version__", "0.99.0")
+    assert not _numba_loading.numba_internals_known()
+    monkeypatch.setattr(real_numba, "__version__", "0.68.1")
+    monkeypatch.delattr(environment, "_rebuild_env")
+    assert not _numba_loading.numba_internals_known()
