@@ -467,14 +467,15 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     rows += consistency(
         "synthetic, monocular-like depth", list(rgb), monocular_like(z), "inverse",
-        ["per-frame", "temporal", "temporal, no look-ahead", "temporal, ultrafast flow"],
+        ["per-frame", "temporal", "temporal, no look-ahead", "temporal, ultrafast flow",
+         "temporal, no depth blend"],
     )  # fmt: skip
     clip = args.data / "video" / "bigbuckbunny.mp4"
     if clip.is_file():
         frames = [f.rgb for f in read_frames(clip, end_s=1.0 if args.quick else 2.4)]
         rows += consistency(
             "bigbuckbunny 720p, heuristic depth", frames, None, "inverse",
-            ["per-frame", "temporal", "temporal, ultrafast flow"],
+            ["per-frame", "temporal", "temporal, ultrafast flow", "temporal, no depth blend"],
         )  # fmt: skip
     else:
         print(f"{clip} not found: the real clip is skipped", file=sys.stderr)
