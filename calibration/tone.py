@@ -77,6 +77,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -864,6 +865,13 @@ def solve_tone(
 
 def _check_additivity(manifest: ToneManifest, measured: _Measured, settings: ToneSettings) -> float:
     """Grey must be red + green + blue at every code (light adds); the worst share of white."""
+    with warnings.catch_warnings():
+        # A camera pixel clipped in every frame of one patch is NaN there; it takes no part.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _worst_additivity(manifest, measured, settings)
+
+
+def _worst_additivity(manifest: ToneManifest, measured: _Measured, settings: ToneSettings) -> float:
     black = np.nanmean(measured.black, axis=0)
     white = float(np.max(np.abs(np.nanmean(measured.whites["grey"], axis=0) - black)))
     worst, worst_code = 0.0, 0
