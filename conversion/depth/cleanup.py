@@ -279,24 +279,3 @@ def grow_foreground_numpy(
             break
         values = grown
     return values
-    for _ in range(max(0, int(radius))):
-        grown = values.copy()
-        for step in (1, -1):
-            # x in [1, W-2]; foreground neighbour at x + step, background beside at x - step.
-            centre = values[:, 1:-1]
-            fg = values[:, 1 + step : width - 1 + step]
-            edge = fg - centre >= threshold
-            if not edge.any():
-                continue
-            c = colours[:, 1:-1]
-            c_fg = colours[:, 1 + step : width - 1 + step]
-            c_bg = colours[:, 1 - step : width - 1 - step]
-            moved = np.linalg.norm(c - c_bg, axis=2)
-            contrast = np.linalg.norm(c_fg - c_bg, axis=2)
-            mixed = edge & (moved >= mixing * contrast) & (contrast > 0)
-            target = grown[:, 1:-1]
-            target[mixed] = np.maximum(target[mixed], fg[mixed])
-        if np.array_equal(grown, values):
-            break
-        values = grown
-    return values
