@@ -50,6 +50,8 @@ from typing import Any
 
 import numpy as np
 
+from bench.video_convert_bench import cpu_model
+
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CLIP = REPO.parent / "shared" / "data" / "video" / "bigbuckbunny.mp4"
 
@@ -58,18 +60,6 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "layered, telea (default)": {},
     "layered, ns inside": {"inner": "ns"},
 }
-
-
-def cpu_model() -> str:
-    """The CPU model name and number (``/proc/cpuinfo``)."""
-    name = model = "?"
-    with open("/proc/cpuinfo", encoding="utf-8") as info:
-        for line in info:
-            if line.startswith("model name") and name == "?":
-                name = line.split(":", 1)[1].strip()
-            elif line.startswith("model\t") and model == "?":
-                model = line.split(":", 1)[1].strip()
-    return f"{name} (model {model})"
 
 
 def set_threads(count: int) -> None:
