@@ -1467,6 +1467,8 @@ def _playback_and_fleet_cases() -> list[Case]:
         Case("play-junk-video", (*play, "{d}/junk.mp4"), 2, "not a readable video", junk_video,
              env=no_display),
         Case("play-missing", (*play, "{d}/missing.mp4"), 2, "no such file", env=no_display),
+        Case("play-fast-decode-junk-video", (*play, "{d}/junk.mp4", "--fast-decode"), 2,
+             "not a readable video", junk_video, env=no_display),
         Case("play-seconds-nan", (*play, "{d}/q_qs2x2a0.75.png", "--seconds", "nan"), 2,
              "not a finite number", quilt(), env=no_display),
         Case("play-stats-over-input", (*play, "{d}/q_qs2x2a0.75.png", "--stats",
