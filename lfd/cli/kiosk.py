@@ -13,7 +13,12 @@ from pathlib import Path
 
 import click
 
+from lfd.cli.options import FiniteFloat
+
 __all__ = ["kiosk"]
+
+#: Longest --open-timeout, seconds (an hour: beyond it an open is hung, not slow).
+MAX_OPEN_TIMEOUT_S = 3600.0
 
 
 @click.command()
@@ -55,6 +60,21 @@ __all__ = ["kiosk"]
     help="Interlace with the GPU shader even under software OpenGL (where the CPU is faster).",
 )
 @click.option(
+    "--fast-decode",
+    is_flag=True,
+    help="Decode videos without the deblocking filter, as lfd play --fast-decode (a playlist "
+    "item's own fast_decode wins).",
+)
+@click.option(
+    "--open-timeout",
+    "open_timeout_s",
+    type=FiniteFloat(0.5, MAX_OPEN_TIMEOUT_S),
+    default=None,
+    metavar="SECONDS",
+    help="Skip an item (as broken) that takes longer than this to open (default 60); the "
+    "watchdog is fed meanwhile.",
+)
+@click.option(
     "--time-scale",
     type=click.FloatRange(min=0, min_open=True, max=10_000),
     default=1.0,
@@ -93,6 +113,8 @@ def kiosk(
     stats_path: Path | None,
     cpu: bool,
     gpu: bool,
+    fast_decode: bool,
+    open_timeout_s: float | None,
     time_scale: float,
     ports: tuple[str, ...],
     emulate: tuple[str, ...],
@@ -112,7 +134,17 @@ def kiosk(
         raise InputError("give either --cpu or --gpu, not both")
     if install_service:
         return _install_service(
-            playlist, profile_name, display, stats_path, cpu, ports, emulate, seconds, gpu=gpu
+            playlist,
+            profile_name,
+            display,
+            stats_path,
+            cpu,
+            ports,
+            emulate,
+            seconds,
+            gpu=gpu,
+            fast_decode=fast_decode,
+            open_timeout_s=open_timeout_s,
         )
     from lfd.files import check_not_input
     from lfd.kiosk.runner import Kiosk, KioskOptions
@@ -134,10 +166,12 @@ def kiosk(
             stats_path=stats_path,
             cpu=cpu,
             gpu=gpu,
+            fast_decode=fast_decode,
             time_scale=time_scale,
             ports=ports,
             emulate=emulate,
             panel_poll_s=panel_check_s,
+            **({} if open_timeout_s is None else {"open_timeout_s": open_timeout_s}),
         )
     )
     reason = runner.run()
@@ -160,6 +194,8 @@ def _install_service(
     seconds: float | None,
     *,
     gpu: bool = False,
+    fast_decode: bool = False,
+    open_timeout_s: float | None = None,
 ) -> int:
     from lfd.errors import InputError
     from lfd.kiosk.playlist import load_playlist
@@ -183,6 +219,10 @@ def _install_service(
         arguments.append("--cpu")
     if gpu:
         arguments.append("--gpu")
+    if fast_decode:
+        arguments.append("--fast-decode")
+    if open_timeout_s is not None:
+        arguments += ["--open-timeout", repr(open_timeout_s)]
     for port in ports:
         arguments += ["--port", port]
     for spec in emulate:

@@ -130,6 +130,9 @@ class PlaylistItem:
         The quilt's view aspect, when the playlist says.
     rgbd
         True when the playlist says the file is RGB-D (colour left, depth right).
+    fast_decode
+        Decode this video without the deblocking filter (True) or with it (False); None:
+        as the kiosk's ``--fast-decode`` says.
     """
 
     source: Path
@@ -140,6 +143,7 @@ class PlaylistItem:
     quilt: tuple[int, int] | None = None
     aspect: float | None = None
     rgbd: bool = False
+    fast_decode: bool | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +191,7 @@ class _ItemModel(_Strict):
     quilt: str | None = Field(default=None, pattern=r"^[1-9]\d{0,2}x[1-9]\d{0,2}$")
     aspect: float | None = Field(default=None, gt=0.0, le=100.0)
     rgbd: bool = False
+    fast_decode: bool | None = None
 
 
 class _PlaylistModel(_Strict):
@@ -283,6 +288,7 @@ def _item(
     quilt: tuple[int, int] | None = None,
     aspect: float | None = None,
     rgbd: bool = False,
+    fast_decode: bool | None = None,
 ) -> PlaylistItem:
     kind = playable_kind(source)
     if kind == "still" and seconds is None:
@@ -296,6 +302,7 @@ def _item(
         quilt=quilt,
         aspect=aspect,
         rgbd=rgbd,
+        fast_decode=fast_decode,
     )
 
 
@@ -347,6 +354,7 @@ def _load_lfd(path: Path, data: dict[str, Any]) -> Playlist:
                 quilt=quilt,
                 aspect=entry.aspect,
                 rgbd=entry.rgbd,
+                fast_decode=entry.fast_decode,
             )
         )
     return Playlist(tuple(items), model.loop, path, "lfd", path.stem)

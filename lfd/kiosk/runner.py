@@ -13,7 +13,12 @@ which may wait on reply timeouts) runs on a thread of its own.
 Behaviour, item by item:
 
 - an item is opened (:func:`lfd.playback.sources.open_media`) while the previous frame stays
-  on screen, so there is no black frame between items, nor on a hot reload;
+  on screen, so there is no black frame between items, nor on a hot reload. Opening (file
+  probing, classification, the first decode of a video) runs on a worker thread
+  (:class:`_MediaOpening`) while the loop keeps ticking (watchdog, signals, monitor checks,
+  window events; GL stays on this thread), for at most ``open_timeout_s`` real seconds
+  (``--open-timeout``, :data:`DEFAULT_OPEN_TIMEOUT_S`): an item that takes longer is skipped
+  as broken, and the source its worker returns late is closed by the worker itself;
 - a broken item (missing, corrupt, unsupported, a FIFO or device, a stream that breaks) is
   skipped; its one-line reason is logged when it first appears and again only when it changes
   (or clears), never once per loop;
@@ -64,7 +69,7 @@ from lfd.kiosk.playlist import (
 from lfd.kiosk.service import write_text_atomically
 from lfd.playback.stats import PlaybackStats
 
-__all__ = ["ItemRecord", "Kiosk", "KioskOptions", "choose_profile"]
+__all__ = ["DEFAULT_OPEN_TIMEOUT_S", "ItemRecord", "Kiosk", "KioskOptions", "choose_profile"]
 
 #: How often the panel's monitor is looked up, seconds (one RandR round trip, ~1 ms).
 MONITOR_POLL_S = 0.25
@@ -75,6 +80,12 @@ WAIT_STEP_S = 0.05
 TIME_SCALE_ENV = "LFD_KIOSK_TIME_SCALE"
 #: Largest accepted time compression.
 MAX_TIME_SCALE = 10_000.0
+#: Longest one item may take to open (probe, classify, decode a video's first frame), real
+#: seconds (not time-scaled); beyond it the item is skipped as broken. Generous: opening a
+#: reloaded video took 4.8 s at load 17 on 2 cores (session 5), and the watchdog is fed
+#: while an item opens, so only a file that never finishes opening (a hung network mount,
+#: a decoder caught in a loop) reaches it.
+DEFAULT_OPEN_TIMEOUT_S = 60.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +117,11 @@ class KioskOptions:
         Extra panel URLs to probe, emulated panels to attach (as ``lfd detect`` takes them).
     reload_poll_s, panel_poll_s, stats_every_s
         Real seconds between playlist fingerprints, panel checks and statistics rewrites.
+    fast_decode
+        Decode videos without the deblocking filter (``--fast-decode``; the player's
+        ``fast_decode``); a playlist item's own ``fast_decode`` wins.
+    open_timeout_s
+        Longest an item may take to open, real seconds (:data:`DEFAULT_OPEN_TIMEOUT_S`).
     """
 
     playlist: Path
@@ -121,6 +137,8 @@ class KioskOptions:
     reload_poll_s: float = 2.0
     panel_poll_s: float = 5.0
     stats_every_s: float = 5.0
+    fast_decode: bool = False
+    open_timeout_s: float = DEFAULT_OPEN_TIMEOUT_S
 
 
 @dataclass
@@ -308,6 +326,81 @@ class _LoopTick:
             self.stop.set()
 
 
+class _MediaOpening:
+    """One item's :func:`~lfd.playback.sources.open_media` on a worker thread.
+
+    The loop starts it, keeps ticking while :meth:`wait` says it is not done, then either
+    :meth:`take` s the result or :meth:`abandon` s it (time limit, stop, monitor loss). Who
+    gets the source is decided under one lock, so it is closed exactly once whatever the
+    order: a source the worker returns after :meth:`abandon` is closed by the worker.
+
+    Parameters
+    ----------
+    path
+        The item's file (names the thread).
+    opener
+        Opens it: ``open_media`` with the item's arguments bound.
+    """
+
+    def __init__(self, path: Path, opener: Callable[[], Any]) -> None:
+        self.started = time.monotonic()
+        self._opener = opener
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._source: Any = None
+        self._error: BaseException | None = None
+        self._abandoned = False
+        # A daemon: a worker stuck in a file that never opens must not keep the kiosk alive.
+        self._thread = threading.Thread(
+            target=self._run, name=f"lfd-kiosk-open:{path.name}", daemon=True
+        )
+        self._thread.start()
+
+    def _run(self) -> None:
+        source: Any = None
+        error: BaseException | None = None
+        try:
+            source = self._opener()
+        except BaseException as caught:  # handed to the loop, which decides what it means
+            error = caught
+        with self._lock:
+            late = source if self._abandoned else None
+            if not self._abandoned:
+                self._source, self._error = source, error
+        self._done.set()
+        if late is not None:
+            late.close()
+
+    @property
+    def running(self) -> bool:
+        """Whether the worker is still opening."""
+        return not self._done.is_set()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` seconds for the open to finish; whether it has."""
+        return self._done.wait(timeout_s)
+
+    def take(self) -> Any:
+        """The opened source, now the caller's to close; re-raises what opening raised.
+
+        Only after :meth:`wait` returned True.
+        """
+        with self._lock:
+            source, error = self._source, self._error
+            self._source, self._error, self._abandoned = None, None, True
+        if error is not None:
+            raise error
+        return source
+
+    def abandon(self) -> None:
+        """Give the result up: closed now if it is there, else by the worker when it comes."""
+        with self._lock:
+            self._abandoned = True
+            source, self._source, self._error = self._source, None, None
+        if source is not None:
+            source.close()
+
+
 class Kiosk:
     """A playlist on the panel until stopped.
 
@@ -358,6 +451,9 @@ class Kiosk:
         self._stop_requested: str | None = None
         self._nothing_playable_logged = False
         self._stats_problem: str | None = None
+        # Opens that outlived the time limit and still run, by source: not started again
+        # while they run, so a file that never opens costs one thread, not one per pass.
+        self._late_opens: dict[str, _MediaOpening] = {}
 
     # -- logging and stats
 
@@ -483,7 +579,9 @@ class Kiosk:
         window.open()
         try:
             interlacer = "cpu" if self.options.cpu else "gpu" if self.options.gpu else "auto"
-            player = Player(window, self.profile, interlacer=interlacer)
+            player = Player(
+                window, self.profile, interlacer=interlacer, fast_decode=self.options.fast_decode
+            )
         except BaseException:
             window.close()
             raise
@@ -576,18 +674,13 @@ class Kiosk:
             self._set_error(item, problem)
             return False
         from lfd.output.window import WindowLostError
-        from lfd.playback.sources import open_media
 
-        try:
-            source = open_media(
-                item.source,
-                quilt=(*item.quilt, item.aspect) if item.quilt else None,
-                rgbd_side="right" if item.rgbd else None,
-                panel_size=self.panel_size,
-            )
-        except (LfdError, OSError, ValueError) as error:
-            self._set_error(item, _one_line(error))
+        source = self._open_source(item)
+        if source is None:
             return False
+        self._player.fast_decode = (
+            self.options.fast_decode if item.fast_decode is None else item.fast_decode
+        )
         shown = False
         tick = _LoopTick(self)
         try:
@@ -619,6 +712,63 @@ class Kiosk:
         if shown:
             self._set_error(item, None)
         return shown
+
+    def _open_source(self, item: PlaylistItem) -> Any:
+        """The item's :class:`~lfd.playback.sources.MediaSource`, opened on a worker thread
+        while the loop keeps ticking; None (and the item's error set) when it cannot open
+        or takes longer than ``open_timeout_s``.
+
+        Raises
+        ------
+        _Stop
+            A stop request or ``--seconds`` while it opens (the open is abandoned).
+        WindowLostError
+            The monitor went away while it opened (the open is abandoned; the item opens
+            again once the monitor is back).
+        """
+        from functools import partial
+
+        from lfd.playback.sources import open_media
+
+        key = str(item.source)
+        limit = self.options.open_timeout_s
+        too_slow = f"opening took longer than {limit:g} s (--open-timeout)"
+        self._late_opens = {k: o for k, o in self._late_opens.items() if o.running}
+        if key in self._late_opens:
+            self._set_error(item, too_slow)
+            return None
+        opening = _MediaOpening(
+            item.source,
+            partial(
+                open_media,
+                item.source,
+                quilt=(*item.quilt, item.aspect) if item.quilt else None,
+                rgbd_side="right" if item.rgbd else None,
+                panel_size=self.panel_size,
+            ),
+        )
+        taken = False
+        try:
+            # Wait on the worker itself (an open that takes 5 ms costs 5 ms, not a tick), and
+            # between waits do what the frame loop does: housekeeping, the monitor, events.
+            while not opening.wait(WAIT_STEP_S):
+                self._tick()
+                if self._window is not None:
+                    self._window.check_monitor()
+                    self._window.poll(0.0)
+                if time.monotonic() - opening.started >= limit:
+                    self._late_opens[key] = opening
+                    self._set_error(item, too_slow)
+                    return None
+            taken = True
+            try:
+                return opening.take()
+            except (LfdError, OSError, ValueError) as error:
+                self._set_error(item, _one_line(error))
+                return None
+        finally:
+            if not taken:
+                opening.abandon()
 
     def _item_seconds(self, item: PlaylistItem, source: Any) -> float | None:
         if not source.is_video:

@@ -92,7 +92,8 @@ def remove_monitor(server: XvfbServer, name: str) -> None:
 
 
 class KioskProcess:
-    """``python -m lfd kiosk ARGUMENTS`` under ``env``, its stderr read line by line.
+    """``python -m lfd kiosk ARGUMENTS`` (or ``python -m MODULE kiosk ...``) under ``env``,
+    its stderr read line by line.
 
     Attributes
     ----------
@@ -100,9 +101,12 @@ class KioskProcess:
         Every stderr line so far, in order (``lfd kiosk: ...`` events and any errors).
     """
 
-    def __init__(self, arguments: Sequence[str], env: dict[str, str]) -> None:
+    def __init__(
+        self, arguments: Sequence[str], env: dict[str, str], *, module: str = "lfd"
+    ) -> None:
+        # ``module``: what ``python -m`` runs; tests.lfd.kiosk.slow_open wraps the real CLI.
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "lfd", "kiosk", *arguments],
+            [sys.executable, "-m", module, "kiosk", *arguments],
             cwd=REPO_ROOT,
             env=env,
             stdin=subprocess.DEVNULL,
