@@ -1487,6 +1487,8 @@ def _playback_and_fleet_cases() -> list[Case]:
                       '"duration": 1e308}]}'), env=no_display),
         Case("kiosk-dev-zero", (*kiosk, "/dev/zero"), 2, "not a playlist", env=no_display,
              timeout=20),
+        Case("kiosk-open-timeout-nan", (*kiosk, "{d}", "--fast-decode", "--open-timeout",
+             "nan"), 2, "not a finite number", quilt(), env=no_display),
         Case("models-unknown", ("models", "fetch", "no-such-model"), 2, "unknown model"),
         Case("models-licence-not-accepted", ("models", "fetch", "depth-anything-v2-large"), 2,
              "--accept-license"),
