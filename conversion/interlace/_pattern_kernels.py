@@ -47,11 +47,14 @@ from conversion._numba_loading import numba
 __all__ = [
     "gather8",
     "gather_pattern",
+    "lane_views",
+    "lanes8",
     "pattern_address",
     "pattern_patches",
     "pattern_view",
     "prefetch",
     "reference_view",
+    "splat8",
 ]
 
 _I32 = ir.IntType(32)
@@ -60,6 +63,41 @@ _V8 = ir.VectorType(_I32, 8)
 
 #: Output rows per parallel work item (balanced: every row costs the same).
 ROWS_PER_TASK = 16
+
+
+def splat8(builder: Any, value: Any) -> Any:
+    """An integer (any width; only its low 32 bits count) in all 8 lanes of an ``<8 x i32>``."""
+    if value.type.width > 32:
+        value = builder.trunc(value, _I32)
+    elif value.type.width < 32:
+        value = builder.zext(value, _I32)
+    lane0 = builder.insert_element(ir.Constant(_V8, None), value, ir.Constant(_I32, 0))
+    return builder.shuffle_vector(lane0, ir.Constant(_V8, None), ir.Constant(_V8, [0] * 8))
+
+
+def lanes8(value: int) -> Any:
+    """The constant ``<8 x i32>`` with ``value`` in every lane (a shift count)."""
+    return ir.Constant(_V8, [value] * 8)
+
+
+def lane_views(
+    builder: Any, even: Any, odd: Any, dx: Any, inv: Any, n_views: Any, magic: Any
+) -> tuple[Any, Any]:
+    """IR for the views and tile rows of 8 pixels from ``x`` (even) on, as ``<8 x i32>``.
+
+    Lane ``j`` has the phase ``(even or odd by j's parity) + j·dx`` (wrapping at 2**32),
+    the view ``(((P xor inv) >> 8)·N) >> 24`` and the tile row ``(k·magic) >> 16``: what
+    :func:`pattern_view` and :func:`pattern_address` compute per subpixel. Shared by
+    :func:`gather8` and the YUV gather's lanes (``conversion.interlace._yuv_kernels``).
+    """
+    lanes = ir.Constant(_V8, list(range(8)))
+    alternate = ir.Constant(_V8, [lane + 8 * (lane % 2) for lane in range(8)])
+    starts = builder.shuffle_vector(splat8(builder, even), splat8(builder, odd), alternate)
+    phases = builder.add(starts, builder.mul(splat8(builder, dx), lanes))
+    high = builder.lshr(builder.xor(phases, splat8(builder, inv)), lanes8(8))
+    view = builder.lshr(builder.mul(high, splat8(builder, n_views)), lanes8(24))
+    tile_row = builder.lshr(builder.mul(view, splat8(builder, magic)), lanes8(16))
+    return view, tile_row
 
 
 @intrinsic
@@ -87,23 +125,9 @@ def gather8(  # type: ignore[no-untyped-def]
         col_v, x_v, flat_v, out_v, at_v = args[9:]
 
         def splat(value: Any) -> Any:
-            if value.type.width > 32:
-                value = builder.trunc(value, _I32)
-            elif value.type.width < 32:
-                value = builder.zext(value, _I32)
-            lane0 = builder.insert_element(ir.Constant(_V8, None), value, ir.Constant(_I32, 0))
-            return builder.shuffle_vector(lane0, ir.Constant(_V8, None), ir.Constant(_V8, [0] * 8))
+            return splat8(builder, value)
 
-        def shift(count: int) -> Any:
-            return ir.Constant(_V8, [count] * 8)
-
-        lanes = ir.Constant(_V8, list(range(8)))
-        alternate = ir.Constant(_V8, [lane + 8 * (lane % 2) for lane in range(8)])
-        starts = builder.shuffle_vector(splat(even_v), splat(odd_v), alternate)
-        phases = builder.add(starts, builder.mul(splat(dx_v), lanes))
-        high = builder.lshr(builder.xor(phases, splat(inv_v)), shift(8))
-        view = builder.lshr(builder.mul(high, splat(n_v)), shift(24))
-        tile_row = builder.lshr(builder.mul(view, splat(magic_v)), shift(16))
+        view, tile_row = lane_views(builder, even_v, odd_v, dx_v, inv_v, n_v, magic_v)
         offset = builder.sub(builder.mul(view, splat(view_v)), builder.mul(tile_row, splat(row_v)))
         offset = builder.add(offset, splat(base_v))
         column_array = context.make_array(sig.args[9])(context, builder, col_v)

@@ -8,12 +8,24 @@ texel, so here every subpixel reads that texel's Y, U and V and converts its own
 only: 9.4 M conversions for the Portrait panel instead of 34 M for the quilt, and no
 34 MB RGB quilt written and read back.
 
-Exactness: the view of every subpixel and its texel come from the plan of
-:func:`conversion.interlace.fast.plan_for` (the float64 reference's choice), and the
-colour is :func:`conversion.interlace.gpu.yuv_to_rgb_reference`'s formula with the same
-float64 operations in the same order, so the result equals
+No per-subpixel table either (panels of up to 256 views and quilt columns: every real
+one): each subpixel's view comes from the per-row fixed-point lens phase of
+:func:`conversion.interlace.fast.pattern_tables`, the RGB pattern gather's arithmetic,
+8 pixels at a time in vector lanes, and becomes flat offsets into the planes' buffers in
+two small row buffers (``_yuv_kernels.gather_pattern_yuv``); where that view could
+differ from the reference's, the pattern's patch list holds the reference's texel.
+Against the view table it replaces (``(H, W, 3)`` uint8: 9.4 MB on a Portrait, 25 MB at
+4K, and 40 / 110 ms of CPU to build) that is 0.2 MB, and a frame costs 23 % less CPU
+(docs/benchmarks.md, Playback, Session 6). Other panels, and planes whose buffers span
+2**31 bytes or more, use the plan's view table (``gather_nearest_yuv``).
+
+Exactness: the view of every subpixel and its texel are the float64 reference's choice
+(the pattern with its patches, or the plan of :func:`conversion.interlace.fast.plan_for`),
+and the colour is :func:`conversion.interlace.gpu.yuv_to_rgb_reference`'s formula with
+the same float64 operations in the same order, so the result equals
 ``interlace_reference(yuv_to_rgb_reference(y, u, v), ...)`` bit for bit (nearest; tested
-on random planes).
+on random planes and lenses, lenses with subpixels on view boundaries and every real
+calibration).
 
 Public API
 ----------
@@ -25,11 +37,18 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from conversion.interlace.fast import _numba_kernels, plan_for
+from conversion.interlace.fast import (
+    PLAN_CACHE_SIZE,
+    PatternTables,
+    _numba_kernels,
+    pattern_tables,
+    plan_for,
+)
 from conversion.interlace.gpu import yuv_planes, yuv_to_rgb_matrix
 from conversion.quilt import QuiltLayout
 from lfd.errors import BackendUnavailableError, InputError
@@ -65,6 +84,121 @@ def _texel_tables(params: RenderParameters, layout: QuiltLayout) -> _TexelTables
     if row_rest.any() or column_rest.any() or left_rest.any():  # pragma: no cover - invariant
         raise AssertionError("the interlace plan's offsets are not whole texels")
     return _TexelTables(plan.views, rows, columns, tops, lefts)
+
+
+@dataclass(frozen=True, slots=True)
+class _PatternTexels:
+    """The table-free gather's tables in quilt texels (:func:`_yuv_kernels.gather_pattern_yuv`).
+
+    From :func:`conversion.interlace.fast.pattern_tables` (its phases and patches, here
+    as texel rows and columns instead of flat RGB offsets): ``row_tops (H,)`` (view 0's
+    texel row), ``texel_columns (W,)`` int32, the tile steps and, per patch, the
+    reference's texel ``patch_rows``, ``patch_columns``. A few hundred kB at 4K, where
+    the view table is 25 MB.
+    """
+
+    pattern: PatternTables
+    row_tops: NDArray[np.int64]
+    texel_columns: NDArray[np.int32]
+    tile_height: int
+    tile_width: int
+    tile_row_width: int
+    patch_rows: NDArray[np.int64]
+    patch_columns: NDArray[np.int64]
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the tables (the pattern's included), bytes."""
+        arrays = (self.row_tops, self.texel_columns, self.patch_rows, self.patch_columns)
+        return self.pattern.nbytes + sum(a.nbytes for a in arrays)
+
+    def kernel_arguments(self) -> tuple[Any, ...]:
+        """The arguments of ``gather_pattern_yuv`` between ``chroma_shift`` and ``terms``."""
+        pattern = self.pattern
+        return (
+            self.row_tops,
+            pattern.row_phases,
+            self.texel_columns,
+            pattern.dx,
+            pattern.inv,
+            pattern.n_views,
+            pattern.magic,
+            self.tile_height,
+            self.tile_width,
+            self.tile_row_width,
+            pattern.patch_starts,
+            pattern.patch_positions,
+            self.patch_rows,
+            self.patch_columns,
+        )
+
+
+@functools.lru_cache(maxsize=PLAN_CACHE_SIZE)
+def _pattern_texels(params: RenderParameters, layout: QuiltLayout) -> _PatternTexels | None:
+    """The RGB pattern's flat offsets as quilt rows and columns (exact: a flat RGB offset
+    is ``row·3·Wq + 3·column + o``; checked); None where the pattern does not apply."""
+    pattern = pattern_tables(params, layout)
+    if pattern is None:
+        return None
+    stride = layout.width * 3
+    row_tops, row_rest = np.divmod(pattern.row_bases, stride)
+    texel_columns, column_rest = np.divmod(pattern.columns[0], 3)
+    patch_rows, within = np.divmod(pattern.patch_addresses, stride)
+    patch_columns, patch_channels = np.divmod(within, 3)
+    if (
+        row_rest.any()
+        or column_rest.any()
+        or not np.array_equal(patch_channels, pattern.patch_positions % 3)
+    ):  # pragma: no cover - invariant
+        raise AssertionError("the pattern's offsets are not whole texels")
+    tables = _PatternTexels(
+        pattern=pattern,
+        row_tops=row_tops,
+        texel_columns=np.ascontiguousarray(texel_columns, dtype=np.int32),
+        tile_height=layout.tile_height,
+        tile_width=layout.tile_width,
+        tile_row_width=layout.columns * layout.tile_width,
+        patch_rows=patch_rows,
+        patch_columns=patch_columns,
+    )
+    for array in (tables.row_tops, tables.texel_columns, tables.patch_rows, patch_columns):
+        array.setflags(write=False)
+    return tables
+
+
+#: The table-free kernel's plane offsets are int32: planes whose buffers span less.
+OFFSET_LIMIT = 2**31
+
+
+def _flat_plane(plane: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], int]:
+    """A plane's samples as a 1D read-only view of its buffer from its first sample (a
+    contiguous copy where its rows are not each contiguous and in order), and the row
+    stride in samples."""
+    rows, columns = plane.shape
+    row_stride, column_stride = plane.strides
+    if column_stride != 1 or row_stride < columns:
+        plane = np.ascontiguousarray(plane)
+        row_stride = columns
+    span = (rows - 1) * row_stride + columns if rows and columns else 0
+    flat = np.lib.stride_tricks.as_strided(plane, shape=(span,), strides=(1,), writeable=False)
+    return flat, row_stride
+
+
+def _flat_planes(
+    y: NDArray[np.uint8], u: NDArray[np.uint8], v: NDArray[np.uint8]
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8], int, int] | None:
+    """``(luma, blue, red, luma_stride, chroma_stride)`` for the table-free kernel, or None
+    where an offset could reach :data:`OFFSET_LIMIT`."""
+    if u.strides != v.strides:  # one chroma stride for both: copies (FFmpeg's agree)
+        u, v = np.ascontiguousarray(u), np.ascontiguousarray(v)
+    luma, luma_stride = _flat_plane(y)
+    blue, chroma_stride = _flat_plane(u)
+    red, red_stride = _flat_plane(v)
+    if red_stride != chroma_stride:  # pragma: no cover - equal strides, equal treatment
+        raise AssertionError("U and V rows differ in stride")
+    if max(luma.shape[0], blue.shape[0], red.shape[0]) >= OFFSET_LIMIT:
+        return None
+    return luma, blue, red, luma_stride, chroma_stride
 
 
 def interlace_yuv_fast(
@@ -119,12 +253,18 @@ def interlace_yuv_fast(
     colour = _colour_tables(matrix, range)
     result = _checked_output(out, params)
     kernels = _yuv_kernels()
+    shift = 1 if chroma == "yuv420p" else 0
+    texels = _pattern_texels(params, layout)
+    planes = _flat_planes(y, u, v) if texels is not None else None
+    if texels is not None and planes is not None:
+        kernels.gather_pattern_yuv(*planes, shift, *texels.kernel_arguments(), colour, result)
+        return result  # type: ignore[return-value]
     tables = _texel_tables(params, layout)
     kernels.gather_nearest_yuv(
         y,
         u,
         v,
-        1 if chroma == "yuv420p" else 0,
+        shift,
         tables.views,
         tables.rows,
         tables.columns,
