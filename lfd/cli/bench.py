@@ -4,8 +4,11 @@
 
     lfd bench interlace [--json] [--repeat N] [--case NAME]... [--method M]...
                         [--filter F]... [--chart PATH] [--threads N] [--kernels]
+    lfd bench interlace --yuv-kernels [--json] [--rounds N] [--repeat N] [--case NAME]...
+                        [--video PATH] [--chart PATH]
 
-See :mod:`conversion.bench_interlace` for what is measured.
+See :mod:`conversion.bench_interlace` and :mod:`conversion.bench_yuv_kernels` for what
+is measured.
 """
 
 from __future__ import annotations
@@ -19,7 +22,10 @@ from typing import TYPE_CHECKING
 import click
 
 if TYPE_CHECKING:
+    from rich.console import Console
+
     from conversion.bench_interlace import BenchResult, KernelVariant
+    from conversion.bench_yuv_kernels import YuvKernelTiming
 
 __all__ = ["bench", "bench_interlace"]
 
@@ -74,11 +80,23 @@ def bench() -> None:
     "(minima over interleaved rounds; with --threads 1 the one-core comparison).",
 )
 @click.option(
+    "--yuv-kernels",
+    is_flag=True,
+    help="Instead: the YUV interlace's table-free and view-table kernels, CPU and wall "
+    "time on 1 and 2 threads against the floor, table memory and build time.",
+)
+@click.option(
+    "--video",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="With --yuv-kernels: also time planes of this video's first frame in every tile.",
+)
+@click.option(
     "--rounds",
     type=click.IntRange(min=1, max=1000),
     default=5,
     show_default=True,
-    help="With --kernels: interleaved rounds (each runs every variant --repeat times).",
+    help="With --kernels or --yuv-kernels: interleaved rounds (each runs every variant "
+    "--repeat times).",
 )
 def bench_interlace(
     as_json: bool,
@@ -90,6 +108,8 @@ def bench_interlace(
     chart: Path | None,
     threads: int | None,
     kernels: bool,
+    yuv_kernels: bool,
+    video: Path | None,
     rounds: int,
 ) -> None:
     """Interlacer speed (ms per frame) against a memory-copy floor and the reference."""
@@ -102,6 +122,9 @@ def bench_interlace(
     )
 
     errors = Console(stderr=True)
+    if yuv_kernels:
+        _bench_yuv_kernels(errors, as_json, cases, rounds, min(repeat, 20), video, chart)
+        return
     if kernels:
         with errors.status("timing the nearest kernels"):
             variants = measure_kernel_variants(
@@ -131,6 +154,65 @@ def bench_interlace(
     if chart is not None:
         written = write_chart(results, chart)
         click.echo(f"chart: {written}", err=as_json)
+
+
+def _bench_yuv_kernels(
+    errors: Console,
+    as_json: bool,
+    cases: tuple[str, ...],
+    rounds: int,
+    frames: int,
+    video: Path | None,
+    chart: Path | None,
+) -> None:
+    from conversion.bench_yuv_kernels import measure_yuv_kernels, write_yuv_kernel_chart
+
+    with errors.status("timing the YUV interlace kernels"):
+        timings = measure_yuv_kernels(cases or None, rounds=rounds, frames=frames, video=video)
+    if as_json:
+        for timing in timings:
+            click.echo(json.dumps(timing.as_json()))
+    else:
+        _print_yuv_kernels(timings)
+    if chart is not None:
+        written = write_yuv_kernel_chart(timings, chart)
+        click.echo(f"chart: {written}", err=as_json)
+
+
+def _print_yuv_kernels(timings: Sequence[YuvKernelTiming]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    first = timings[0] if timings else None
+    title = "YUV interlace kernels" + (f" ({first.cpu})" if first else "")
+    table = Table(title=title)
+    headers = (
+        "case", "planes", "kernel", "threads", "CPU ms", "× floor", "wall ms", "× floor",
+        "tables MB", "build CPU ms", "differing", "load",
+    )  # fmt: skip
+    for header in headers:
+        left = header in ("case", "planes", "kernel")
+        table.add_column(header, justify="left" if left else "right")
+    for t in timings:
+        floor = t.kernel == "floor"
+        table.add_row(
+            t.case,
+            t.planes,
+            t.kernel,
+            str(t.threads),
+            f"{t.cpu_ms:.2f}",
+            f"{t.cpu_ratio:.2f}",
+            f"{t.wall_ms:.2f}",
+            f"{t.wall_ratio:.2f}",
+            "" if floor else f"{t.tables_bytes / 1e6:.2f}",
+            "" if floor else f"{t.build_cpu_ms:.1f}",
+            "" if floor else str(t.differing_subpixels),
+            f"{t.load_average:.1f}",
+        )
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=180)
+    console.print(table)
 
 
 def _print_variants(variants: Sequence[KernelVariant]) -> None:
