@@ -6,26 +6,13 @@ from __future__ import annotations
 import json
 import os
 import shlex
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from lfd.errors import InputError
 from lfd.kiosk.playlist import load_playlist
-from tests.lfd.kiosk.harness import REPO_ROOT
-
-
-def run_lfd(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "lfd", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=env,
-        cwd=REPO_ROOT,
-    )
+from tests.lfd.cli.test_kiosk_cli import run_lfd
 
 
 def test_the_item_field_fast_decode_is_true_false_or_left_to_the_kiosk(tmp_path: Path) -> None:

@@ -88,6 +88,15 @@ def fast_and_full(clip: Path, profile: Path) -> tuple[NDArray[np.uint8], NDArray
     return fast, full
 
 
+def prepare_show(folder: Path) -> tuple[Path, NDArray[np.uint8], NDArray[np.uint8]]:
+    """The small panel's profile, the clip and ``slow.png`` in ``folder``; the profile and the
+    clip's panel image decoded without and with the deblocking filter."""
+    profile = small_profile(folder)
+    fast, full = fast_and_full(one_frame_quilt_video(folder), profile)
+    noise_png(folder / "slow.png", *SIZE, seed=5)
+    return profile, fast, full
+
+
 def shown(server: XvfbServer) -> NDArray[np.uint8]:
     return PANEL.crop(grab_root(server))
 
@@ -138,9 +147,7 @@ def every_source_closed(report: Path) -> dict[str, dict[str, int]]:
 def test_the_watchdog_keeps_pinging_while_an_item_opens_and_fast_decode_reaches_the_player(
     server: XvfbServer, tmp_path: Path
 ) -> None:
-    profile = small_profile(tmp_path)
-    clip = one_frame_quilt_video(tmp_path)
-    fast, _ = fast_and_full(clip, profile)
+    profile, fast, _ = prepare_show(tmp_path)
     slow = noise_png(tmp_path / "slow.png", *SIZE, seed=5)
     playlist = tmp_path / "playlist.json"
     items = [{"source": CLIP}, {"source": "slow.png", "duration": 0.5}]
@@ -184,11 +191,8 @@ def test_the_watchdog_keeps_pinging_while_an_item_opens_and_fast_decode_reaches_
 def test_an_open_past_the_time_limit_is_skipped_and_its_late_source_closed(
     server: XvfbServer, tmp_path: Path
 ) -> None:
-    profile = small_profile(tmp_path)
-    clip = one_frame_quilt_video(tmp_path)
-    fast, _ = fast_and_full(clip, profile)
+    profile, fast, _ = prepare_show(tmp_path)
     after = noise_png(tmp_path / "after.png", *SIZE, seed=6)
-    noise_png(tmp_path / "slow.png", *SIZE, seed=5)
     playlist = tmp_path / "playlist.json"
     items = [
         {"source": CLIP, "fast_decode": True},  # the item's own choice, no --fast-decode
@@ -231,10 +235,7 @@ def test_an_open_past_the_time_limit_is_skipped_and_its_late_source_closed(
 
 
 def test_sigterm_during_an_open_stops_the_kiosk_at_once(server: XvfbServer, tmp_path: Path) -> None:
-    profile = small_profile(tmp_path)
-    clip = one_frame_quilt_video(tmp_path)
-    _, full = fast_and_full(clip, profile)
-    noise_png(tmp_path / "slow.png", *SIZE, seed=5)
+    profile, _, full = prepare_show(tmp_path)
     playlist = tmp_path / "playlist.json"
     items = [{"source": CLIP, "fast_decode": False}, {"source": "slow.png"}]
     write_json_atomically(playlist, {"version": 1, "items": items})
