@@ -41,7 +41,8 @@ MAX_OPEN_TIMEOUT_S = 3600.0
 )
 @click.option(
     "--seconds",
-    type=click.FloatRange(min=0, max=1e7),
+    # Finite: a "nan" would compare false against the clock and never stop.
+    type=FiniteFloat(0, 1e7),
     default=None,
     help="Stop after this many seconds (default: run until stopped).",
 )
@@ -76,7 +77,7 @@ MAX_OPEN_TIMEOUT_S = 3600.0
 )
 @click.option(
     "--time-scale",
-    type=click.FloatRange(min=0, min_open=True, max=10_000),
+    type=FiniteFloat(0, 10_000, min_open=True),
     default=1.0,
     show_default=True,
     help="Testing aid: divide every duration by this (also $LFD_KIOSK_TIME_SCALE).",
@@ -93,7 +94,8 @@ MAX_OPEN_TIMEOUT_S = 3600.0
 @click.option(
     "--panel-check",
     "panel_check_s",
-    type=click.FloatRange(min=0.5, max=3600),
+    # Finite: Event.wait(nan) returns at once, so a "nan" would probe the panel non-stop.
+    type=FiniteFloat(0.5, 3600),
     default=5.0,
     show_default=True,
     metavar="SECONDS",
