@@ -55,7 +55,8 @@ __all__ = ["YUV_KERNELS", "YuvKernelTiming", "measure_yuv_kernels", "write_yuv_k
 #: The kernels compared (name -> what it is).
 YUV_KERNELS: dict[str, str] = {
     "pattern": "table-free: views from the per-row fixed-point phase, flat plane offsets (shipped)",
-    "view-table": "uint8 view per subpixel + int64 texel tables (gather_nearest_yuv; before)",
+    "view-table": "uint8 view per subpixel + int64 texel tables (gather_nearest_yuv, the "
+    "fallback; the same conversion)",
 }
 
 #: Thread counts each kernel and the floor run on.
@@ -143,10 +144,9 @@ def _kernel_runs(planes: Planes, case: BenchCase, out: NDArray[np.uint8]) -> dic
     kernels = fast_yuv._yuv_kernels()
     params, layout = case.params, case.layout
     colour = fast_yuv._colour_tables("bt709", "tv")
-    y, u, v = planes
     texels = fast_yuv._pattern_texels(params, layout)
-    flat = fast_yuv._flat_planes(y, u, v)
-    if texels is None or flat is None:  # pragma: no cover - every case is a real panel
+    flat = fast_yuv._flat_planes(*planes)
+    if texels is None or not fast_yuv._offsets_fit_int32(flat):  # pragma: no cover - real
         raise AssertionError(f"{case.name}: the table-free kernel does not apply")
     tables = fast_yuv._texel_tables(params, layout)
     old_tables = (tables.views, tables.rows, tables.columns, tables.tops, tables.lefts)
@@ -155,7 +155,7 @@ def _kernel_runs(planes: Planes, case: BenchCase, out: NDArray[np.uint8]) -> dic
             kernels.gather_pattern_yuv, *flat, 1, *texels.kernel_arguments(), colour, out
         ),
         "view-table": functools.partial(
-            kernels.gather_nearest_yuv, y, u, v, 1, *old_tables, colour, out
+            kernels.gather_nearest_yuv, *flat, 1, *old_tables, colour, out
         ),
     }
 

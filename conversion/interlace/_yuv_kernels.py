@@ -21,7 +21,6 @@ Both convert a channel with :func:`yuv_channel`, so their codes are the same.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -45,7 +44,6 @@ __all__ = [
     "texel_offsets",
     "texel_offsets8",
     "yuv_channel",
-    "yuv_channel_at",
 ]
 
 #: Rows of the ``terms`` table: the float64 products of
@@ -56,37 +54,38 @@ TERM_ROWS = ("red_luma", "green_luma", "blue_luma", "red_v", "blue_u", "green_u"
 @numba.njit(cache=True, inline="always")
 def yuv_channel(
     channel: int,
-    qy: np.uint64,
-    qx: np.uint64,
+    luma_at: np.uint64,
+    chroma_at: np.uint64,
     luma: NDArray[np.uint8],
     blue: NDArray[np.uint8],
     red: NDArray[np.uint8],
-    shift: np.uint64,
     terms: NDArray[np.float64],
 ) -> np.uint8:
-    """Output channel ``channel`` (0 red, 1 green, 2 blue) of quilt texel ``(qy, qx)``.
+    """Output channel ``channel`` (0 red, 1 green, 2 blue) of one quilt texel, from its
+    samples at flat offsets into the planes' buffers (``luma[luma_at]``,
+    ``blue[chroma_at]``, ``red[chroma_at]``).
 
-    Chroma is read at the texel shifted right by ``shift`` (1: 4:2:0, 0: 4:4:4). The code
-    is ``clip(floor(luma_term[Y] + chroma_terms + 0.5), 0, 255)`` with the rows of
-    ``terms`` (:data:`TERM_ROWS`): red ``red_luma[Y] + red_v[V]``, blue
+    The code is ``clip(floor(luma_term[Y] + chroma_terms + 0.5), 0, 255)`` with the rows
+    of ``terms`` (:data:`TERM_ROWS`): red ``red_luma[Y] + red_v[V]``, blue
     ``blue_luma[Y] + blue_u[U]``, green ``green_luma[Y] + (green_u[U] + green_v[V])``.
     Those are the float64 products of
     :func:`conversion.interlace.gpu.yuv_to_rgb_reference` added in its order (its red has
     no U term, its blue no V term: a zero product adds nothing), without fastmath, so the
     codes are its codes. The seven 256-entry rows (14 KB) stay in the L1 cache, where the
-    256x256 tables they replace (64 KB per channel, 512 KB for green) did not: 45 against
-    68 core ms for a Portrait frame of random planes; on a real video frame, whose code
-    pairs cluster, 47 against 49 (docs/benchmarks.md, Playback, Session 5). ``channel`` is
-    a constant where the kernels call it in their main loops: the branches fold away.
+    256x256 tables they replace (64 KB per channel, 512 KB for green) did not
+    (docs/benchmarks.md, Playback, Session 5). ``np.floor`` keeps the value a float64
+    until the clip (``math.floor`` is an int64 in numba, converted back for the clip):
+    the same codes, since a sum of these terms is far below 2**53, and 20 % less CPU for
+    a Portrait frame (Session 6). ``channel`` is a constant where the kernels call it in
+    their main loops: the branches fold away.
     """
-    cy, cx = qy >> shift, qx >> shift
     if channel == 0:
-        value = math.floor(terms[0, luma[qy, qx]] + terms[3, red[cy, cx]] + 0.5)
+        value = np.floor(terms[0, luma[luma_at]] + terms[3, red[chroma_at]] + 0.5)
     elif channel == 1:
-        chroma = terms[5, blue[cy, cx]] + terms[6, red[cy, cx]]
-        value = math.floor(terms[1, luma[qy, qx]] + chroma + 0.5)
+        chroma = terms[5, blue[chroma_at]] + terms[6, red[chroma_at]]
+        value = np.floor(terms[1, luma[luma_at]] + chroma + 0.5)
     else:
-        value = math.floor(terms[2, luma[qy, qx]] + terms[4, blue[cy, cx]] + 0.5)
+        value = np.floor(terms[2, luma[luma_at]] + terms[4, blue[chroma_at]] + 0.5)
     return np.uint8(min(max(value, 0.0), 255.0))
 
 
@@ -95,6 +94,8 @@ def gather_nearest_yuv(
     luma: NDArray[np.uint8],
     blue: NDArray[np.uint8],
     red: NDArray[np.uint8],
+    luma_stride: int,
+    chroma_stride: int,
     chroma_shift: int,
     views: NDArray[np.unsignedinteger],
     texel_rows: NDArray[np.int64],
@@ -104,55 +105,52 @@ def gather_nearest_yuv(
     terms: NDArray[np.float64],
     out: NDArray[np.uint8],
 ) -> None:
-    """``out[y, x, o]`` = channel ``o`` of the YUV texel that subpixel shows, as RGB codes.
+    """``out[y, x, o]`` = channel ``o`` of the YUV texel that subpixel shows, as RGB codes,
+    through the plan's per-subpixel view table (panels the pattern cannot serve).
 
-    The texel is ``(texel_rows[y] + tile_tops[v], texel_columns[x] + tile_lefts[v])`` of
-    the quilt with ``v = views[y, x, o]``, converted by :func:`yuv_channel` (chroma at
-    that texel shifted right by ``chroma_shift``: 1 for 4:2:0, 0 for 4:4:4).
+    The texel is ``(qy, qx) = (texel_rows[y] + tile_tops[v], texel_columns[x] +
+    tile_lefts[v])`` of the quilt with ``v = views[y, x, o]``, read at
+    ``luma[qy·luma_stride + qx]`` and chroma ``(qy >> s)·chroma_stride + (qx >> s)``
+    (``s = chroma_shift``: 1 for 4:2:0, 0 for 4:4:4), converted by :func:`yuv_channel`.
 
-    Shapes: ``luma (Hq, Wq)``, ``blue``/``red`` ``(Hq >> s, Wq >> s)`` rounded up (any
-    strides: the decoder's buffers), ``views (H, W, 3)``, ``texel_rows (H,)``,
-    ``texel_columns (W,)``, ``tile_tops``/``tile_lefts`` ``(N,)``, ``terms (7, 256)``,
-    ``out (H, W, 3)``.
+    Shapes: ``luma``, ``blue``, ``red`` 1D (each plane's buffer from its first sample,
+    rows ``luma_stride`` / ``chroma_stride`` apart), ``views (H, W, 3)``,
+    ``texel_rows (H,)``, ``texel_columns (W,)``, ``tile_tops``/``tile_lefts`` ``(N,)``,
+    ``terms (7, 256)``, ``out (H, W, 3)`` (any strides).
     """
     height, width, _ = out.shape
-    shift = np.uint64(chroma_shift)
     for y in numba.prange(height):
         row = texel_rows[y]
         for x in range(width):
             column = texel_columns[x]
             # One call per channel, each with its channel as a constant.
-            view = views[y, x, 0]
-            qy, qx = np.uint64(row + tile_tops[view]), np.uint64(column + tile_lefts[view])
-            out[y, x, 0] = yuv_channel(0, qy, qx, luma, blue, red, shift, terms)
-            view = views[y, x, 1]
-            qy, qx = np.uint64(row + tile_tops[view]), np.uint64(column + tile_lefts[view])
-            out[y, x, 1] = yuv_channel(1, qy, qx, luma, blue, red, shift, terms)
-            view = views[y, x, 2]
-            qy, qx = np.uint64(row + tile_tops[view]), np.uint64(column + tile_lefts[view])
-            out[y, x, 2] = yuv_channel(2, qy, qx, luma, blue, red, shift, terms)
+            for_red = _texel_at(
+                row + tile_tops[views[y, x, 0]], column + tile_lefts[views[y, x, 0]],
+                luma_stride, chroma_stride, chroma_shift,
+            )  # fmt: skip
+            out[y, x, 0] = yuv_channel(0, for_red[0], for_red[1], luma, blue, red, terms)
+            for_green = _texel_at(
+                row + tile_tops[views[y, x, 1]], column + tile_lefts[views[y, x, 1]],
+                luma_stride, chroma_stride, chroma_shift,
+            )  # fmt: skip
+            out[y, x, 1] = yuv_channel(1, for_green[0], for_green[1], luma, blue, red, terms)
+            for_blue = _texel_at(
+                row + tile_tops[views[y, x, 2]], column + tile_lefts[views[y, x, 2]],
+                luma_stride, chroma_stride, chroma_shift,
+            )  # fmt: skip
+            out[y, x, 2] = yuv_channel(2, for_blue[0], for_blue[1], luma, blue, red, terms)
 
 
 @numba.njit(cache=True, inline="always")
-def yuv_channel_at(
-    channel: int,
-    luma_at: np.uint64,
-    chroma_at: np.uint64,
-    luma: NDArray[np.uint8],
-    blue: NDArray[np.uint8],
-    red: NDArray[np.uint8],
-    terms: NDArray[np.float64],
-) -> np.uint8:
-    """:func:`yuv_channel` with the samples at flat offsets into the planes' buffers
-    (``luma[luma_at]``, ``blue[chroma_at]``, ``red[chroma_at]``): the same sums."""
-    if channel == 0:
-        value = math.floor(terms[0, luma[luma_at]] + terms[3, red[chroma_at]] + 0.5)
-    elif channel == 1:
-        chroma = terms[5, blue[chroma_at]] + terms[6, red[chroma_at]]
-        value = math.floor(terms[1, luma[luma_at]] + chroma + 0.5)
-    else:
-        value = math.floor(terms[2, luma[luma_at]] + terms[4, blue[chroma_at]] + 0.5)
-    return np.uint8(min(max(value, 0.0), 255.0))
+def _texel_at(
+    qy: int, qx: int, luma_stride: int, chroma_stride: int, shift: int
+) -> tuple[np.uint64, np.uint64]:
+    """Flat luma and chroma offsets of quilt texel ``(qy, qx)`` (uint64: numba then skips
+    the negative-index wraparound test)."""
+    return (
+        np.uint64(qy * luma_stride + qx),
+        np.uint64((qy >> shift) * chroma_stride + (qx >> shift)),
+    )
 
 
 @intrinsic
@@ -227,10 +225,7 @@ def texel_offsets(
     tile_row = (view * magic) >> 16
     qy = top - tile_row * tile_height
     qx = column + view * tile_width - tile_row * tile_row_width
-    return (
-        np.uint64(qy * luma_stride + qx),
-        np.uint64((qy >> shift) * chroma_stride + (qx >> shift)),
-    )
+    return _texel_at(qy, qx, luma_stride, chroma_stride, shift)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True, boundscheck=False)
@@ -269,7 +264,7 @@ def gather_pattern_yuv(
     offsets into the luma and chroma buffers (``luma[qy·luma_stride + qx]``, chroma at
     ``(qy >> s, qx >> s)`` with ``chroma_stride``; 8 pixels at a time,
     :func:`texel_offsets8`) into two int32 row buffers in L1; the second converts each
-    subpixel with :func:`yuv_channel_at`. The subpixels whose pattern view is not the
+    subpixel with :func:`yuv_channel`. The subpixels whose pattern view is not the
     reference's (``patch_starts (H + 1,)``; per patch ``patch_positions``: ``3·x + o``,
     and the reference's texel ``patch_rows``, ``patch_columns``) are converted again
     from the reference's texel after their row, so the image is
@@ -311,15 +306,16 @@ def gather_pattern_yuv(
             for x in range(width):
                 # uint64: numba then skips the negative-index wraparound test.
                 luma_at, chroma_at = np.uint64(luma_rows[0, x]), np.uint64(chroma_rows[0, x])
-                out[y, x, 0] = yuv_channel_at(0, luma_at, chroma_at, luma, blue, red, terms)
+                out[y, x, 0] = yuv_channel(0, luma_at, chroma_at, luma, blue, red, terms)
                 luma_at, chroma_at = np.uint64(luma_rows[1, x]), np.uint64(chroma_rows[1, x])
-                out[y, x, 1] = yuv_channel_at(1, luma_at, chroma_at, luma, blue, red, terms)
+                out[y, x, 1] = yuv_channel(1, luma_at, chroma_at, luma, blue, red, terms)
                 luma_at, chroma_at = np.uint64(luma_rows[2, x]), np.uint64(chroma_rows[2, x])
-                out[y, x, 2] = yuv_channel_at(2, luma_at, chroma_at, luma, blue, red, terms)
+                out[y, x, 2] = yuv_channel(2, luma_at, chroma_at, luma, blue, red, terms)
             for patch in range(patch_starts[y], patch_starts[y + 1]):
                 position = patch_positions[patch]
                 x, o = position // 3, position % 3
-                qy, qx = patch_rows[patch], patch_columns[patch]
-                luma_at = np.uint64(qy * luma_stride + qx)
-                chroma_at = np.uint64((qy >> chroma_shift) * chroma_stride + (qx >> chroma_shift))
-                out[y, x, o] = yuv_channel_at(o, luma_at, chroma_at, luma, blue, red, terms)
+                luma_at, chroma_at = _texel_at(
+                    patch_rows[patch], patch_columns[patch], luma_stride, chroma_stride,
+                    chroma_shift,
+                )  # fmt: skip
+                out[y, x, o] = yuv_channel(o, luma_at, chroma_at, luma, blue, red, terms)

@@ -186,9 +186,8 @@ def _flat_plane(plane: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], int]:
 
 def _flat_planes(
     y: NDArray[np.uint8], u: NDArray[np.uint8], v: NDArray[np.uint8]
-) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8], int, int] | None:
-    """``(luma, blue, red, luma_stride, chroma_stride)`` for the table-free kernel, or None
-    where an offset could reach :data:`OFFSET_LIMIT`."""
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8], int, int]:
+    """``(luma, blue, red, luma_stride, chroma_stride)``: the kernels' flat planes."""
     if u.strides != v.strides:  # one chroma stride for both: copies (FFmpeg's agree)
         u, v = np.ascontiguousarray(u), np.ascontiguousarray(v)
     luma, luma_stride = _flat_plane(y)
@@ -196,9 +195,12 @@ def _flat_planes(
     red, red_stride = _flat_plane(v)
     if red_stride != chroma_stride:  # pragma: no cover - equal strides, equal treatment
         raise AssertionError("U and V rows differ in stride")
-    if max(luma.shape[0], blue.shape[0], red.shape[0]) >= OFFSET_LIMIT:
-        return None
     return luma, blue, red, luma_stride, chroma_stride
+
+
+def _offsets_fit_int32(planes: tuple[Any, ...]) -> bool:
+    """Whether every flat offset into these planes is below :data:`OFFSET_LIMIT`."""
+    return max(plane.shape[0] for plane in planes[:3]) <= OFFSET_LIMIT
 
 
 def interlace_yuv_fast(
@@ -255,15 +257,13 @@ def interlace_yuv_fast(
     kernels = _yuv_kernels()
     shift = 1 if chroma == "yuv420p" else 0
     texels = _pattern_texels(params, layout)
-    planes = _flat_planes(y, u, v) if texels is not None else None
-    if texels is not None and planes is not None:
+    planes = _flat_planes(y, u, v)
+    if texels is not None and _offsets_fit_int32(planes):
         kernels.gather_pattern_yuv(*planes, shift, *texels.kernel_arguments(), colour, result)
         return result  # type: ignore[return-value]
     tables = _texel_tables(params, layout)
     kernels.gather_nearest_yuv(
-        y,
-        u,
-        v,
+        *planes,
         shift,
         tables.views,
         tables.rows,

@@ -53,8 +53,9 @@ def view_table_image(
     tables = fast_yuv._texel_tables(params, layout)
     out = np.empty((params.height, params.width, 3), dtype=np.uint8)
     fast_yuv._yuv_kernels().gather_nearest_yuv(
-        y, u, v, int(u.shape != y.shape), tables.views, tables.rows, tables.columns,
-        tables.tops, tables.lefts, fast_yuv._colour_tables(matrix, colour_range), out,
+        *fast_yuv._flat_planes(y, u, v), int(u.shape != y.shape), tables.views, tables.rows,
+        tables.columns, tables.tops, tables.lefts, fast_yuv._colour_tables(matrix, colour_range),
+        out,
     )  # fmt: skip
     return out
 
@@ -118,7 +119,6 @@ def test_a_lens_that_needs_patches_gets_them_right() -> None:
     arguments = list(texels.kernel_arguments())
     arguments[10] = np.zeros_like(texels.pattern.patch_starts)  # no patch in any row
     flat = fast_yuv._flat_planes(*planes)
-    assert flat is not None
     colour = fast_yuv._colour_tables("bt709", "tv")
     fast_yuv._yuv_kernels().gather_pattern_yuv(*flat, 1, *arguments, colour, unpatched)
     assert not np.array_equal(unpatched, reference_image(planes, params, layout, "bt709", "tv"))
@@ -220,8 +220,8 @@ def test_panels_the_pattern_cannot_serve_use_the_view_table(
     # Planes whose buffers span too far for int32 offsets (the limit lowered here).
     layout = QuiltLayout(4, 3, 40, 33)
     planes = random_planes(layout, "444", 4)
-    monkeypatch.setattr(fast_yuv, "OFFSET_LIMIT", 40 * 33)
-    assert fast_yuv._flat_planes(*planes) is None
+    monkeypatch.setattr(fast_yuv, "OFFSET_LIMIT", 40 * 33 - 1)
+    assert not fast_yuv._offsets_fit_int32(fast_yuv._flat_planes(*planes))
     np.testing.assert_array_equal(
         fast_yuv.interlace_yuv_fast(*planes, params, layout),
         reference_image(planes, params, layout, "bt709", "tv"),
