@@ -28,6 +28,8 @@ from tests.lfd.kiosk.harness import (
     KioskProcess,
     NotifyListener,
     noise_png,
+    remove_monitor,
+    set_monitor,
     small_profile,
     write_json_atomically,
 )
@@ -258,6 +260,35 @@ def test_sigterm_during_an_open_stops_the_kiosk_at_once(server: XvfbServer, tmp_
     assert stopped - signalled - waited < 2.0, (stopped - signalled, waited)
     counts = every_source_closed(report)
     assert "slow.png" not in counts  # still sleeping in the worker: nothing was returned
+
+
+def test_the_monitor_leaving_during_an_open_is_noticed_and_the_item_opens_again_on_return(
+    server: XvfbServer, tmp_path: Path
+) -> None:
+    profile, _, _ = prepare_show(tmp_path)
+    slow = noise_png(tmp_path / "slow.png", *SIZE, seed=5)
+    playlist = tmp_path / "playlist.json"
+    write_json_atomically(playlist, {"version": 1, "items": [{"source": "slow.png"}]})
+    report = tmp_path / "opens.json"
+    process = slow_kiosk(playlist, profile, server, "slow.png:3", report)
+    try:
+        delay_edge(process, "start", "slow.png")
+        remove_monitor(server, "PANEL")
+        process.wait_for(r"monitor PANEL .* went away.*waiting for it to return")
+        noticed = time.monotonic()
+        # Noticed by the monitor check the loop makes while the item opens, not after it.
+        assert noticed < delay_edge(process, "end", "slow.png")
+        set_monitor(server, PANEL)
+        process.wait_for(r"monitor .*PANEL 160x120\+0\+0 is back after")
+        # The interrupted item opens again from its start, and shows.
+        process.wait_for(r"slow-open: start slow\.png", after=len(process.lines))
+        wait_for_pixels(server, slow)
+        assert process.terminate() == 0
+    finally:
+        process.kill()
+    assert process.count(r"went away") == 1 and process.count(r"Traceback") == 0
+    counts = every_source_closed(report)
+    assert counts["slow.png"]["opened"] >= 2  # the abandoned open came back and was closed
 
 
 def test_a_source_that_arrives_after_it_was_abandoned_is_closed_by_the_worker(
