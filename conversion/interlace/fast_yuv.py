@@ -14,10 +14,13 @@ one): each subpixel's view comes from the per-row fixed-point lens phase of
 8 pixels at a time in vector lanes, and becomes flat offsets into the planes' buffers in
 two small row buffers (``_yuv_kernels.gather_pattern_yuv``); where that view could
 differ from the reference's, the pattern's patch list holds the reference's texel.
-Against the view table it replaces (``(H, W, 3)`` uint8: 9.4 MB on a Portrait, 25 MB at
-4K, and 40 / 110 ms of CPU to build) that is 0.2 MB, and a frame costs 23 % less CPU
-(docs/benchmarks.md, Playback, Session 6). Other panels, and planes whose buffers span
-2**31 bytes or more, use the plan's view table (``gather_nearest_yuv``).
+Against the view table it replaces (``(H, W, 3)`` uint8 and offsets: 9.5 MB on a
+Portrait, 25 MB at 4K, 28 / 75 ms of CPU to build) that is 0.2 MB built in 7 / 17 ms,
+and a frame costs 18 % less CPU than through the view table with the same conversion,
+35 % less than session 5's kernel (one thread: 25 against 30 and 39 core ms for a
+Portrait frame; docs/benchmarks.md, Playback, Session 6). Other panels, and planes
+whose buffers span more than 2**31 bytes, use the plan's view table
+(``gather_nearest_yuv``), on the same flat offsets and conversion.
 
 Exactness: the view of every subpixel and its texel are the float64 reference's choice
 (the pattern with its patches, or the plan of :func:`conversion.interlace.fast.plan_for`),
