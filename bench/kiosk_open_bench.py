@@ -24,6 +24,11 @@ measured in the same process in interleaved rounds; figures are minima over the 
 on the loop's thread when a video starts playing, the video reader the player builds
 (:class:`conversion.video_io.ThreadedVideoReader`: a second probe; the hardware-decoder
 tries only on a file's first play), with ``hwaccel="none"`` as after the first play.
+
+Last, ``--sigterm-runs`` times (3), end to end: ``lfd kiosk`` under Xvfb (through
+:mod:`tests.lfd.kiosk.slow_open`, which holds one item's real open for 60 s) gets SIGTERM
+during that open; measured: the time to its ``stopping: SIGTERM`` line and to its exit,
+against the run-queue wait of its main thread meanwhile (the CPU other jobs took).
 """
 
 from __future__ import annotations
@@ -188,6 +193,59 @@ def measure(media: dict[str, Path], rounds: int) -> dict[str, Any]:
     return results
 
 
+def sigterm_during_open(runs: int) -> list[dict[str, float]]:
+    """SIGTERM to a kiosk subprocess whose item is opening (held 60 s): ms to the stopping
+    line, to exit, and the main thread's run-queue wait meanwhile."""
+    import signal
+
+    from tests.lfd.kiosk.harness import (
+        KioskProcess,
+        noise_png,
+        small_profile,
+        write_json_atomically,
+    )
+    from tests.xvfb import VirtualMonitor, start_xvfb
+
+    panel = VirtualMonitor("PANEL", 0, 0, 160, 120)
+    results = []
+    with tempfile.TemporaryDirectory() as name, start_xvfb(200, 150, monitors=(panel,)) as xvfb:
+        folder = Path(name)
+        profile = small_profile(folder)
+        noise_png(folder / "a.png", 160, 120, seed=1)
+        noise_png(folder / "slow.png", 160, 120, seed=2)
+        playlist = folder / "playlist.json"
+        items = [{"source": "a.png", "duration": 0.3}, {"source": "slow.png"}]
+        write_json_atomically(playlist, {"version": 1, "items": items})
+        for _ in range(runs):
+            process = KioskProcess(
+                [str(playlist), "--profile", str(profile)],
+                {**xvfb.env, "LFD_TEST_SLOW_OPEN": "slow.png:60"},
+                module="tests.lfd.kiosk.slow_open",
+            )
+            try:
+                process.wait_for(r"slow-open: start slow\.png")
+                time.sleep(0.3)  # well inside the open
+                signalled = time.monotonic()
+                process.process.send_signal(signal.SIGTERM)
+                process.wait_for(r"stopping: SIGTERM")
+                logged = time.monotonic()
+                status = process.process.wait(timeout=60)
+                ended = time.monotonic()
+            finally:
+                process.kill()
+            assert status == 0, process.lines
+            results.append(
+                {
+                    "to_stopping_line_ms": round((logged - signalled) * 1000, 1),
+                    "to_exit_ms": round((ended - signalled) * 1000, 1),
+                    "run_queue_wait_ms": round(
+                        process.run_queue.waited(signalled, ended) * 1000, 1
+                    ),
+                }
+            )
+    return results
+
+
 def chart(results: dict[str, Any], path: Path) -> None:
     import matplotlib
 
@@ -226,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--chart", type=Path, default=REPO / "docs" / "kiosk_open_gap.png")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--sigterm-runs", type=int, default=3, help="0: skip (no Xvfb needed)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
         media = make_media(Path(folder))
@@ -252,10 +311,17 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{'':40} worker/direct: wall {row['wall_ratio']:.3f}x, CPU {row['cpu_ratio']:.3f}x{extra}"
         )
+    stops = sigterm_during_open(args.sigterm_runs) if args.sigterm_runs > 0 else []
+    for stop in stops:
+        print(
+            f"SIGTERM during a 60 s open: 'stopping' after {stop['to_stopping_line_ms']:.1f} ms,"
+            f" exit after {stop['to_exit_ms']:.1f} ms (run-queue wait {stop['run_queue_wait_ms']:.1f} ms)"
+        )
     chart(results, args.chart)
     print(f"chart: {args.chart}")
     if args.json is not None:
-        args.json.write_text(json.dumps({"cpu": cpu_model(), "load": load, **results}, indent=2))
+        figures = {"cpu": cpu_model(), "load": load, **results, "sigterm_during_open": stops}
+        args.json.write_text(json.dumps(figures, indent=2))
     return 0
 
 
