@@ -7,8 +7,9 @@ frame of a video and every 50 ms of a still; that call runs the kiosk's housekee
 the watchdog (:class:`~lfd.kiosk.notify.Heartbeat`), fingerprints the playlist (every
 ``reload_poll_s``), rewrites the statistics file (every ``stats_every_s``) and honours
 SIGTERM/SIGINT and ``--seconds``. So one loop keeps everything moving, and when it hangs the
-watchdog pings stop and systemd restarts the kiosk. Only the panel check (USB/serial probing,
-which may wait on reply timeouts) runs on a thread of its own.
+watchdog pings stop and systemd restarts the kiosk. Two things run on threads of their own:
+the panel check (USB/serial probing, which may wait on reply timeouts) and the opening of
+each item (the loop ticks meanwhile, below).
 
 Behaviour, item by item:
 
