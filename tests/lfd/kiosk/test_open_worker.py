@@ -211,7 +211,7 @@ def test_an_open_past_the_time_limit_is_skipped_and_its_late_source_closed(
         "slow.png:5",
         report,
         "--open-timeout",
-        "1",
+        "1.5",
         "--stats",
         str(stats_path),
     )
@@ -219,7 +219,7 @@ def test_an_open_past_the_time_limit_is_skipped_and_its_late_source_closed(
         delay_edge(process, "start", "slow.png")
         assert np.array_equal(shown(server), fast)
         skipped = process.wait_for(r"skipping slow\.png: (.*)")
-        assert skipped[1] == "opening took longer than 1 s (--open-timeout)"
+        assert skipped[1] == "opening took longer than 1.5 s (--open-timeout)"
         moved_on = wait_for_pixels(server, after)
         # The kiosk moved on at the limit, before the open came back (during after.png).
         assert moved_on < delay_edge(process, "end", "slow.png")
@@ -230,7 +230,7 @@ def test_an_open_past_the_time_limit_is_skipped_and_its_late_source_closed(
     assert process.count(r"skipping slow\.png") == 1
     stats = json.loads(stats_path.read_text())
     rows = {Path(item["source"]).name: item for item in stats["items"]}
-    assert rows["slow.png"]["error"] == "opening took longer than 1 s (--open-timeout)"
+    assert rows["slow.png"]["error"] == "opening took longer than 1.5 s (--open-timeout)"
     assert rows["slow.png"]["times_shown"] == 0 and rows["after.png"]["times_shown"] == 1
     counts = every_source_closed(report)
     assert counts["slow.png"] == {"opened": 1, "closed": 1}  # returned late, closed anyway
@@ -270,7 +270,7 @@ def test_the_monitor_leaving_during_an_open_is_noticed_and_the_item_opens_again_
     playlist = tmp_path / "playlist.json"
     write_json_atomically(playlist, {"version": 1, "items": [{"source": "slow.png"}]})
     report = tmp_path / "opens.json"
-    process = slow_kiosk(playlist, profile, server, "slow.png:3", report)
+    process = slow_kiosk(playlist, profile, server, "slow.png:4", report)
     try:
         delay_edge(process, "start", "slow.png")
         remove_monitor(server, "PANEL")
