@@ -16,7 +16,10 @@ Two kernels find that texel:
   cannot serve).
 
 Both convert a channel with :func:`yuv_channel`, so their codes are the same.
-``cache=True`` keeps the compiled code (``NUMBA_CACHE_DIR`` or ``__pycache__``).
+``cache=True`` keeps the compiled code (``NUMBA_CACHE_DIR`` or ``__pycache__``). numba
+checks only this file's timestamp before it loads that code, so an edit to what it
+inlines from ``_pattern_kernels`` (``pattern_view``, ``lane_views``) reaches these
+kernels once this file is touched too (or the cache cleared).
 """
 
 from __future__ import annotations
