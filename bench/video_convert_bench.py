@@ -4,6 +4,7 @@
 
     python -m bench.video_convert_bench [--data ../shared/data] [--chart PNG] [--json OUT]
                                         [--quick] [--skip-speed]
+    python -m bench.video_convert_bench --ablate | --following | --memory-only
 
 What it measures
 ----------------
@@ -57,18 +58,35 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "temporal, no look-ahead": {"lookahead": 0},
     "temporal, ultrafast flow": {"flow_preset": "ultrafast"},
     "temporal, exact depth": {"exact_depth": True},
-    "temporal, no depth blend": {"blend": 1.0, "still_blend": 1.0},
-}
+    "temporal, smooth memory 1": {"smooth_memory": 1.0},
+    "temporal, session 5 (per-pixel filter)": {
+        "smooth_memory": 0.0, "blend": 0.5, "still_blend": 0.1
+    },
+}  # fmt: skip
 
 #: ``--ablate``: one part of the temporal path off at a time (outer views, own flow).
 ABLATIONS: dict[str, dict[str, Any]] = {
     "per-frame": {"temporal": False},
     "temporal": {},
-    "unguided depth blend (session 4)": {"guided": False},
-    "no depth blend": {"blend": 1.0, "still_blend": 1.0},
+    "no smooth correction (scale and shift only)": {"smooth_memory": 0.0},
+    "smooth memory 1 (held for the shot)": {"smooth_memory": 1.0},
+    "smooth memory 0.75": {"smooth_memory": 0.75},
+    "per-pixel filter on top (blend 0.5 / 0.1)": {"blend": 0.5, "still_blend": 0.1},
+    "session 5 (per-pixel filter, no smooth correction)": {
+        "smooth_memory": 0.0, "blend": 0.5, "still_blend": 0.1
+    },
     "no range EMA": {"decay": 0.0},
     "no fill memory": {"fill_memory": False},
     "no alignment (exact depth)": {"exact_depth": True},
+}  # fmt: skip
+
+#: ``following``: the aligner's settings compared on a video whose depth really changes.
+FOLLOWING: dict[str, dict[str, Any]] = {
+    "per-frame": {},
+    "temporal": {},
+    "smooth memory 1": {"smooth_memory": 1.0},
+    "smooth memory 0.75": {"smooth_memory": 0.75},
+    "session 5 (per-pixel filter)": {"smooth_memory": 0.0, "blend": 0.5, "still_blend": 0.1},
 }
 
 
@@ -97,6 +115,72 @@ def monocular_like(z: np.ndarray, seed: int = 0) -> list[np.ndarray]:
         field *= 0.05 / max(float(field.std()), 1e-9)
         out.append((inverse ** rng.uniform(0.7, 1.4) + field).astype(np.float32))
     return out
+
+
+def noisy_affine(z: np.ndarray, seed: int = 1) -> list[np.ndarray]:
+    """True inverse depth with a per-frame scale, shift and smooth error field (no gamma)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for frame in z:
+        inverse = np.clip((1.0 / frame - 0.6) / 0.9, 0.01, 1.0)
+        field = cv2.GaussianBlur(rng.normal(0, 1, frame.shape), (0, 0), frame.shape[1] / 8)
+        field *= 0.05 / max(float(field.std()), 1e-9)
+        scale, shift = rng.uniform(0.8, 1.2), rng.uniform(-0.1, 0.1)
+        out.append((scale * inverse + shift + field).astype(np.float32))
+    return out
+
+
+def following(count: int = 40) -> dict[str, list[float]]:
+    """How well each aligner setting follows depth that really changes (rule 2).
+
+    The synthetic spheres come 0.25 units nearer and go back (``motion="approach"``), and
+    the depth given is :func:`noisy_affine` (per-frame estimation error that is not the
+    motion). Per frame, the aligned inverse depth is fitted to the true one by least
+    squares (scale and shift, since the converter's depth is affine-invariant) and the RMS
+    residual on the spheres is taken, as a share of the depth's range: a filter that holds
+    the depth still shows the approach as growing error; per-frame conversion shows the
+    estimator's own error.
+    """
+    from conversion.video.synthetic import synthetic_video
+    from conversion.video.temporal_depth import DepthAligner, FlowTracker
+
+    rgb, z = synthetic_video(420, 560, count, motion="approach")
+    given = noisy_affine(z)
+    tracker = FlowTracker()
+    trackings = [None] + [tracker.track(rgb[k - 1], rgb[k]) for k in range(1, count)]
+    out: dict[str, list[float]] = {}
+    for name, options in FOLLOWING.items():
+        aligner = DepthAligner(**options)
+        errors = []
+        for k in range(count):
+            depth = given[k] if name == "per-frame" else aligner.align(given[k], trackings[k])
+            truth = 1.0 / z[k]
+            spheres = (z[k] > 0.7) & (z[k] < 1.3)  # the wall is at 1.4; the floor's near rows clip
+            design = np.stack([truth[spheres], np.ones(int(spheres.sum()))], 1)
+            coefficients, *_ = np.linalg.lstsq(design, depth[spheres], rcond=None)
+            residual = depth[spheres] - design @ coefficients
+            spread = float(np.ptp(np.percentile(depth[z[k] > 0.7], [0.5, 99.5])))
+            errors.append(float(np.sqrt(np.mean(residual**2))) / spread)
+        out[name] = errors
+    return out
+
+
+def _print_following(results: dict[str, list[float]]) -> None:
+    count = len(next(iter(results.values())))
+    print(
+        f"\nFollowing real depth change (spheres approaching, {count} frames; noisy per-frame "
+        "depth; RMS error on the spheres after an affine fit to the truth, % of the range)\n"
+    )
+    thirds = [(0, count // 3), (count // 3, 2 * count // 3), (2 * count // 3, count)]
+    print(
+        "| setting | mean | frames " + " | frames ".join(f"{a}–{b - 1}" for a, b in thirds) + " |"
+    )
+    print("| --- | ---: |" + " ---: |" * len(thirds))
+    for name, errors in results.items():
+        parts = " | ".join(f"{100 * np.mean(errors[a:b]):.2f}" for a, b in thirds)
+        print(f"| {name} | {100 * np.mean(errors):.2f} | {parts} |")
 
 
 def _run_setting(
@@ -361,7 +445,7 @@ def chart(rows: list[dict[str, Any]], path: Path) -> None:
 
     datasets = sorted({r["dataset"] for r in rows})
     figure, axes = plt.subplots(2, len(datasets), figsize=(5.2 * len(datasets), 8), squeeze=False)
-    markers = dict(zip(SETTINGS, "osD^vP", strict=True))
+    markers = dict(zip(SETTINGS, "osD^vPX", strict=True))
     for column, dataset in enumerate(datasets):
         mine = [r for r in rows if r["dataset"] == dataset]
         base = next((r["outer"] for r in mine if r["setting"] == "per-frame"), math.nan)
@@ -438,17 +522,26 @@ def main(argv: list[str] | None = None) -> int:
         "--ablate", action="store_true", help="only the ablation of the temporal path (12 frames)"
     )
     parser.add_argument(
+        "--following", action="store_true", help="only the depth-following measure (40 frames)"
+    )
+    parser.add_argument(
         "--memory-only", action="store_true", help="only the peak-memory stages (the clip)"
     )
     args = parser.parse_args(argv)
     if args.ablate:
         return _ablation_main(args.data)
+    if args.following:
+        print(f"CPU: {cpu_model()}; load {os.getloadavg()[0]:.2f}; {time.strftime('%Y-%m-%d')}")
+        _print_following(following(40))
+        return 0
     if args.memory_only:
         return _memory_main(args.data)
     if args.from_json is not None:
         saved = json.loads(args.from_json.read_text())
         _print(saved["rows"], saved["quality"], {})
         _print([], [], saved["speed"])
+        if saved.get("following"):
+            _print_following(saved["following"])
         if args.chart:
             chart(saved["rows"], args.chart)
         return 0
@@ -468,14 +561,15 @@ def main(argv: list[str] | None = None) -> int:
     rows += consistency(
         "synthetic, monocular-like depth", list(rgb), monocular_like(z), "inverse",
         ["per-frame", "temporal", "temporal, no look-ahead", "temporal, ultrafast flow",
-         "temporal, no depth blend"],
+         "temporal, smooth memory 1", "temporal, session 5 (per-pixel filter)"],
     )  # fmt: skip
     clip = args.data / "video" / "bigbuckbunny.mp4"
     if clip.is_file():
         frames = [f.rgb for f in read_frames(clip, end_s=1.0 if args.quick else 2.4)]
         rows += consistency(
             "bigbuckbunny 720p, heuristic depth", frames, None, "inverse",
-            ["per-frame", "temporal", "temporal, ultrafast flow", "temporal, no depth blend"],
+            ["per-frame", "temporal", "temporal, ultrafast flow", "temporal, smooth memory 1",
+             "temporal, session 5 (per-pixel filter)"],
         )  # fmt: skip
     else:
         print(f"{clip} not found: the real clip is skipped", file=sys.stderr)
@@ -491,6 +585,8 @@ def main(argv: list[str] | None = None) -> int:
             )
     quality_rows = quality(12 if args.quick else 24)
     _print(rows, quality_rows, {})  # printed before the slow speed part, which may fail alone
+    follow = following(30 if args.quick else 40)
+    _print_following(follow)
     speeds = (
         {} if args.skip_speed or not clip.is_file() else speed(clip, 1.0 if args.quick else 2.0)
     )
@@ -504,7 +600,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"chart: {args.chart}")
     if args.json:
         clean = [{k: v for k, v in r.items() if k != "_views"} for r in rows]
-        args.json.write_text(json.dumps({"rows": clean, "quality": quality_rows, "speed": speeds}))
+        args.json.write_text(
+            json.dumps(
+                {"rows": clean, "quality": quality_rows, "speed": speeds, "following": follow}
+            )
+        )
     return 0
 
 

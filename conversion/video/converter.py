@@ -163,8 +163,12 @@ class VideoConverter:
     lookahead, decay
         The range EMA's look-ahead buffer (frames) and decay per frame.
     blend, still_blend
-        Weight of the current frame's depth on tracked and on still pixels (1 = no
-        filtering; :class:`~conversion.video.temporal_depth.DepthAligner`).
+        Weight of the current frame's depth on tracked and on still pixels in the guided
+        per-pixel filter (1 = no filtering, the default;
+        :class:`~conversion.video.temporal_depth.DepthAligner`).
+    smooth_memory
+        Share of the smooth depth correction applied per frame (None:
+        :data:`~conversion.video.temporal_depth.SMOOTH_MEMORY`; 0: scale and shift only).
     guided
         False: the depth filter blends every tracked pixel, depth edges too (the unguided
         filter, kept for the benchmark's ablation).
@@ -198,9 +202,10 @@ class VideoConverter:
         exact_depth: bool = False,
         lookahead: int | None = None,
         decay: float | None = None,
-        blend: float = 0.5,
+        blend: float = 1.0,
         still_blend: float | None = None,
         guided: bool = True,
+        smooth_memory: float | None = None,
         fill_memory: bool = True,
         flow_preset: str = "fast",
         fill_window: int = 30,
@@ -267,8 +272,14 @@ class VideoConverter:
         self._detector = SceneCutDetector()
         self._tracker = FlowTracker(flow_preset)
         self._aligner = DepthAligner(
-            exact=exact_depth, blend=blend, still_blend=still_blend, guided=guided
+            exact=exact_depth,
+            blend=blend,
+            still_blend=still_blend,
+            guided=guided,
+            smooth_memory=smooth_memory,
         )
+        #: Share of the smooth depth correction applied per frame (``--depth-memory``).
+        self.smooth_memory = self._aligner.smooth_memory
         self._smoother = RangeSmoother(EMA_DECAY if decay is None else decay, self.lookahead)
         self._fill = TemporalFill(window=fill_window)
         #: False once the depth is a guess (the heuristic): no fill memory for the video.

@@ -463,6 +463,7 @@ def convert_video(
     resume: bool = False,
     lookahead: int | None = None,
     estimate_every: int | None = None,
+    smooth_memory: float | None = None,
     progress: Callable[[VideoProgress], None] | None = None,
 ) -> VideoConversion:
     """Convert a video into a quilt video, a panel video and/or per-view videos.
@@ -507,6 +508,9 @@ def convert_video(
     estimate_every
         Run the depth backend on every n-th frame, the flow carrying depth in between
         (:class:`~conversion.video.converter.VideoConverter`).
+    smooth_memory
+        Share of the smooth depth correction applied per frame, in [0, 1] (None:
+        :data:`~conversion.video.temporal_depth.SMOOTH_MEMORY`; ``--depth-memory``).
     progress
         Called after every output frame with a :class:`VideoProgress`.
 
@@ -559,6 +563,7 @@ def convert_video(
         exact_depth=exact_depth,
         lookahead=lookahead,
         estimate_every=estimate_every,
+        smooth_memory=smooth_memory,
     )
     layout = converter.layout
     parameters = render_parameters(converter.display)
@@ -617,6 +622,7 @@ def convert_video(
         "chunk": chunk_frames,
         "lookahead": converter.lookahead,
         "estimate_every": converter.estimate_every,
+        "smooth_memory": converter.smooth_memory,
     }
     first_output = outputs[0].path
     chunks = _Chunks.open(

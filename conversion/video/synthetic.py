@@ -29,8 +29,10 @@ from lfd.errors import InputError
 
 __all__ = ["MOTIONS", "scene_at", "synthetic_video", "true_views"]
 
-#: What moves: the objects, the camera, or both.
-MOTIONS = ("objects", "pan", "both")
+#: What moves: the objects (sideways), the camera (a pan), both, or the objects coming
+#: toward the camera and going back (``"approach"``: their depth changes, for the cost of
+#: temporal depth filters that would hold a depth still).
+MOTIONS = ("objects", "pan", "both", "approach")
 
 
 def scene_at(t: float, *, motion: str = "both") -> tuple[Scene, float]:
@@ -46,6 +48,19 @@ def scene_at(t: float, *, motion: str = "both") -> tuple[Scene, float]:
             centre = (x + 0.1 * math.sin(phase), y + 0.03 * math.sin(2 * phase), z)
             moved.append(dataclasses.replace(sphere, centre=centre))
         spheres = moved
+    if motion == "approach":
+        # Each sphere comes 0.25 scene units nearer and goes back over about 60 frames.
+        spheres = [
+            dataclasses.replace(
+                sphere,
+                centre=(
+                    sphere.centre[0],
+                    sphere.centre[1],
+                    sphere.centre[2] - 0.25 * math.sin(math.pi * t / 60.0 + 0.5 * index) ** 2,
+                ),
+            )
+            for index, sphere in enumerate(spheres)
+        ]
     pan = 0.004 * t if motion in ("pan", "both") else 0.0
     return dataclasses.replace(DEFAULT_SCENE, spheres=tuple(spheres)), pan
 

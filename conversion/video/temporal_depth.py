@@ -59,6 +59,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from conversion.video.smooth_alignment import SmoothCorrection, fit_smooth_correction
 from lfd.errors import InputError
 
 __all__ = [
@@ -66,6 +67,7 @@ __all__ = [
     "EMA_DECAY",
     "FLOW_PRESETS",
     "LOOKAHEAD",
+    "SMOOTH_MEMORY",
     "DepthAligner",
     "FlowTracker",
     "RangeSmoother",
@@ -146,6 +148,14 @@ STILL_GREY = 3.0
 #: filter, since a still pixel's depth changes only when the estimate does (the
 #: heuristic's foreground mask moves with the subject and flickers on still background).
 STILL_BLEND = 0.1
+
+#: Share of the smooth correction (:mod:`conversion.video.smooth_alignment`) applied per
+#: frame: the smooth part of the depth becomes an EMA along the motion with this decay, so a
+#: real depth change follows with a lag of about ``m / (1 − m)`` ≈ 6 frames (0.23 s at 25
+#: fps). Measured (docs/benchmarks.md, Video conversion, session 6): 1 holds a depth still
+#: for the whole shot (steadiest outer views, but an approaching object's depth error grows
+#: past per-frame conversion's), 0.75 follows fastest; 0.85 keeps both within the targets.
+SMOOTH_MEMORY = 0.85
 
 #: Change between frames, as a fraction of the depth range, that the guided temporal filter
 #: (:class:`DepthAligner`) treats as estimation noise; twice this is structure.
@@ -293,27 +303,38 @@ def fit_scale_shift(
 class DepthAligner:
     """Aligns each frame's inverse depth to the previous aligned one (streaming).
 
-    After the robust scale and shift, the aligned depth is blended with the previous
-    frame's, warped by the flow, as a **guided temporal filter**: only on tracked pixels
-    whose depth changed little (a change up to ``change_tolerance`` of the frame's depth
-    range is estimation noise; twice that is structure, and gets no filtering, with a
-    linear ramp between) and away from depth edges (a pixel whose 3×3 neighbourhood spans
-    more than ``2·change_tolerance`` of the range keeps the current depth). So the
-    filter removes flicker on surfaces but never moves a depth edge away from the
-    picture's edge: a blended edge (bilinearly resampled, recursively) lags and widens,
-    and the outer views, shifted by up to ±49 px, show it as an edge that wobbles.
+    Three stages, each only as rich as the data needs:
+
+    1. a robust global scale and shift (:func:`fit_scale_shift`);
+    2. a **smooth correction** (:func:`conversion.video.smooth_alignment.fit_smooth_correction`:
+       a depth curve plus a coarse field), fitted on the tracked pixels and used only when
+       it removes at least 15 % of what the scale and shift leave (per-frame estimators'
+       gamma and low-frequency error fields; exact depth never earns it). A share
+       ``smooth_memory`` of it is applied, so the smooth part of the depth is an EMA along
+       the motion instead of a fresh estimate each frame;
+    3. optionally (``blend`` < 1) a **guided per-pixel temporal filter** with the previous
+       frame's depth warped by the flow: only on tracked pixels whose depth changed little
+       (a change up to ``change_tolerance`` of the range is estimation noise; twice that is
+       structure, with a linear ramp between) and away from depth edges (a 3×3 span over
+       ``2·change_tolerance`` of the range keeps the current depth), so a depth edge never
+       lags behind the picture's edge. Off by default since session 6: with stage 2 it
+       cost the outer views more own-flow warp error than it removed (measured,
+       docs/benchmarks.md).
 
     Parameters
     ----------
     exact
         Measured depth: pass it through unchanged (``--exact-depth``).
     blend
-        Weight of the current frame on tracked pixels (1 = no recursive filtering).
+        Weight of the current frame on tracked pixels in stage 3 (1 = no per-pixel filter,
+        the default; session 5's filter was 0.5).
     still_blend
-        The same on still pixels (:attr:`Tracking.still`; default :data:`STILL_BLEND`).
-        These are not resampled (their flow is zero), so a strong filter there smears
-        nothing; moving pixels keep ``blend``, since the flow is least right at moving
-        depth edges.
+        The same on still pixels (:attr:`Tracking.still`; None: ``blend``; session 5 used
+        :data:`STILL_BLEND`). These are not resampled (their flow is zero), so a strong
+        filter there smears nothing.
+    smooth_memory
+        Share of stage 2's correction applied, in [0, 1] (None: :data:`SMOOTH_MEMORY`;
+        0 turns stage 2 off, 1 holds the smooth part for the whole shot).
     min_inliers
         Below this inlier fraction the fit is not trusted and the frame starts afresh.
     change_tolerance
@@ -328,13 +349,17 @@ class DepthAligner:
         self,
         *,
         exact: bool = False,
-        blend: float = 0.5,
+        blend: float = 1.0,
         still_blend: float | None = None,
         min_inliers: float = 0.3,
         change_tolerance: float | None = None,
         guided: bool = True,
+        smooth_memory: float | None = None,
     ):
-        still_blend = STILL_BLEND if still_blend is None else still_blend
+        smooth_memory = SMOOTH_MEMORY if smooth_memory is None else float(smooth_memory)
+        if not 0 <= smooth_memory <= 1:
+            raise InputError(f"smooth memory must be in [0, 1], not {smooth_memory!r}")
+        still_blend = blend if still_blend is None else still_blend
         if not 0 < blend <= 1 or not 0 < still_blend <= 1:
             raise InputError(f"blend must be in (0, 1], not {blend!r} / {still_blend!r}")
         tolerance = CHANGE_TOLERANCE if change_tolerance is None else float(change_tolerance)
@@ -345,7 +370,10 @@ class DepthAligner:
         self.still_blend = float(still_blend)
         self.min_inliers = float(min_inliers)
         self.change_tolerance = tolerance if guided else None
+        self.smooth_memory = float(smooth_memory)
         self._previous: NDArray[np.float32] | None = None
+        #: The last :class:`~conversion.video.smooth_alignment.SmoothCorrection` (None: none).
+        self.last_correction: SmoothCorrection | None = None
         #: ``(scale, shift, inliers)`` of the last fit (``None`` after a reset).
         self.last_fit: tuple[float, float, float] | None = None
         #: :func:`disagreement` of the last fitted frame with the previous one (None: none).
@@ -361,6 +389,7 @@ class DepthAligner:
         self._previous = None
         self.last_fit = None
         self.last_disagreement = None
+        self.last_correction = None
 
     def blend_weights(
         self, aligned: NDArray[np.float32], warped: NDArray[np.float32], tracking: Tracking
@@ -434,7 +463,15 @@ class DepthAligner:
             return current
         self.last_fit = (scale, shift, inliers)
         aligned = (scale * current + shift).astype(np.float32)
+        # The estimate's own consistency (before the smooth correction hides part of it):
+        # the converter keeps no fill memory for a shot whose depth contradicts itself.
         self.last_disagreement = disagreement(aligned, warped, tracking.trusted)
+        self.last_correction = None
+        if self.smooth_memory > 0:
+            correction = fit_smooth_correction(aligned, warped, tracking.trusted)
+            self.last_correction = correction
+            if correction.accepted:
+                aligned += np.float32(self.smooth_memory) * correction.field
         weight = self.blend_weights(aligned, warped, tracking)
         both = weight < 1.0
         aligned[both] = weight[both] * aligned[both] + (1.0 - weight[both]) * warped[both]

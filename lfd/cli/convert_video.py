@@ -5,7 +5,8 @@
     lfd convert VIDEO [--profile P] [--quilt OUT_qs{c}x{r}a{aspect}.mp4] [-o PANEL.mkv]
                 [--views-dir D] [--preview P.gif]
                 [--depth DEPTH_VIDEO [--depth-kind K] | --rgbd-input | --depth-model NAME]
-                [--exact-depth] [--estimate-every N] [--per-frame] [--start T] [--end T] [--fps F]
+                [--exact-depth] [--estimate-every N] [--depth-memory M] [--per-frame]
+                [--start T] [--end T] [--fps F]
                 [--crf N] [--preset P] [--codec h264|hevc]
                 [--panel-codec h264|hevc|ffv1] [--pix-fmt yuv444p|rgb24] [--resume]
 
@@ -21,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import click
+
+from lfd.cli.options import MAX_SECONDS, FiniteFloat
 
 __all__ = ["VIDEO_EXTENSIONS", "RoutesVideo", "convert_video", "is_video_invocation"]
 
@@ -133,14 +136,19 @@ def _progress_printer() -> Any:
     help="Run the depth model on every N-th frame; the flow carries depth in between "
     "(default: 1 for the heuristic, 4 for a model).",
 )  # fmt: skip
+@click.option(
+    "--depth-memory", "depth_memory", type=FiniteFloat(0, 1), default=None,
+    help="Share of the smooth depth correction kept per frame, 0-1 (default 0.85; 0: scale "
+    "and shift only; 1: hold the smooth depth for the whole shot).",
+)  # fmt: skip
 @click.option("--per-frame", is_flag=True, help="Convert every frame on its own (no temporal).")
 @click.option("--views", "view_count", type=click.IntRange(2, 256), default=None)
-@click.option("--depthiness", type=click.FloatRange(0, 100), default=1.0, show_default=True)
+@click.option("--depthiness", type=FiniteFloat(0, 100), default=1.0, show_default=True)
 @click.option("--fit", type=click.Choice(["cover", "contain"]), default="cover", show_default=True)
-@click.option("--start", "start_s", type=click.FloatRange(min=0), default=None, help="Seconds.")
-@click.option("--end", "end_s", type=click.FloatRange(min=0), default=None, help="Seconds.")
+@click.option("--start", "start_s", type=FiniteFloat(0, MAX_SECONDS), default=None, help="Seconds.")
+@click.option("--end", "end_s", type=FiniteFloat(0, MAX_SECONDS), default=None, help="Seconds.")
 @click.option(
-    "--fps", type=click.FloatRange(min=0, min_open=True, max=1000), default=None,
+    "--fps", type=FiniteFloat(0, 1000, min_open=True), default=None,
     help="Resample to this rate (default: keep the input's timestamps).",
 )  # fmt: skip
 @click.option("--crf", type=click.IntRange(0, 51), default=None)
@@ -174,6 +182,7 @@ def convert_video(
     depth_model: str,
     exact_depth: bool,
     estimate_every: int | None,
+    depth_memory: float | None,
     per_frame: bool,
     view_count: int | None,
     depthiness: float,
@@ -211,6 +220,7 @@ def convert_video(
         depth_model=depth_model,
         exact_depth=exact_depth,
         estimate_every=estimate_every,
+        smooth_memory=depth_memory,
         temporal=not per_frame,
         depthiness=depthiness,
         fit=fit,

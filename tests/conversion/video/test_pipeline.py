@@ -99,6 +99,8 @@ def test_interrupted_run_leaves_no_output_and_resumes(
     assert len(list(chunks.glob("0000*_quilt.mp4"))) == 2  # frames 0-7 complete
     with pytest.raises(InputError, match="other settings"):
         convert_video(video, quilt_path=out, resume=True, **{**options, "depthiness": 0.5})
+    with pytest.raises(InputError, match="other settings"):  # --depth-memory changes the depth
+        convert_video(video, quilt_path=out, resume=True, **{**options, "smooth_memory": 0.5})
     resumed = convert_video(video, quilt_path=out, resume=True, **options)
     assert resumed.resumed_from == 8 and resumed.frames == 20
     straight = convert_video(video, quilt_path=tmp_path / "straight" / "q.mp4", **options)

@@ -1507,6 +1507,13 @@ def _playback_and_fleet_cases() -> list[Case]:
              env={"LFD_VIDEO_DEPTH_MODEL": "/nonexistent/lfd-vda"}),
         Case("convert-video-420-panel", ("convert", "{d}/junk.mp4", "-o", "{d}/panel.mp4",
              "--pix-fmt", "yuv420p"), 2, "crosstalk", junk_video),
+        # click's FloatRange let NaN through (every comparison with NaN is false).
+        Case("convert-video-fps-nan", ("convert", "{d}/clip.mp4", "--quilt", "{d}/q.mp4",
+             "--fps", "nan"), 2, "not a finite number", tiny_video()),
+        Case("convert-video-start-nan", ("convert", "{d}/clip.mp4", "--quilt", "{d}/q.mp4",
+             "--start", "nan"), 2, "not a finite number", tiny_video()),
+        Case("convert-video-depth-memory-over-1", ("convert", "{d}/clip.mp4", "--quilt",
+             "{d}/q.mp4", "--depth-memory", "1.5"), 2, "--depth-memory", tiny_video()),
     ]  # fmt: skip
 
 
