@@ -180,7 +180,7 @@ def fit_smooth_correction(
     knots: int | None = None,
     spacing_px: float | None = None,
     min_gain: float | None = None,
-    max_samples: int = 12000,
+    max_samples: int = 6000,
     iterations: int = 3,
 ) -> SmoothCorrection:
     """Fit the depth curve + coarse field that maps ``aligned`` onto ``warped``.
