@@ -141,6 +141,25 @@ def _axis_hats(length: int, nodes: int) -> NDArray[np.float64]:
     return _hats(np.arange(length, dtype=np.float64), np.linspace(0.0, length - 1.0, nodes))
 
 
+def _bilinear(grid: NDArray[np.float64], height: int, width: int) -> NDArray[np.float64]:
+    """The field of the grid's hats at every pixel: linear along x, then along y.
+
+    Equal to ``_axis_hats(height, gy) @ grid @ _axis_hats(width, gx).T``, but elementwise:
+    a matrix product of this size starts OpenBLAS's threads (see :func:`_solve_arrow_banded`).
+    """
+
+    def axis(length: int, nodes: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        position = np.arange(length) * ((nodes - 1) / max(length - 1, 1))
+        lower = np.clip(np.floor(position).astype(np.int64), 0, nodes - 2)
+        return lower, position - lower
+
+    # Along x on the small grid first, so the full-size step gathers whole rows.
+    columns, column_weight = axis(width, grid.shape[1])
+    along_x = grid[:, columns] * (1.0 - column_weight) + grid[:, columns + 1] * column_weight
+    rows, row_weight = axis(height, grid.shape[0])
+    return along_x[rows] * (1.0 - row_weight)[:, None] + along_x[rows + 1] * row_weight[:, None]
+
+
 def _second_differences(count: int) -> NDArray[np.float64]:
     """``(count − 2, count)`` second-difference operator (zero rows when count < 3)."""
     if count < 3:
@@ -166,6 +185,36 @@ def _penalty(curve_knots: int, grid_y: int, grid_x: int) -> NDArray[np.float64]:
     penalty = 0.05 * smooth.T @ smooth + 1e-3 * np.eye(curve_knots + field)
     penalty.flags.writeable = False
     return penalty
+
+
+def _solve_arrow_banded(
+    matrix: NDArray[np.float64], right: NDArray[np.float64], dense: int, bandwidth: int
+) -> NDArray[np.float64]:
+    """Solve ``matrix @ x = right`` for a symmetric positive definite "arrow" matrix.
+
+    The first ``dense`` unknowns (the depth curve) couple to everything; the rest (the grid,
+    row-major) only to unknowns at most ``bandwidth`` apart (bilinear hats: ``grid_x + 1``;
+    the second differences along y: ``2·grid_x``). Reordered with the dense unknowns last,
+    the Cholesky factor stays inside each row's envelope
+    (:func:`conversion.video._envelope_kernel.solve_envelope`, no BLAS: see there why).
+    NaN everywhere when the matrix is not positive definite.
+    """
+    from conversion.video._envelope_kernel import solve_envelope
+
+    size = matrix.shape[0]
+    order = np.concatenate([np.arange(dense, size), np.arange(dense)])
+    grid = size - dense
+    first = np.concatenate(
+        [np.maximum(np.arange(grid) - bandwidth, 0), np.zeros(dense, np.int64)]
+    ).astype(np.int64)
+    solved = solve_envelope(
+        np.ascontiguousarray(matrix[np.ix_(order, order)]),
+        np.ascontiguousarray(right[order]),
+        first,
+    )
+    out = np.empty(size)
+    out[order] = solved
+    return out
 
 
 def _robust_scale(residual: NDArray[np.float64]) -> float:
@@ -235,8 +284,6 @@ def fit_smooth_correction(
     curve_knots = np.linspace(low, high, max(2, int(knots)))
     grid_y = max(2, round((height - 1) / spacing_px) + 1)
     grid_x = max(2, round((width - 1) / spacing_px) + 1)
-    hat_y = _axis_hats(height, grid_y)
-    hat_x = _axis_hats(width, grid_x)
 
     n_curve = curve_knots.size
     parameters = n_curve + grid_y * grid_x
@@ -292,7 +339,11 @@ def fit_smooth_correction(
             (fit_values * (weights * target)[:, None]).ravel(),
             minlength=parameters,
         )
-        solution = np.linalg.solve(normal + penalty, right)
+        solution = _solve_arrow_banded(normal + penalty, right, n_curve, 2 * grid_x)
+        if not np.isfinite(solution).all():
+            return SmoothCorrection(
+                zero, False, affine_residual, float("nan"), "the normal equations are singular"
+            )
         residual = target - predict(fit_indices, fit_values, solution)
         sigma = _robust_scale(residual)
         if sigma <= 0:
@@ -320,7 +371,7 @@ def fit_smooth_correction(
             "the corrected curve is not increasing",
         )
     grid = solution[n_curve:].reshape(grid_y, grid_x)
-    field = hat_y @ grid @ hat_x.T
+    field = _bilinear(grid, height, width)
     # The hats of the curve evaluated everywhere are the linear interpolation of its values.
     field_curve = np.nan_to_num(np.interp(a, curve_knots, curve), nan=0.0)
     return SmoothCorrection(

@@ -203,3 +203,40 @@ def test_smooth_memory_out_of_range_is_refused() -> None:
 
     with pytest.raises(InputError, match="smooth memory"):
         DepthAligner(smooth_memory=1.5)
+
+
+@pytest.mark.parametrize("grid", [(18, 14, 6), (5, 4, 3), (2, 2, 2), (3, 9, 4)])
+def test_the_arrow_banded_solve_equals_a_dense_solve(grid: tuple[int, int, int]) -> None:
+    from conversion.video.smooth_alignment import _solve_arrow_banded
+
+    grid_y, grid_x, knots = grid
+    rng = np.random.default_rng(grid_x)
+    size = knots + grid_y * grid_x
+    normal = np.zeros((size, size))
+    for _ in range(3000):  # the data term's structure: 2 curve hats, 4 neighbouring nodes
+        iy, ix, k = (
+            rng.integers(0, grid_y - 1),
+            rng.integers(0, grid_x - 1),
+            rng.integers(0, knots - 1),
+        )
+        node = knots + iy * grid_x + ix
+        index = [k, k + 1, node, node + 1, node + grid_x, node + grid_x + 1]
+        values = rng.random(6)
+        normal[np.ix_(index, index)] += np.outer(values, values)
+    matrix = normal + 10 * _penalty(knots, grid_y, grid_x)
+    right = rng.normal(size=size)
+    np.testing.assert_allclose(
+        _solve_arrow_banded(matrix, right, knots, 2 * grid_x),
+        np.linalg.solve(matrix, right),
+        rtol=1e-9, atol=1e-12,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("shape", [(140, 105, 6, 5), (64, 48, 2, 2), (7, 300, 3, 11)])
+def test_the_elementwise_bilinear_field_equals_the_hat_products(shape) -> None:
+    from conversion.video.smooth_alignment import _bilinear
+
+    height, width, grid_y, grid_x = shape
+    grid = np.random.default_rng(height).normal(size=(grid_y, grid_x))
+    reference = _axis_hats(height, grid_y) @ grid @ _axis_hats(width, grid_x).T
+    np.testing.assert_allclose(_bilinear(grid, height, width), reference, atol=1e-12)
