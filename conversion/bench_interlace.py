@@ -615,6 +615,20 @@ def measure_kernel_variants(
     return found
 
 
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` with the Agg backend; BackendUnavailableError without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:
+        raise BackendUnavailableError(
+            "matplotlib", hint="pip install matplotlib", reason=str(error)
+        ) from error
+    return plt
+
+
 def write_chart(results: Sequence[BenchResult], path: str | os.PathLike[str]) -> Path:
     """Plot speed (ms per frame, log) against error vs the reference, one panel per case.
 
@@ -635,15 +649,7 @@ def write_chart(results: Sequence[BenchResult], path: str | os.PathLike[str]) ->
     BackendUnavailableError
         matplotlib is not installed (``pip install matplotlib``; a dev/bench dependency).
     """
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as error:
-        raise BackendUnavailableError(
-            "matplotlib", hint="pip install matplotlib", reason=str(error)
-        ) from error
+    plt = pyplot()
     from matplotlib.ticker import NullFormatter, ScalarFormatter
 
     from conversion.imageio import write_image

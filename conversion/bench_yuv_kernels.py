@@ -43,12 +43,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from conversion.bench_interlace import CASES, BenchCase, _significant, cpu_model, set_threads
+from conversion.bench_interlace import (
+    CASES,
+    BenchCase,
+    _significant,
+    cpu_model,
+    pyplot,
+    set_threads,
+)
 from conversion.interlace import fast, fast_yuv
 from conversion.interlace.gpu import yuv_to_rgb_reference
 from conversion.interlace.reference import interlace_reference
 from conversion.quilt import QuiltLayout
-from lfd.errors import BackendUnavailableError, InputError
+from lfd.errors import InputError
 
 __all__ = ["YUV_KERNELS", "YuvKernelTiming", "measure_yuv_kernels", "write_yuv_kernel_chart"]
 
@@ -344,15 +351,7 @@ def write_yuv_kernel_chart(
     BackendUnavailableError
         matplotlib is not installed.
     """
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as error:
-        raise BackendUnavailableError(
-            "matplotlib", hint="pip install matplotlib", reason=str(error)
-        ) from error
+    plt = pyplot()
     from matplotlib.ticker import NullFormatter, ScalarFormatter
 
     from conversion.imageio import write_image
