@@ -81,8 +81,9 @@ ABLATIONS: dict[str, dict[str, Any]] = {
 }  # fmt: skip
 
 #: ``following``: the aligner's settings compared on a video whose depth really changes.
-FOLLOWING: dict[str, dict[str, Any]] = {
-    "per-frame": {},
+#: ``None``: per-frame conversion (the depth as given, no aligner).
+FOLLOWING: dict[str, dict[str, Any] | None] = {
+    "per-frame": None,
     "temporal": {},
     "smooth memory 1": {"smooth_memory": 1.0},
     "smooth memory 0.75": {"smooth_memory": 0.75},
@@ -152,10 +153,10 @@ def following(count: int = 40) -> dict[str, list[float]]:
     trackings = [None] + [tracker.track(rgb[k - 1], rgb[k]) for k in range(1, count)]
     out: dict[str, list[float]] = {}
     for name, options in FOLLOWING.items():
-        aligner = DepthAligner(**options)
+        aligner = None if options is None else DepthAligner(**options)
         errors = []
         for k in range(count):
-            depth = given[k] if name == "per-frame" else aligner.align(given[k], trackings[k])
+            depth = given[k] if aligner is None else aligner.align(given[k], trackings[k])
             truth = 1.0 / z[k]
             spheres = (z[k] > 0.7) & (z[k] < 1.3)  # the wall is at 1.4; the floor's near rows clip
             design = np.stack([truth[spheres], np.ones(int(spheres.sum()))], 1)

@@ -122,30 +122,12 @@ class SmoothCorrection:
         return 1.0 - self.corrected_residual / self.affine_residual
 
 
-def _hats(values: NDArray[np.float64], knots: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(N, K)`` piecewise-linear hat functions of ``values`` on increasing ``knots``
-    (clamped at the ends, so the basis sums to 1 everywhere)."""
-    count = knots.size
-    position = np.interp(values, knots, np.arange(count, dtype=np.float64))
-    lower = np.clip(np.floor(position).astype(np.int64), 0, count - 2)
-    upper_weight = position - lower
-    basis = np.zeros((values.size, count))
-    rows = np.arange(values.size)
-    basis[rows, lower] = 1.0 - upper_weight
-    basis[rows, lower + 1] = upper_weight
-    return basis
-
-
-def _axis_hats(length: int, nodes: int) -> NDArray[np.float64]:
-    """``(length, nodes)`` hats of the pixel centres ``0 … length − 1`` on evenly spaced nodes."""
-    return _hats(np.arange(length, dtype=np.float64), np.linspace(0.0, length - 1.0, nodes))
-
-
 def _bilinear(grid: NDArray[np.float64], height: int, width: int) -> NDArray[np.float64]:
     """The field of the grid's hats at every pixel: linear along x, then along y.
 
-    Equal to ``_axis_hats(height, gy) @ grid @ _axis_hats(width, gx).T``, but elementwise:
-    a matrix product of this size starts OpenBLAS's threads (see :func:`_solve_arrow_banded`).
+    The hat functions of evenly spaced nodes, evaluated as linear interpolation (tested
+    against the product of the dense hat matrices); elementwise, since a matrix product of
+    this size starts OpenBLAS's threads (see :func:`_solve_arrow_banded`).
     """
 
     def axis(length: int, nodes: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:

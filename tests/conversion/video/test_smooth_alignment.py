@@ -6,13 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conversion.video.smooth_alignment import (
-    MIN_RESIDUAL_GAIN,
-    _axis_hats,
-    _hats,
-    _penalty,
-    fit_smooth_correction,
-)
+from conversion.video.smooth_alignment import MIN_RESIDUAL_GAIN, _penalty, fit_smooth_correction
 from conversion.video.temporal_depth import DepthAligner, FlowTracker, to_inverse
 
 HEIGHT, WIDTH = 140, 105
@@ -91,6 +85,22 @@ def test_untrusted_pixels_do_not_drive_the_fit() -> None:
     assert clean.accepted and dirty.accepted
     right = np.s_[:, WIDTH // 3 :]
     np.testing.assert_allclose(dirty.field[right], clean.field[right], atol=1e-6)
+
+
+def _hats(values: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """``(N, K)`` dense piecewise-linear hat functions of ``values`` on ``knots`` (clamped)."""
+    count = knots.size
+    position = np.interp(values, knots, np.arange(count, dtype=np.float64))
+    lower = np.clip(np.floor(position).astype(np.int64), 0, count - 2)
+    basis = np.zeros((values.size, count))
+    basis[np.arange(values.size), lower] = 1.0 - (position - lower)
+    basis[np.arange(values.size), lower + 1] = position - lower
+    return basis
+
+
+def _axis_hats(length: int, nodes: int) -> np.ndarray:
+    """``(length, nodes)`` hats of the pixel centres on evenly spaced nodes."""
+    return _hats(np.arange(length, dtype=np.float64), np.linspace(0.0, length - 1.0, nodes))
 
 
 def _dense_reference(aligned, warped, trusted, knots, spacing, iterations):

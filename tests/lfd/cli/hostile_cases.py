@@ -1514,6 +1514,11 @@ def _playback_and_fleet_cases() -> list[Case]:
              "--start", "nan"), 2, "not a finite number", tiny_video()),
         Case("convert-video-depth-memory-over-1", ("convert", "{d}/clip.mp4", "--quilt",
              "{d}/q.mp4", "--depth-memory", "1.5"), 2, "--depth-memory", tiny_video()),
+        Case("bench-yuv-kernels-junk-video", ("bench", "interlace", "--yuv-kernels", "--case",
+             "portrait-8x6", "--rounds", "1", "--repeat", "1", "--video", "{d}/junk.mp4"), 2,
+             "not a readable video", junk_video),
+        Case("bench-yuv-kernels-missing-video", ("bench", "interlace", "--yuv-kernels",
+             "--video", "{d}/nope.mp4"), 2, "does not exist"),
     ]  # fmt: skip
 
 
